@@ -1,0 +1,428 @@
+//! Scenario configuration (SPEC 2-5): every parameter of generation, observation, dynamics
+//! and rewards, with the SPEC's values as defaults, loadable from TOML or JSON.
+
+use crate::error::ConfigError;
+use crate::fov::LineOfSight;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Smallest grid side accepted (SPEC 1).
+pub const MIN_SIDE: usize = 16;
+
+/// Everything that defines a family of episodes. Same scenario + same seed = same episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// A short name, shown in tables and file names.
+    pub name: String,
+    /// Grid height in cells (at least 16).
+    pub rows: usize,
+    /// Grid width in cells (at least 16).
+    pub cols: usize,
+    /// Cave generation (SPEC 2, "Caves").
+    pub caves: CaveConfig,
+    /// Terrain generation (SPEC 2, "Terrain"); `enabled = false` leaves FREE cells plain.
+    pub terrain: TerrainConfig,
+    /// Agent and target placement (SPEC 2, "Placement").
+    pub placement: PlacementConfig,
+    /// Line-of-sight arithmetic (SPEC 3): libtcod's (default) or exactly symmetric.
+    pub line_of_sight: LineOfSight,
+    /// Probabilistic detection of targets (SPEC 3, Eqs. 1-2).
+    pub detection: DetectionConfig,
+    /// What ends an episode (SPEC 4).
+    pub goal: Goal,
+    /// Reward per step and per event (SPEC 4).
+    pub rewards: Rewards,
+    /// Steps after which an episode is truncated (SPEC 4).
+    pub max_steps: usize,
+}
+
+/// Parameters of the cellular-automaton cave generator.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CaveConfig {
+    /// Probability that an interior cell starts as WALL.
+    pub fill_probability: f64,
+    /// Passes of the 4-5 smoothing rule after the random fill.
+    pub smoothing_passes: usize,
+    /// Rounds of region dilation + smoothing before all but the largest region is filled.
+    pub connect_rounds: usize,
+    /// Smallest accepted fraction of FREE cells; a map outside the range is redrawn.
+    pub min_free_fraction: f64,
+    /// Largest accepted fraction of FREE cells.
+    pub max_free_fraction: f64,
+    /// How many times a map may be redrawn before generation fails.
+    pub max_redraws: usize,
+}
+
+impl Default for CaveConfig {
+    fn default() -> Self {
+        Self {
+            fill_probability: 0.45,
+            smoothing_passes: 5,
+            connect_rounds: 10,
+            min_free_fraction: 0.35,
+            max_free_fraction: 0.70,
+            max_redraws: 100,
+        }
+    }
+}
+
+/// Parameters of the second automaton that paints MEADOW and FOREST.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TerrainConfig {
+    /// Whether FREE cells get a terrain at all.
+    pub enabled: bool,
+    /// Probability that a FREE cell starts as FOREST.
+    pub forest_probability: f64,
+    /// Majority-rule passes that grow patches (walls do not vote).
+    pub smoothing_passes: usize,
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            forest_probability: 0.5,
+            smoothing_passes: 4,
+        }
+    }
+}
+
+/// How targets are scattered.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlacementMethod {
+    /// Uniform FREE cells with a minimum separation from the agent and each other.
+    TabuDisk,
+    /// Targets dropped along a random walk: clustered.
+    RandomWalk,
+}
+
+/// Agent and target placement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlacementConfig {
+    /// Tabu-disk or random-walk sampling.
+    pub method: PlacementMethod,
+    /// Number of targets (true target included).
+    pub targets: usize,
+    /// Minimum Euclidean distance from the agent (and, for tabu-disk, between targets).
+    pub min_separation: f64,
+    /// Random walk: a target is dropped every this many steps.
+    pub walk_drop_every: usize,
+    /// Whether one of the targets, drawn uniformly, is the true target.
+    pub true_target: bool,
+}
+
+impl Default for PlacementConfig {
+    fn default() -> Self {
+        Self {
+            method: PlacementMethod::TabuDisk,
+            targets: 10,
+            min_separation: 8.0,
+            walk_drop_every: 5,
+            true_target: true,
+        }
+    }
+}
+
+/// Detection curve parameters for one terrain: Eq. 1 (`true_a`, `true_b`) and Eq. 2 (`false_b`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectionCurve {
+    /// Eq. 1: distance under which a true target is always detected.
+    pub true_a: f64,
+    /// Eq. 1: decay rate past `true_a`.
+    pub true_b: f64,
+    /// Eq. 2: decay rate of the false-alarm probability.
+    pub false_b: f64,
+}
+
+/// The detection model of SPEC 3.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectionConfig {
+    /// Off: every visible target is detected every step.
+    pub enabled: bool,
+    /// Eq. 2's numerator: the largest false-alarm detection probability.
+    pub false_alarm_peak: f64,
+    /// Curve in MEADOW (paper: a = 5, b = 0.2; false alarms b = 0.1).
+    pub meadow: DetectionCurve,
+    /// Curve in FOREST (paper: a = 3, b = 0.5; false alarms b = 0.2).
+    pub forest: DetectionCurve,
+}
+
+impl Default for DetectionConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            false_alarm_peak: 0.8,
+            meadow: DetectionCurve {
+                true_a: 5.0,
+                true_b: 0.2,
+                false_b: 0.1,
+            },
+            forest: DetectionCurve {
+                true_a: 3.0,
+                true_b: 0.5,
+                false_b: 0.2,
+            },
+        }
+    }
+}
+
+/// What ends an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Goal {
+    /// Entering the true target ends the episode; false alarms are cleared on entry.
+    FindTrueTarget,
+    /// Every target is cleared on entry; the episode ends when all are.
+    ClearAll,
+}
+
+/// Rewards of SPEC 4. The paper counts steps with `step = -1`; its richer example is
+/// `meadow_step = -1`, `forest_step = -10`, `clear_target = 100`, `find_true_target = 1000`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Rewards {
+    /// Reward of every step that ends on a cell without a per-terrain reward.
+    pub step: f64,
+    /// Replaces `step` for a step that ends in MEADOW.
+    pub meadow_step: Option<f64>,
+    /// Replaces `step` for a step that ends in FOREST.
+    pub forest_step: Option<f64>,
+    /// Added when a false alarm (or, in `clear-all`, any target) is cleared.
+    pub clear_target: f64,
+    /// Added when the true target is found.
+    pub find_true_target: f64,
+}
+
+impl Default for Rewards {
+    fn default() -> Self {
+        Self {
+            step: -1.0,
+            meadow_step: None,
+            forest_step: None,
+            clear_target: 0.0,
+            find_true_target: 0.0,
+        }
+    }
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self::detection()
+    }
+}
+
+impl Scenario {
+    /// The `detection` scenario (SPEC 5; paper Sections II and IV): terrain, probabilistic
+    /// detection, one true target among 10, found when entered.
+    pub fn detection() -> Self {
+        Self {
+            name: "detection".into(),
+            rows: 64,
+            cols: 64,
+            caves: CaveConfig::default(),
+            terrain: TerrainConfig::default(),
+            placement: PlacementConfig::default(),
+            line_of_sight: LineOfSight::Libtcod,
+            detection: DetectionConfig::default(),
+            goal: Goal::FindTrueTarget,
+            rewards: Rewards::default(),
+            max_steps: 4000,
+        }
+    }
+
+    /// The `sweep` scenario (SPEC 5; paper Section III-D): no terrain, every visible target
+    /// detected, 10 targets by tabu-disk, all of which must be cleared.
+    pub fn sweep() -> Self {
+        Self {
+            name: "sweep".into(),
+            terrain: TerrainConfig {
+                enabled: false,
+                ..TerrainConfig::default()
+            },
+            placement: PlacementConfig {
+                true_target: false,
+                ..PlacementConfig::default()
+            },
+            detection: DetectionConfig {
+                enabled: false,
+                ..DetectionConfig::default()
+            },
+            goal: Goal::ClearAll,
+            ..Self::detection()
+        }
+    }
+
+    /// Names of the built-in scenarios, for `--help` and error messages.
+    pub const BUILTIN: [&'static str; 2] = ["detection", "sweep"];
+
+    /// A built-in scenario by name.
+    pub fn builtin(name: &str) -> Option<Self> {
+        match name {
+            "detection" => Some(Self::detection()),
+            "sweep" => Some(Self::sweep()),
+            _ => None,
+        }
+    }
+
+    /// A built-in name, or else the path of a `.toml` or `.json` scenario file.
+    pub fn resolve(name_or_path: &str) -> Result<Self, ConfigError> {
+        match Self::builtin(name_or_path) {
+            Some(s) => Ok(s),
+            None => {
+                let path = Path::new(name_or_path);
+                if path.extension().is_none() && !path.exists() {
+                    return Err(ConfigError::UnknownScenario(name_or_path.to_owned()));
+                }
+                Self::load(path)
+            }
+        }
+    }
+
+    /// Loads and validates a scenario from a `.toml` or `.json` file. Missing fields take
+    /// their defaults (those of `detection`); unknown fields are errors.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        match ext {
+            "toml" => Self::from_toml(&text),
+            "json" => Self::from_json(&text),
+            _ => Err(ConfigError::Format(format!(
+                "{}: expected a .toml or .json file",
+                path.display()
+            ))),
+        }
+        .map_err(|e| e.in_file(path))
+    }
+
+    /// Parses and validates a scenario written in TOML.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let s: Self = serde_path_to_error::deserialize(de).map_err(ConfigError::from_path)?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Parses and validates a scenario written in JSON.
+    pub fn from_json(text: &str) -> Result<Self, ConfigError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let s: Self = serde_path_to_error::deserialize(&mut de).map_err(ConfigError::from_path)?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Checks every field; the error names the first invalid one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field: &str, reason: String| ConfigError::Invalid {
+            field: field.to_owned(),
+            reason,
+        };
+        for (field, side) in [("rows", self.rows), ("cols", self.cols)] {
+            if side < MIN_SIDE {
+                return Err(bad(field, format!("{side} is below the minimum {MIN_SIDE}")));
+            }
+            if side > u16::MAX as usize {
+                return Err(bad(field, format!("{side} is above the maximum {}", u16::MAX)));
+            }
+        }
+        let probability = |field: &str, p: f64| {
+            if p.is_finite() && (0.0..=1.0).contains(&p) {
+                Ok(())
+            } else {
+                Err(bad(field, format!("{p} is not a probability in [0, 1]")))
+            }
+        };
+        probability("caves.fill_probability", self.caves.fill_probability)?;
+        probability("caves.min_free_fraction", self.caves.min_free_fraction)?;
+        probability("caves.max_free_fraction", self.caves.max_free_fraction)?;
+        probability("terrain.forest_probability", self.terrain.forest_probability)?;
+        probability("detection.false_alarm_peak", self.detection.false_alarm_peak)?;
+        if self.caves.min_free_fraction > self.caves.max_free_fraction {
+            return Err(bad(
+                "caves.min_free_fraction",
+                format!(
+                    "{} is above caves.max_free_fraction = {}",
+                    self.caves.min_free_fraction, self.caves.max_free_fraction
+                ),
+            ));
+        }
+        if self.caves.max_redraws == 0 {
+            return Err(bad("caves.max_redraws", "must be at least 1".into()));
+        }
+        for (name, curve) in [
+            ("detection.meadow", &self.detection.meadow),
+            ("detection.forest", &self.detection.forest),
+        ] {
+            for (leaf, v) in [
+                ("true_a", curve.true_a),
+                ("true_b", curve.true_b),
+                ("false_b", curve.false_b),
+            ] {
+                if !v.is_finite() || v < 0.0 {
+                    return Err(bad(
+                        &format!("{name}.{leaf}"),
+                        format!("{v} is not a finite number >= 0"),
+                    ));
+                }
+            }
+        }
+        let p = &self.placement;
+        if !p.min_separation.is_finite() || p.min_separation < 0.0 {
+            return Err(bad(
+                "placement.min_separation",
+                format!("{} is not a finite number >= 0", p.min_separation),
+            ));
+        }
+        if p.targets == 0 {
+            return Err(bad("placement.targets", "must be at least 1".into()));
+        }
+        if p.walk_drop_every == 0 {
+            return Err(bad("placement.walk_drop_every", "must be at least 1".into()));
+        }
+        // The smallest map generation accepts must hold the agent and every target.
+        let min_free = (self.caves.min_free_fraction * (self.rows * self.cols) as f64).floor();
+        let room = (min_free as usize).max(1) - 1;
+        if p.targets > room {
+            return Err(bad(
+                "placement.targets",
+                format!(
+                    "{} targets cannot fit: a {}x{} map may have as few as {} free cells besides the agent",
+                    p.targets, self.rows, self.cols, room
+                ),
+            ));
+        }
+        if self.goal == Goal::FindTrueTarget && !p.true_target {
+            return Err(bad(
+                "placement.true_target",
+                "goal find-true-target needs a true target".into(),
+            ));
+        }
+        let r = &self.rewards;
+        for (field, v) in [
+            ("rewards.step", Some(r.step)),
+            ("rewards.meadow_step", r.meadow_step),
+            ("rewards.forest_step", r.forest_step),
+            ("rewards.clear_target", Some(r.clear_target)),
+            ("rewards.find_true_target", Some(r.find_true_target)),
+        ] {
+            if let Some(v) = v
+                && !v.is_finite()
+            {
+                return Err(bad(field, format!("{v} is not a finite number")));
+            }
+        }
+        if self.max_steps == 0 {
+            return Err(bad("max_steps", "must be at least 1".into()));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,128 @@
+//! Scenario configuration: built-ins, files, and errors that name the field.
+
+use gridnav_env::{ConfigError, Env, Goal, PlacementMethod, Scenario};
+
+fn err(text: &str, json: bool) -> String {
+    let r = if json {
+        Scenario::from_json(text)
+    } else {
+        Scenario::from_toml(text)
+    };
+    r.expect_err("should be rejected").to_string()
+}
+
+#[test]
+fn builtins_match_the_spec() {
+    let d = Scenario::detection();
+    assert_eq!((d.rows, d.cols, d.max_steps), (64, 64, 4000));
+    assert!(d.terrain.enabled && d.detection.enabled && d.placement.true_target);
+    assert_eq!(d.goal, Goal::FindTrueTarget);
+    assert_eq!(d.placement.targets, 10);
+    let s = Scenario::sweep();
+    assert!(!s.terrain.enabled && !s.detection.enabled && !s.placement.true_target);
+    assert_eq!(s.goal, Goal::ClearAll);
+    assert_eq!(s.placement.method, PlacementMethod::TabuDisk);
+    assert_eq!(s.caves.fill_probability, 0.45);
+    for name in Scenario::BUILTIN {
+        Scenario::builtin(name).unwrap().validate().unwrap();
+    }
+}
+
+#[test]
+fn round_trips_through_toml_and_json() {
+    for s in [Scenario::detection(), Scenario::sweep()] {
+        let t = toml::to_string(&s).unwrap();
+        assert_eq!(Scenario::from_toml(&t).unwrap(), s);
+        let j = serde_json::to_string(&s).unwrap();
+        assert_eq!(Scenario::from_json(&j).unwrap(), s);
+    }
+}
+
+#[test]
+fn partial_files_take_defaults() {
+    let s =
+        Scenario::from_toml("name = \"big\"\nrows = 96\ncols = 80\n[placement]\nmethod = \"random-walk\"\n")
+            .unwrap();
+    assert_eq!((s.rows, s.cols), (96, 80));
+    assert_eq!(s.placement.method, PlacementMethod::RandomWalk);
+    assert_eq!(s.placement.targets, 10);
+    let mut env = Env::new(s).unwrap();
+    env.reset(1).unwrap();
+}
+
+#[test]
+fn invalid_values_are_rejected_naming_the_field() {
+    let cases = [
+        ("rows = 8", "`rows`"),
+        ("cols = 15", "`cols`"),
+        ("[caves]\nfill_probability = 1.5", "caves.fill_probability"),
+        ("[caves]\nfill_probability = -0.1", "caves.fill_probability"),
+        ("[caves]\nfill_probability = nan", "caves.fill_probability"),
+        (
+            "[terrain]\nforest_probability = inf",
+            "terrain.forest_probability",
+        ),
+        ("[placement]\ntargets = 5000", "placement.targets"),
+        ("[placement]\ntargets = 0", "placement.targets"),
+        ("[placement]\nmin_separation = -1.0", "placement.min_separation"),
+        (
+            "[detection.meadow]\ntrue_a = nan\ntrue_b = 0.2\nfalse_b = 0.1",
+            "detection.meadow.true_a",
+        ),
+        ("[rewards]\nstep = inf", "rewards.step"),
+        ("max_steps = 0", "max_steps"),
+        (
+            "[caves]\nmin_free_fraction = 0.8\nmax_free_fraction = 0.5",
+            "caves.min_free_fraction",
+        ),
+    ];
+    for (text, field) in cases {
+        let msg = err(text, false);
+        assert!(
+            msg.contains(field),
+            "`{text}` gave `{msg}`, which does not name {field}"
+        );
+    }
+}
+
+#[test]
+fn unknown_fields_and_wrong_types_are_rejected_naming_the_field() {
+    let msg = err("[caves]\nfill_probabilty = 0.4", false);
+    assert!(msg.contains("fill_probabilty") && msg.contains("caves"), "{msg}");
+    let msg = err("colour = 3", false);
+    assert!(msg.contains("colour"), "{msg}");
+    let msg = err(r#"{"placement": {"targets": "ten"}}"#, true);
+    assert!(msg.contains("placement.targets"), "{msg}");
+    let msg = err(r#"{"goal": "win"}"#, true);
+    assert!(msg.contains("goal"), "{msg}");
+    let msg = err("rows = [", false);
+    assert!(msg.contains("malformed"), "{msg}");
+}
+
+#[test]
+fn files_and_names_resolve_with_clear_errors() {
+    let dir = std::env::temp_dir().join(format!("gridnav-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = dir.join("s.json");
+    std::fs::write(&good, r#"{"name": "mine", "max_steps": 100}"#).unwrap();
+    assert_eq!(Scenario::resolve(good.to_str().unwrap()).unwrap().max_steps, 100);
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "max_steps = -3").unwrap();
+    let msg = Scenario::resolve(bad.to_str().unwrap()).unwrap_err().to_string();
+    assert!(msg.contains("bad.toml") && msg.contains("max_steps"), "{msg}");
+    assert!(matches!(
+        Scenario::resolve("detectoin"),
+        Err(ConfigError::UnknownScenario(_))
+    ));
+    let missing = Scenario::resolve("nowhere/x.toml").unwrap_err().to_string();
+    assert!(missing.contains("cannot read"), "{missing}");
+    let txt = dir.join("s.yaml");
+    std::fs::write(&txt, "a: 1").unwrap();
+    assert!(
+        Scenario::resolve(txt.to_str().unwrap())
+            .unwrap_err()
+            .to_string()
+            .contains(".toml")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

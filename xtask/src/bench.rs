@@ -1,0 +1,128 @@
+//! `cargo xtask bench`: speed measurements, as medians of repeated runs on one core.
+
+use anyhow::Result;
+use gridnav_env::{Action, Env, Scenario, Stream, episode_rng};
+use rand::Rng;
+use serde::Serialize;
+use std::time::Instant;
+
+/// What to measure.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Target {
+    /// Map generation time and random-action steps per second (line of sight and detection
+    /// included).
+    Env,
+}
+
+/// Arguments of `bench`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// What to measure.
+    target: Target,
+    /// Repetitions; the median is reported.
+    #[arg(long, default_value_t = 7)]
+    runs: usize,
+    /// Maps generated per run.
+    #[arg(long, default_value_t = 200)]
+    maps: usize,
+    /// Environment steps per run.
+    #[arg(long, default_value_t = 200_000)]
+    steps: usize,
+    /// Print a JSON summary instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Median of a sample (sorts it).
+pub fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
+}
+
+#[derive(Serialize)]
+struct EnvRow {
+    scenario: String,
+    generation_ms_per_map: f64,
+    steps_per_second: f64,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    match args.target {
+        Target::Env => bench_env(&args),
+    }
+}
+
+fn bench_env(args: &Args) -> Result<()> {
+    let runs = args.runs.max(1);
+    let mut rows = Vec::new();
+    for scenario in [Scenario::detection(), Scenario::sweep()] {
+        let name = scenario.name.clone();
+        let mut env = Env::new(scenario)?;
+        let mut gen_ms = Vec::with_capacity(runs);
+        let mut sps = Vec::with_capacity(runs);
+        for run in 0..runs {
+            let t = Instant::now();
+            for i in 0..args.maps {
+                env.reset((run * args.maps + i) as u64)?;
+            }
+            gen_ms.push(t.elapsed().as_secs_f64() * 1e3 / args.maps as f64);
+            // Random actions; a finished episode is replaced, and resets are timed apart.
+            let mut rng = episode_rng(run as u64, Stream::Policy);
+            let mut seed = 1_000_000 + run as u64 * 10_000;
+            env.reset(seed)?;
+            let mut stepping = 0.0;
+            let mut done = 0;
+            while done < args.steps {
+                let t = Instant::now();
+                let chunk = (args.steps - done).min(10_000);
+                let mut k = 0;
+                while k < chunk {
+                    let a = Action::ALL[rng.random_range(0..4)];
+                    let s = env.step(a)?;
+                    k += 1;
+                    if s.terminated || s.truncated {
+                        break;
+                    }
+                }
+                stepping += t.elapsed().as_secs_f64();
+                done += k;
+                if env.is_done() {
+                    seed += 1;
+                    env.reset(seed)?;
+                }
+            }
+            sps.push(done as f64 / stepping);
+        }
+        rows.push(EnvRow {
+            scenario: name,
+            generation_ms_per_map: median(&mut gen_ms),
+            steps_per_second: median(&mut sps),
+        });
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        println!(
+            "bench env: median of {runs} runs, {} maps and {} random-action steps per run, one thread",
+            args.maps, args.steps
+        );
+        println!(
+            "{:<10} {:>18} {:>18}",
+            "scenario", "generation ms/map", "steps per second"
+        );
+        for r in &rows {
+            println!(
+                "{:<10} {:>18.3} {:>18.0}",
+                r.scenario, r.generation_ms_per_map, r.steps_per_second
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,49 @@
+//! `cargo xtask`: the gridnav command line.
+//!
+//! Every subcommand prints one clear line and exits non-zero on bad input; outputs are
+//! written atomically (temporary file, then rename).
+
+mod bench;
+mod draw;
+mod map;
+mod render;
+mod util;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// gridnav: agents that explore unknown, partially observable cave grid-worlds and search
+/// for targets (a reproduction of "Designing Reliable Navigation Behaviors for Autonomous
+/// Agents in Partially Observable Grid-world Environments", IJCNN 2024).
+#[derive(Parser)]
+#[command(name = "cargo xtask", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print one generated map: a text drawing, or JSON with `--json`.
+    Map(map::Args),
+    /// Draw a map, its observation and the six observation layers to a PNG (paper Figs. 1-2).
+    Render(render::Args),
+    /// Measure speed: `env` (generation and steps per second).
+    Bench(bench::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Map(a) => map::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,110 @@
+//! `cargo xtask map`: one generated map as text or JSON.
+
+use crate::util;
+use anyhow::Result;
+use gridnav_env::{Env, Pos};
+use serde::Serialize;
+
+/// Arguments of `map`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Built-in scenario (`detection`, `sweep`) or a .toml/.json scenario file.
+    #[arg(long, default_value = "detection")]
+    scenario: String,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Put the agent on this FREE cell, `ROW,COL`, to inspect line of sight from there.
+    #[arg(long, value_parser = util::parse_pos)]
+    agent: Option<Pos>,
+    /// Print one JSON object instead of a drawing.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct MapJson {
+    rows: usize,
+    cols: usize,
+    cells: Vec<String>,
+    agent: [usize; 2],
+    targets: Vec<[usize; 2]>,
+    true_target: Option<[usize; 2]>,
+    visible: Vec<String>,
+}
+
+fn rc(p: Pos) -> [usize; 2] {
+    [p.row, p.col]
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let scenario = util::scenario(&args.scenario)?;
+    let mut env = Env::new(scenario)?;
+    env.reset_with_agent(args.seed, args.agent)?;
+    let world = env.world().expect("reset succeeded");
+    let grid = &world.grid;
+    let fov = env.field_of_view();
+    let visible: Vec<String> = (0..grid.rows())
+        .map(|r| {
+            (0..grid.cols())
+                .map(|c| {
+                    if fov.is_visible(r * grid.cols() + c) {
+                        '1'
+                    } else {
+                        '0'
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    if args.json {
+        let out = MapJson {
+            rows: grid.rows(),
+            cols: grid.cols(),
+            cells: grid.to_rows(),
+            agent: rc(env.agent()),
+            targets: world.targets.iter().map(|t| rc(t.pos)).collect(),
+            true_target: world.true_target().map(rc),
+            visible,
+        };
+        println!("{}", serde_json::to_string(&out)?);
+        return Ok(());
+    }
+    // Text drawing: the map, with `A` the agent, `T` the true target, `x` false alarms;
+    // cells out of sight in lower case brackets are shown as spaces on the right panel.
+    println!(
+        "scenario {} seed {}: {}x{}, {} free cells, agent {}, {} targets{}",
+        env.scenario().name,
+        args.seed,
+        grid.rows(),
+        grid.cols(),
+        grid.free_count(),
+        env.agent(),
+        world.targets.len(),
+        world
+            .true_target()
+            .map(|t| format!(", true target {t}"))
+            .unwrap_or_default()
+    );
+    println!(
+        "legend: # wall  . free  m meadow  f forest  A agent  T true target  x target; right: what the agent sees"
+    );
+    for r in 0..grid.rows() {
+        let mut left = String::with_capacity(grid.cols());
+        let mut right = String::with_capacity(grid.cols());
+        for c in 0..grid.cols() {
+            let p = Pos::new(r, c);
+            let ch = if p == env.agent() {
+                'A'
+            } else if let Some(t) = world.targets.iter().find(|t| t.pos == p) {
+                if t.is_true { 'T' } else { 'x' }
+            } else {
+                grid.at(p).symbol()
+            };
+            left.push(ch);
+            right.push(if fov.is_visible(grid.index(p)) { ch } else { ' ' });
+        }
+        println!("{left}  {right}");
+    }
+    Ok(())
+}

@@ -1,0 +1,94 @@
+//! Helpers shared by subcommands: argument parsing, atomic writes, the project root.
+
+use anyhow::{Context, Result, bail};
+use gridnav_env::{Pos, Scenario};
+use std::path::{Path, PathBuf};
+
+/// The workspace root, found from this crate's manifest directory.
+pub fn project_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// A built-in scenario name or a scenario file.
+pub fn scenario(name_or_path: &str) -> Result<Scenario> {
+    Ok(Scenario::resolve(name_or_path)?)
+}
+
+/// Parses `R,C` into a position.
+pub fn parse_pos(s: &str) -> Result<Pos, String> {
+    let (r, c) = s
+        .split_once(',')
+        .ok_or_else(|| format!("`{s}` is not of the form ROW,COL"))?;
+    let num = |x: &str| {
+        x.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{s}` is not of the form ROW,COL with non-negative integers"))
+    };
+    Ok(Pos::new(num(r)?, num(c)?))
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = temp_path(path);
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", tmp.display()))
+}
+
+/// A temporary path beside `path`, for writers that need a file name (image encoders).
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    // Keep the real extension last: image writers pick the format from it.
+    path.with_file_name(format!(".{name}.{}.tmp.{ext}", std::process::id()))
+}
+
+/// Runs `write` on a temporary path beside `path`, then renames it into place; on error the
+/// temporary file is removed and `path` is untouched.
+pub fn with_atomic_path(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    ensure_parent(path)?;
+    let tmp = temp_path(path);
+    match write(&tmp) {
+        Ok(()) => {
+            std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", tmp.display()))
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// Creates the parent directory of `path` if needed.
+pub fn ensure_parent(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent()
+        && !dir.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    Ok(())
+}
+
+/// Fails unless `path` ends in one of `exts`.
+pub fn require_extension(path: &Path, exts: &[&str]) -> Result<()> {
+    let ok = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| exts.iter().any(|x| x.eq_ignore_ascii_case(e)));
+    if !ok {
+        bail!(
+            "{}: expected a file ending in .{}",
+            path.display(),
+            exts.join(" or .")
+        );
+    }
+    Ok(())
+}
