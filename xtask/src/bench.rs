@@ -12,6 +12,9 @@ pub enum Target {
     /// Map generation time and random-action steps per second (line of sight and detection
     /// included).
     Env,
+    /// Decisions per second of the weighted policy (theta = 1): mental-map update, both
+    /// BFS distance maps and the action choice, environment step excluded.
+    Policy,
 }
 
 /// Arguments of `bench`.
@@ -56,6 +59,7 @@ struct EnvRow {
 pub fn run(args: Args) -> Result<()> {
     match args.target {
         Target::Env => bench_env(&args),
+        Target::Policy => bench_policy(&args),
     }
 }
 
@@ -121,6 +125,84 @@ fn bench_env(args: &Args) -> Result<()> {
             println!(
                 "{:<10} {:>18.3} {:>18.0}",
                 r.scenario, r.generation_ms_per_map, r.steps_per_second
+            );
+        }
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct PolicyRow {
+    scenario: String,
+    decisions_per_second: f64,
+    us_per_decision: f64,
+    map_update_us: f64,
+    act_us: f64,
+}
+
+fn bench_policy(args: &Args) -> Result<()> {
+    use gridnav_policies::{MentalMap, Policy, Weighted};
+    let runs = args.runs.max(1);
+    let mut rows = Vec::new();
+    for scenario in [Scenario::detection(), Scenario::sweep()] {
+        let name = scenario.name.clone();
+        let mut map = MentalMap::new(scenario.rows, scenario.cols);
+        let mut env = Env::new(scenario)?;
+        let mut policy = Weighted::new(1.0);
+        let (mut dps, mut upd, mut act) = (Vec::new(), Vec::new(), Vec::new());
+        for run in 0..runs {
+            let (mut t_update, mut t_act, mut decisions) = (0.0, 0.0, 0usize);
+            let mut seed = 5_000_000 + run as u64 * 10_000;
+            while decisions < args.steps / 4 {
+                let first = env.reset(seed)?;
+                seed += 1;
+                let t = Instant::now();
+                map.reset(first);
+                t_update += t.elapsed().as_secs_f64();
+                loop {
+                    let t = Instant::now();
+                    let a = policy.act(&map);
+                    t_act += t.elapsed().as_secs_f64();
+                    decisions += 1;
+                    let step = env.step(a)?;
+                    let done = step.terminated || step.truncated;
+                    let t = Instant::now();
+                    map.update(step.observation);
+                    t_update += t.elapsed().as_secs_f64();
+                    if done {
+                        break;
+                    }
+                }
+            }
+            let total = t_update + t_act;
+            dps.push(decisions as f64 / total);
+            upd.push(t_update * 1e6 / decisions as f64);
+            act.push(t_act * 1e6 / decisions as f64);
+        }
+        let d = median(&mut dps);
+        rows.push(PolicyRow {
+            scenario: name,
+            decisions_per_second: d,
+            us_per_decision: 1e6 / d,
+            map_update_us: median(&mut upd),
+            act_us: median(&mut act),
+        });
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        println!(
+            "bench policy: weighted theta = 1, median of {runs} runs of {} decisions, one thread",
+            args.steps / 4
+        );
+        println!(
+            "{:<10} {:>18} {:>14} {:>16} {:>10}",
+            "scenario", "decisions/second", "us/decision", "map update us", "act us"
+        );
+        for r in &rows {
+            println!(
+                "{:<10} {:>18.0} {:>14.1} {:>16.1} {:>10.1}",
+                r.scenario, r.decisions_per_second, r.us_per_decision, r.map_update_us, r.act_us
             );
         }
     }

@@ -7,6 +7,8 @@ mod bench;
 mod draw;
 mod map;
 mod render;
+mod suite;
+mod sweep;
 mod util;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +30,10 @@ enum Command {
     Map(map::Args),
     /// Draw a map, its observation and the six observation layers to a PNG (paper Figs. 1-2).
     Render(render::Args),
+    /// Write an evaluation suite: a scenario and a list of episode seeds.
+    Suite(suite::Args),
+    /// The paper's parameter sweep (Fig. 9): the weighted policy for theta in [-2, 2].
+    Sweep(sweep::Args),
     /// Measure speed: `env` (generation and steps per second).
     Bench(bench::Args),
 }
@@ -38,6 +44,8 @@ fn main() -> ExitCode {
         Command::Map(a) => map::run(a),
         Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Suite(a) => suite::run(a),
+        Command::Sweep(a) => sweep::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

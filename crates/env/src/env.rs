@@ -58,7 +58,6 @@ pub struct Env {
     target_at: Vec<u8>,
     agent: Pos,
     rng: EpisodeRng,
-    fov: FieldOfView,
     observation: Observation,
     steps: usize,
     remaining: usize,
@@ -85,7 +84,6 @@ impl Env {
             target_at: Vec::new(),
             agent: Pos::new(0, 0),
             rng: episode_rng(0, Stream::Environment),
-            fov: FieldOfView::new(),
             observation: Observation::default(),
             steps: 0,
             remaining: 0,
@@ -234,16 +232,12 @@ impl Env {
             return;
         };
         let grid = &world.grid;
-        self.fov
-            .compute_with(grid, self.agent, self.scenario.line_of_sight);
-        self.observation.begin(grid.rows(), grid.cols(), self.agent);
-        for &i in self.fov.cells() {
-            self.observation.see(i, grid.cells()[i as usize]);
-        }
+        self.observation
+            .look(grid, self.agent, self.scenario.line_of_sight);
         let detection = &self.scenario.detection;
         for t in &self.targets {
             let index = grid.index(t.pos);
-            if t.cleared || !self.fov.is_visible(index) {
+            if t.cleared || !self.observation.field_of_view().is_visible(index) {
                 continue;
             }
             let p = detection.probability(t.is_true, grid.at(t.pos).terrain(), t.pos.distance(self.agent));
@@ -294,6 +288,6 @@ impl Env {
 
     /// The cells visible now (ground-truth view of the field of view).
     pub fn field_of_view(&self) -> &FieldOfView {
-        &self.fov
+        self.observation.field_of_view()
     }
 }

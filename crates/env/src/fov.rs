@@ -41,8 +41,12 @@ trait SlopeMath {
     fn min_column(depth: i32, low: Self::Slope) -> i32;
     /// Last column of a row: `depth * high`, halves rounded down.
     fn max_column(depth: i32, high: Self::Slope) -> i32;
+    /// What [`SlopeMath::is_symmetric`] needs of a row, computed once per change of slope.
+    type Bounds: Copy;
+    /// The bounds of a row at `depth` between `low` and `high`.
+    fn bounds(depth: i32, low: Self::Slope, high: Self::Slope) -> Self::Bounds;
     /// Whether a floor tile's centre lies within the slopes.
-    fn is_symmetric(depth: i32, column: i32, low: Self::Slope, high: Self::Slope) -> bool;
+    fn is_symmetric(column: i32, bounds: Self::Bounds) -> bool;
 }
 
 /// libtcod's arithmetic.
@@ -70,10 +74,18 @@ impl SlopeMath for F32Math {
         (depth as f32 * high * (1.0 - f32::EPSILON)).round() as i32
     }
 
+    type Bounds = (f32, f32);
+
+    /// `depth * low` and `depth * high`, the products libtcod's `is_symmetric` compares with.
     #[inline]
-    fn is_symmetric(depth: i32, column: i32, low: f32, high: f32) -> bool {
-        let (d, c) = (depth as f32, column as f32);
-        c >= d * low && c <= d * high
+    fn bounds(depth: i32, low: f32, high: f32) -> (f32, f32) {
+        (depth as f32 * low, depth as f32 * high)
+    }
+
+    #[inline]
+    fn is_symmetric(column: i32, (lo, hi): (f32, f32)) -> bool {
+        let c = column as f32;
+        c >= lo && c <= hi
     }
 }
 
@@ -102,8 +114,15 @@ impl SlopeMath for ExactMath {
         -(d - 2 * depth * n).div_euclid(2 * d)
     }
 
+    type Bounds = (i32, (i32, i32), (i32, i32));
+
     #[inline]
-    fn is_symmetric(depth: i32, column: i32, (ln, ld): (i32, i32), (hn, hd): (i32, i32)) -> bool {
+    fn bounds(depth: i32, low: (i32, i32), high: (i32, i32)) -> Self::Bounds {
+        (depth, low, high)
+    }
+
+    #[inline]
+    fn is_symmetric(column: i32, (depth, (ln, ld), (hn, hd)): Self::Bounds) -> bool {
         column * ld >= depth * ln && column * hd <= depth * hn
     }
 }
@@ -114,6 +133,35 @@ struct Row<S> {
     depth: i32,
     low: S,
     high: S,
+}
+
+/// The columns `lo..=hi` of `[column_min, column_max]` whose tiles
+/// `(rx + column xy, ry + column yy)` lie inside a `width x height` grid (one of `xy`, `yy`
+/// is 0, the other +-1). Empty (`lo > hi`) when none does.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn in_grid_columns(
+    column_min: i32,
+    column_max: i32,
+    rx: i32,
+    ry: i32,
+    xy: i32,
+    yy: i32,
+    width: i32,
+    height: i32,
+) -> (i32, i32) {
+    // Along the row, the moving coordinate is `base + column * dir` within `[0, size)`.
+    let (base, dir, size) = if xy != 0 {
+        (rx, xy, width)
+    } else {
+        (ry, yy, height)
+    };
+    let (a, b) = if dir > 0 {
+        (-base, size - 1 - base)
+    } else {
+        (base - (size - 1), base)
+    };
+    (column_min.max(a), column_max.min(b))
 }
 
 /// libtcod's quadrant matrices `{xx, xy, yx, yy}`, with `x` the column and `y` the row:
@@ -172,6 +220,7 @@ impl FieldOfView {
         let (x0, y0) = (origin.col as i32, origin.row as i32);
         let (width, height) = (grid.cols() as i32, grid.rows() as i32);
         let inside = |x: i32, y: i32| x >= 0 && y >= 0 && x < width && y < height;
+        let cells = grid.cells();
         for [xx, xy, yx, yy] in QUADRANTS {
             stack.clear();
             stack.push(Row {
@@ -186,19 +235,24 @@ impl FieldOfView {
                 }
                 let column_min = M::min_column(row.depth, row.low);
                 let column_max = M::max_column(row.depth, row.high);
+                // Out-of-grid tiles are skipped without touching the scan state, so the loop
+                // runs over the in-grid part of the row only (`column != column_min` still
+                // compares with the unclamped bound, as libtcod does).
+                let (lo, hi) = in_grid_columns(column_min, column_max, rx, ry, xy, yy, width, height);
+                let step = xy + yy * width;
+                let mut index = (ry + lo * yy) * width + (rx + lo * xy);
                 let mut prev_is_wall = false;
-                for column in column_min..=column_max {
-                    let (x, y) = (rx + column * xy, ry + column * yy);
-                    if !inside(x, y) {
-                        continue;
-                    }
-                    let index = (y * width + x) as usize;
-                    let is_wall = !grid.cells()[index].is_free();
-                    if is_wall || M::is_symmetric(row.depth, column, row.low, row.high) {
-                        self.mark(index);
+                let mut bounds = M::bounds(row.depth, row.low, row.high);
+                for column in lo..=hi {
+                    let i = index as usize;
+                    index += step;
+                    let is_wall = !cells[i].is_free();
+                    if is_wall || M::is_symmetric(column, bounds) {
+                        self.mark(i);
                     }
                     if prev_is_wall && !is_wall {
                         row.low = M::slope(row.depth, column);
+                        bounds = M::bounds(row.depth, row.low, row.high);
                     }
                     if column != column_min && !prev_is_wall && is_wall {
                         stack.push(Row {

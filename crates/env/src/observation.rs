@@ -1,8 +1,9 @@
 //! What the agent receives each step (SPEC 3, paper Section II-C and Fig. 2): the cells it
 //! can see, the targets it detected, its own position. Nothing else of the ground truth.
 
+use crate::fov::{FieldOfView, LineOfSight};
 use crate::geom::Pos;
-use crate::grid::Cell;
+use crate::grid::{Cell, Grid};
 
 /// The six binary observation layers, in SPEC order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -51,37 +52,39 @@ pub struct Observation {
     rows: usize,
     cols: usize,
     agent: Pos,
-    /// Per cell: what is seen there this step, `None` where not visible.
-    view: Vec<Option<Cell>>,
-    /// Row-major indices of the visible cells.
-    visible: Vec<u32>,
+    /// The cells in line of sight this step.
+    fov: FieldOfView,
+    /// Per cell, what the agent saw there; read only where `fov` says the cell is visible
+    /// now (elsewhere it holds what was seen on an earlier step, never unseen ground truth).
+    seen: Vec<Cell>,
     /// Cells where a target was detected this step.
     detections: Vec<Pos>,
 }
 
 impl Observation {
-    pub(crate) fn begin(&mut self, rows: usize, cols: usize, agent: Pos) {
-        if self.view.len() != rows * cols {
-            self.view = vec![None; rows * cols];
-        } else {
-            for &i in &self.visible {
-                self.view[i as usize] = None;
-            }
-        }
-        self.rows = rows;
-        self.cols = cols;
+    /// Computes line of sight from `agent` and records the visible cells of `grid`.
+    pub(crate) fn look(&mut self, grid: &Grid, agent: Pos, line_of_sight: LineOfSight) {
+        self.rows = grid.rows();
+        self.cols = grid.cols();
         self.agent = agent;
-        self.visible.clear();
+        if self.seen.len() != grid.len() {
+            self.seen = vec![Cell::Wall; grid.len()];
+        }
+        self.fov.compute_with(grid, agent, line_of_sight);
+        let cells = grid.cells();
+        for &i in self.fov.cells() {
+            self.seen[i as usize] = cells[i as usize];
+        }
         self.detections.clear();
-    }
-
-    pub(crate) fn see(&mut self, index: u32, cell: Cell) {
-        self.view[index as usize] = Some(cell);
-        self.visible.push(index);
     }
 
     pub(crate) fn detect(&mut self, pos: Pos) {
         self.detections.push(pos);
+    }
+
+    /// The field of view this observation was made with.
+    pub fn field_of_view(&self) -> &FieldOfView {
+        &self.fov
     }
 
     /// Grid height.
@@ -102,13 +105,13 @@ impl Observation {
     /// What is seen at a row-major index: `None` if the cell is not visible.
     #[inline]
     pub fn cell(&self, index: usize) -> Option<Cell> {
-        self.view[index]
+        self.fov.is_visible(index).then(|| self.seen[index])
     }
 
     /// Row-major indices of every visible cell.
     #[inline]
     pub fn visible(&self) -> &[u32] {
-        &self.visible
+        self.fov.cells()
     }
 
     /// Cells where a target was detected this step (true target and false alarms alike).
@@ -119,7 +122,7 @@ impl Observation {
 
     /// Whether `layer` is set at this row-major index.
     pub fn layer_value(&self, layer: Layer, index: usize) -> bool {
-        let cell = self.view[index];
+        let cell = self.cell(index);
         match layer {
             Layer::Walls => cell == Some(Cell::Wall),
             Layer::Free => cell.is_some_and(Cell::is_free),
@@ -136,17 +139,14 @@ impl Observation {
         let n = self.rows * self.cols;
         assert_eq!(out.len(), 6 * n, "layer buffer must hold 6 x rows x cols values");
         out.fill(0.0);
-        for &i in &self.visible {
+        for &i in self.fov.cells() {
             let i = i as usize;
-            let cell = self.view[i];
-            let slot = match cell {
-                Some(Cell::Wall) => 0,
-                _ => 1,
-            };
+            let cell = self.seen[i];
+            let slot = if cell.is_free() { 1 } else { 0 };
             out[slot * n + i] = 1.0;
             match cell {
-                Some(Cell::Meadow) => out[4 * n + i] = 1.0,
-                Some(Cell::Forest) => out[5 * n + i] = 1.0,
+                Cell::Meadow => out[4 * n + i] = 1.0,
+                Cell::Forest => out[5 * n + i] = 1.0,
                 _ => {}
             }
         }

@@ -1,0 +1,227 @@
+//! Distance maps (SPEC 7, paper Section III-B, Fig. 7): multi-source breadth-first search,
+//! 4-neighbour, uniform cost, through traversable cells.
+//!
+//! The search runs on a copy of the mental map's *BFS template*: the grid with a one-cell
+//! ring of blocked cells around it, where every cell holds [`UNREACHABLE`] if it may be
+//! walked through and [`BLOCKED`] otherwise. With the ring, a cell's four neighbours are
+//! `i - w`, `i + w`, `i - 1`, `i + 1` without bounds checks, and "not yet reached and
+//! passable" is one comparison. Recomputing allocates nothing.
+
+use crate::mental_map::MentalMap;
+
+/// Distance of a cell no source can reach.
+pub const UNREACHABLE: u32 = u32::MAX;
+/// Template value of a cell that cannot be walked through.
+pub const BLOCKED: u32 = u32::MAX - 1;
+
+/// Index arithmetic of a `rows x cols` grid padded by one cell on every side.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Padded {
+    /// Rows of the unpadded grid.
+    pub rows: usize,
+    /// Columns of the unpadded grid.
+    pub cols: usize,
+}
+
+impl Padded {
+    /// Width of the padded grid.
+    #[inline]
+    pub fn width(&self) -> usize {
+        self.cols + 2
+    }
+
+    /// Number of padded cells.
+    #[inline]
+    pub fn len(&self) -> usize {
+        (self.rows + 2) * (self.cols + 2)
+    }
+
+    /// Whether the grid is empty.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.rows == 0 || self.cols == 0
+    }
+
+    /// The padded index of unpadded row-major index `i`.
+    #[inline]
+    pub fn pad(&self, i: usize) -> usize {
+        let (r, c) = (i / self.cols, i % self.cols);
+        (r + 1) * self.width() + c + 1
+    }
+
+    /// A template with every cell blocked.
+    pub fn blocked_template(&self) -> Vec<u32> {
+        vec![BLOCKED; self.len()]
+    }
+}
+
+/// A BFS distance map with reusable buffers.
+#[derive(Clone, Debug, Default)]
+pub struct DistanceMap {
+    shape: Padded,
+    /// Padded distances: a distance, `UNREACHABLE`, or `BLOCKED`.
+    dist: Vec<u32>,
+    queue: Vec<u32>,
+    sources: usize,
+    /// The mental-map versions this map was computed for, to skip identical recomputation.
+    key: Option<(u64, u64, u64)>,
+}
+
+impl DistanceMap {
+    /// An empty map; buffers grow on first use.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// BFS over a padded `template` (see the module docs) from every unpadded cell `i`
+    /// where `source(i)` holds; sources that are blocked are ignored.
+    pub fn compute(&mut self, shape: Padded, template: &[u32], source: impl Fn(usize) -> bool) {
+        self.start(shape, template);
+        let w = shape.width();
+        for r in 0..shape.rows {
+            for c in 0..shape.cols {
+                if source(r * shape.cols + c) {
+                    self.seed((r + 1) * w + c + 1);
+                }
+            }
+        }
+        self.search();
+    }
+
+    /// BFS from the single unpadded cell `start`.
+    pub fn compute_from(&mut self, shape: Padded, template: &[u32], start: usize) {
+        self.start(shape, template);
+        self.seed(shape.pad(start));
+        self.search();
+    }
+
+    fn start(&mut self, shape: Padded, template: &[u32]) {
+        assert_eq!(template.len(), shape.len(), "template must be the padded grid");
+        self.shape = shape;
+        self.key = None;
+        self.dist.clear();
+        self.dist.extend_from_slice(template);
+        self.queue.clear();
+    }
+
+    #[inline]
+    fn seed(&mut self, p: usize) {
+        if self.dist[p] == UNREACHABLE {
+            self.dist[p] = 0;
+            self.queue.push(p as u32);
+        }
+    }
+
+    /// The breadth-first expansion, over a queue sized once to the grid (every cell enters
+    /// it at most once) and written by index, so the loop keeps its slices in registers.
+    fn search(&mut self) {
+        let w = self.shape.width();
+        let mut tail = self.queue.len();
+        self.sources = tail;
+        self.queue.resize(self.dist.len(), 0);
+        let dist = &mut self.dist[..];
+        let queue = &mut self.queue[..];
+        let mut head = 0;
+        while head < tail {
+            let i = queue[head] as usize;
+            head += 1;
+            let d = dist[i] + 1;
+            for j in [i - w, i + w, i - 1, i + 1] {
+                if dist[j] == UNREACHABLE {
+                    dist[j] = d;
+                    queue[tail] = j as u32;
+                    tail += 1;
+                }
+            }
+        }
+        self.queue.truncate(tail);
+    }
+
+    /// `D_T`: distance to the nearest cell with `M_T > 0`. Skipped if neither `M_O` nor the
+    /// set of target cells changed since this map last computed it.
+    pub fn targets(&mut self, map: &MentalMap) {
+        let key = map.target_key();
+        if self.key == Some(key) {
+            return;
+        }
+        let t = map.targets();
+        self.compute(map.padded(), map.bfs_template(), |i| t[i] > 0.0);
+        self.key = Some(key);
+    }
+
+    /// `D_U`: distance to the nearest unobserved cell (`M_O = 0.5`). Skipped if `M_O` did not
+    /// change since this map last computed it.
+    pub fn unobserved(&mut self, map: &MentalMap) {
+        let (epoch, occupancy) = map.occupancy_key();
+        let key = (epoch, occupancy, u64::MAX);
+        if self.key == Some(key) {
+            return;
+        }
+        let o = map.occupancy();
+        self.compute(map.padded(), map.bfs_template(), |i| {
+            o[i] == crate::mental_map::UNOBSERVED
+        });
+        self.key = Some(key);
+    }
+
+    /// BFS from one cell through traversable cells of the mental map.
+    pub fn from_cell(&mut self, map: &MentalMap, start: usize) {
+        self.compute_from(map.padded(), map.bfs_template(), start);
+    }
+
+    /// Distance of an unpadded cell, [`UNREACHABLE`] if no source reaches it (blocked cells
+    /// included).
+    #[inline]
+    pub fn get(&self, index: usize) -> u32 {
+        match self.dist[self.shape.pad(index)] {
+            BLOCKED => UNREACHABLE,
+            d => d,
+        }
+    }
+
+    /// Whether the last computation had any source. A map without sources contributes 0
+    /// everywhere to the weighted sum (SPEC 7).
+    pub fn has_source(&self) -> bool {
+        self.sources > 0
+    }
+
+    /// The term this map adds to Eq. 3 at a cell, before weighting: 0 everywhere when there is
+    /// no source, the distance otherwise, infinite where unreachable.
+    #[inline]
+    pub fn term(&self, index: usize) -> f32 {
+        if self.sources == 0 {
+            0.0
+        } else {
+            match self.get(index) {
+                UNREACHABLE => f32::INFINITY,
+                d => d as f32,
+            }
+        }
+    }
+
+    /// Unpadded distances in row-major order ([`UNREACHABLE`] where not reached), without
+    /// per-cell index arithmetic.
+    pub fn iter(&self) -> impl Iterator<Item = u32> + '_ {
+        let w = self.shape.width();
+        (0..self.shape.rows).flat_map(move |r| {
+            self.dist[(r + 1) * w + 1..(r + 1) * w + 1 + self.shape.cols]
+                .iter()
+                .map(|&d| if d == BLOCKED { UNREACHABLE } else { d })
+        })
+    }
+
+    /// [`DistanceMap::term`] for every cell in row-major order.
+    pub fn terms(&self) -> impl Iterator<Item = f32> + '_ {
+        let none = self.sources == 0;
+        self.iter().map(move |d| match (none, d) {
+            (true, _) => 0.0,
+            (false, UNREACHABLE) => f32::INFINITY,
+            (false, d) => d as f32,
+        })
+    }
+
+    /// Unpadded distances, row-major ([`UNREACHABLE`] where not reached).
+    pub fn to_vec(&self) -> Vec<u32> {
+        self.iter().collect()
+    }
+}

@@ -1,0 +1,42 @@
+//! # gridnav-policies
+//!
+//! The agent side of gridnav, with no neural network: the persistent mental map of the
+//! paper's Section III-A ([`MentalMap`]), the BFS distance maps of Section III-B
+//! ([`DistanceMap`]), the greedy and weighted policies of Section III-C ([`Greedy`],
+//! [`Weighted`], Eqs. 3-6) with the destination map of Eq. 7, oracle lower bounds
+//! ([`oracle`]), the episode [`Runner`] and evaluation [`Suite`]s.
+//!
+//! ```
+//! use gridnav_env::Scenario;
+//! use gridnav_policies::{Runner, Weighted};
+//! let mut runner = Runner::new(Scenario::sweep()).unwrap();
+//! let record = runner.run(&mut Weighted::new(1.0), 7).unwrap();
+//! assert!(record.terminated && record.steps >= record.oracle_steps);
+//! ```
+
+pub mod distance;
+pub mod mental_map;
+pub mod oracle;
+pub mod policy;
+pub mod runner;
+pub mod stats;
+pub mod suite;
+
+pub use distance::{DistanceMap, UNREACHABLE};
+pub use mental_map::{INPUT_LAYERS, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED};
+pub use oracle::{OracleError, held_karp, oracle_path, oracle_steps};
+pub use policy::{Greedy, Policy, Weighted, Weights, best_neighbour, destination_value};
+pub use runner::{EpisodeRecord, RunError, Runner};
+pub use stats::Summary;
+pub use suite::{Suite, SuiteError};
+
+/// A policy by its command-line name: `greedy`, or `weighted:THETA` (e.g. `weighted:-0.5`).
+pub fn policy_by_name(name: &str) -> Option<Box<dyn Policy + Send>> {
+    if name == "greedy" {
+        return Some(Box::new(Greedy::new()));
+    }
+    let theta: f32 = name.strip_prefix("weighted:")?.parse().ok()?;
+    theta
+        .is_finite()
+        .then(|| Box::new(Weighted::new(theta)) as Box<dyn Policy + Send>)
+}

@@ -1,0 +1,166 @@
+//! The episode runner: a policy on `(scenario, seed)` from reset to the end.
+
+use crate::mental_map::MentalMap;
+use crate::oracle::{OracleError, oracle_path, oracle_steps, path_actions};
+use crate::policy::Policy;
+use gridnav_env::{Env, EnvError, Pos, Scenario};
+use serde::{Deserialize, Serialize};
+
+/// Errors of a run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The environment failed (bad scenario, generation).
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// No oracle exists for the world.
+    #[error(transparent)]
+    Oracle(#[from] OracleError),
+}
+
+/// What happened in one episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// The episode seed.
+    pub seed: u64,
+    /// Actions taken until the episode ended.
+    pub steps: usize,
+    /// Sum of rewards.
+    pub total_reward: f64,
+    /// The goal was reached.
+    pub terminated: bool,
+    /// `max_steps` was hit first.
+    pub truncated: bool,
+    /// The agent's cell before the first step and after each step (`steps + 1` entries).
+    pub path: Vec<Pos>,
+    /// Targets in the order they were cleared (the true target last, if found).
+    pub cleared: Vec<Pos>,
+    /// The oracle's lower bound for this world (SPEC 10).
+    pub oracle_steps: usize,
+}
+
+impl EpisodeRecord {
+    /// Steps relative to the oracle's lower bound (at least 1 for any policy).
+    pub fn oracle_ratio(&self) -> f64 {
+        self.steps as f64 / self.oracle_steps.max(1) as f64
+    }
+}
+
+/// An environment and a mental map, reused from episode to episode (one per thread).
+#[derive(Debug)]
+pub struct Runner {
+    env: Env,
+    map: MentalMap,
+}
+
+impl Runner {
+    /// A runner for a scenario.
+    pub fn new(scenario: Scenario) -> Result<Self, EnvError> {
+        let (rows, cols) = (scenario.rows, scenario.cols);
+        Ok(Self {
+            env: Env::new(scenario)?,
+            map: MentalMap::new(rows, cols),
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        self.env.scenario()
+    }
+
+    /// Runs `policy` on the episode of `seed` to its end.
+    pub fn run(&mut self, policy: &mut dyn Policy, seed: u64) -> Result<EpisodeRecord, RunError> {
+        self.run_observed(policy, seed, |_, _| {})
+    }
+
+    /// Like [`Runner::run`], calling `observe(env, map)` after the reset and after every
+    /// step, once the mental map is updated (for animations).
+    pub fn run_observed(
+        &mut self,
+        policy: &mut dyn Policy,
+        seed: u64,
+        mut observe: impl FnMut(&Env, &MentalMap),
+    ) -> Result<EpisodeRecord, RunError> {
+        let first = self.env.reset(seed)?;
+        self.map.reset(first);
+        policy.reset(seed);
+        let world = self.env.world().expect("reset succeeded");
+        let oracle = oracle_steps(world, self.env.scenario().goal)?;
+        let mut record = EpisodeRecord {
+            seed,
+            steps: 0,
+            total_reward: 0.0,
+            terminated: false,
+            truncated: false,
+            path: vec![self.env.agent()],
+            cleared: Vec::new(),
+            oracle_steps: oracle,
+        };
+        observe(&self.env, &self.map);
+        loop {
+            let action = policy.act(&self.map);
+            let step = self.env.step(action)?;
+            record.total_reward += step.reward;
+            if let Some(p) = step.info.cleared {
+                record.cleared.push(p);
+            }
+            let (terminated, truncated) = (step.terminated, step.truncated);
+            if step.info.found_true_target {
+                record.cleared.push(step.observation.agent());
+            }
+            self.map.update(step.observation);
+            record.path.push(self.env.agent());
+            observe(&self.env, &self.map);
+            if terminated || truncated {
+                record.terminated = terminated;
+                record.truncated = truncated;
+                record.steps = self.env.steps();
+                return Ok(record);
+            }
+        }
+    }
+
+    /// Walks the oracle's route (which knows the true map) on the episode of `seed`.
+    pub fn run_oracle(&mut self, seed: u64) -> Result<EpisodeRecord, RunError> {
+        self.env.reset(seed)?;
+        let world = self.env.world().expect("reset succeeded");
+        let goal = self.env.scenario().goal;
+        let oracle = oracle_steps(world, goal)?;
+        let actions = path_actions(&oracle_path(world, goal)?);
+        let mut policy = Replay { actions, next: 0 };
+        let mut record = self.run(&mut policy, seed)?;
+        record.oracle_steps = oracle;
+        Ok(record)
+    }
+
+    /// The environment (for ground truth after a run).
+    pub fn env(&self) -> &Env {
+        &self.env
+    }
+
+    /// The mental map of the last step.
+    pub fn map(&self) -> &MentalMap {
+        &self.map
+    }
+}
+
+/// Replays a fixed list of actions (the oracle's).
+struct Replay {
+    actions: Vec<gridnav_env::Action>,
+    next: usize,
+}
+
+impl Policy for Replay {
+    fn name(&self) -> String {
+        "oracle".into()
+    }
+
+    fn act(&mut self, _map: &MentalMap) -> gridnav_env::Action {
+        let a = self
+            .actions
+            .get(self.next)
+            .copied()
+            .unwrap_or(gridnav_env::Action::Up);
+        self.next += 1;
+        a
+    }
+}

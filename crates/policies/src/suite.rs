@@ -1,0 +1,87 @@
+//! Evaluation suites (SPEC 10): a scenario and a list of episode seeds, stored as JSON under
+//! `datasets/`, so every policy and every version of gridnav meets the same maps.
+
+use gridnav_env::{ConfigError, Scenario};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A fixed set of episodes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Suite {
+    /// Name, for tables and file names.
+    pub name: String,
+    /// What the suite is for.
+    #[serde(default)]
+    pub description: String,
+    /// The scenario, written out in full so that later changes of the built-in defaults do
+    /// not change the suite.
+    pub scenario: Scenario,
+    /// Episode seeds, in evaluation order.
+    pub seeds: Vec<u64>,
+}
+
+/// Errors reading a suite.
+#[derive(Debug, thiserror::Error)]
+pub enum SuiteError {
+    /// The file cannot be read.
+    #[error("cannot read suite {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not a valid suite.
+    #[error("suite {path}: {reason}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Its scenario is invalid.
+    #[error("suite {path}: {source}")]
+    Scenario {
+        /// The file.
+        path: String,
+        /// The error.
+        source: ConfigError,
+    },
+}
+
+impl Suite {
+    /// Reads and validates a suite file.
+    pub fn load(path: &Path) -> Result<Self, SuiteError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SuiteError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        let suite: Suite = serde_json::from_str(&text).map_err(|e| SuiteError::Invalid {
+            path: p.clone(),
+            reason: e.to_string(),
+        })?;
+        suite.scenario.validate().map_err(|source| SuiteError::Scenario {
+            path: p.clone(),
+            source,
+        })?;
+        if suite.seeds.is_empty() {
+            return Err(SuiteError::Invalid {
+                path: p,
+                reason: "no seeds".into(),
+            });
+        }
+        Ok(suite)
+    }
+
+    /// The suite as pretty JSON, seeds on one line each block of ten.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a suite always serialises")
+    }
+
+    /// The first `n` seeds (all of them if `n` is larger).
+    pub fn first(&self, n: usize) -> &[u64] {
+        &self.seeds[..n.min(self.seeds.len())]
+    }
+}

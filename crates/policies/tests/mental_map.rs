@@ -1,0 +1,278 @@
+//! The mental map (SPEC 6) on hand-drawn maps, and against a brute-force reference.
+
+mod common;
+
+use common::{env_on, world};
+use gridnav_env::{Action, Env, Pos, Scenario, Stream, episode_rng};
+use gridnav_policies::{MentalMap, OBSERVED_FREE, OBSERVED_WALL, Policy, UNOBSERVED, Weighted};
+use rand::Rng;
+
+const ROOM: [&str; 7] = [
+    "################",
+    "#A.....#.......#",
+    "#......#.......#",
+    "#..x...#...x...#",
+    "#..............#",
+    "#......#.......#",
+    "################",
+];
+
+fn idx(p: (usize, usize)) -> usize {
+    p.0 * 16 + p.1
+}
+
+#[test]
+fn first_observation_sets_every_layer() {
+    let env = env_on(&ROOM);
+    let mut m = MentalMap::new(16, 16);
+    m.reset(env.observation());
+    let fov = env.field_of_view();
+    for i in 0..256 {
+        let cell = env.grid().unwrap().cells()[i];
+        if fov.is_visible(i) {
+            let want = if cell.is_free() {
+                OBSERVED_FREE
+            } else {
+                OBSERVED_WALL
+            };
+            assert_eq!(m.occupancy()[i], want, "cell {i}");
+            assert_eq!(m.recency()[i], if cell.is_free() { 1.0 } else { 0.0 });
+            if !cell.is_free() {
+                assert_eq!(m.path()[i], -1.0, "observed walls are -1 in M_P");
+            }
+        } else {
+            // Unseen cells stay unobserved unless they are cut off (here: none are).
+            assert!(m.occupancy()[i] == UNOBSERVED || m.occupancy()[i] == OBSERVED_WALL);
+        }
+    }
+    assert_eq!(m.path()[idx((1, 1))], 1.0, "the start cell counts once");
+    assert_eq!(m.targets()[idx((3, 3))], 1.0, "the visible target is in M_T");
+    assert_eq!(m.agent(), Pos::new(1, 1));
+    let mut input = vec![0.0; 6 * 256];
+    m.write_input(&mut input, 1.0, 1.0);
+    assert_eq!(&input[..256], m.occupancy());
+    assert_eq!(&input[256..512], m.path());
+    assert_eq!(input[5 * 256..].iter().sum::<f32>(), 1.0);
+    assert_eq!(input[5 * 256 + idx((1, 1))], 1.0);
+    assert_eq!(input[4 * 256 + idx((3, 3))], 1.0);
+}
+
+#[test]
+fn path_targets_and_recency_evolve_step_by_step() {
+    let mut env = env_on(&ROOM);
+    let mut m = MentalMap::new(16, 16);
+    m.reset(env.observation());
+    let s = env.step(Action::Right).unwrap();
+    m.update(s.observation);
+    assert_eq!(m.path()[idx((1, 2))], 1.0);
+    assert_eq!(m.path()[idx((1, 1))], 1.0);
+    assert_eq!(m.targets()[idx((3, 3))], 2.0, "detected twice");
+    let s = env.step(Action::Left).unwrap();
+    m.update(s.observation);
+    assert_eq!(m.path()[idx((1, 1))], 2.0, "revisits count");
+    // Walk onto the target: M_T resets there.
+    for a in [Action::Down, Action::Down, Action::Right, Action::Right] {
+        let s = env.step(a).unwrap();
+        m.update(s.observation);
+    }
+    assert_eq!(env.agent(), Pos::new(3, 3));
+    assert_eq!(m.targets()[idx((3, 3))], 0.0, "entering a target cell resets M_T");
+    // A cell seen long ago decays by 0.99 per step; the far room was never seen from the
+    // left, so M_R is 0 there.
+    let seen_now = env.field_of_view();
+    for i in 0..256 {
+        if seen_now.is_visible(i) && env.grid().unwrap().cells()[i].is_free() {
+            assert_eq!(m.recency()[i], 1.0);
+        } else {
+            assert!(m.recency()[i] < 1.0);
+        }
+    }
+}
+
+#[test]
+fn recency_decays_by_099_per_step() {
+    // A corridor: the agent walks away from its start and the start drops out of sight.
+    let drawing = [
+        "################",
+        "#A#.............",
+        "#.#.#############",
+        "#...#",
+        "#####",
+    ];
+    let mut env = env_on(&drawing.map(|r| &r[..r.len().min(16)]));
+    let mut m = MentalMap::new(16, 16);
+    m.reset(env.observation());
+    let start = idx((1, 1));
+    let mut expected = 1.0f32;
+    for a in [
+        Action::Down,
+        Action::Down,
+        Action::Right,
+        Action::Right,
+        Action::Up,
+        Action::Up,
+    ] {
+        let s = env.step(a).unwrap();
+        m.update(s.observation);
+        if env.field_of_view().is_visible(start) {
+            expected = 1.0;
+        } else {
+            expected *= 0.99;
+        }
+        assert!((m.recency()[start] - expected).abs() < 1e-6);
+    }
+    assert!(expected < 1.0, "the start dropped out of sight");
+}
+
+#[test]
+fn unreachable_unobserved_cells_are_filled_as_walls() {
+    // The agent sits in a closed room; the outside is unobserved but cannot be reached once
+    // the room's walls are seen.
+    let drawing = [
+        "################",
+        "#.....##########",
+        "#.A...#........#",
+        "#.....#........#",
+        "#######........#",
+        "#..............#",
+        "################",
+    ];
+    let env = env_on(&drawing);
+    let mut m = MentalMap::new(16, 16);
+    m.reset(env.observation());
+    for r in 0..16 {
+        for c in 0..16 {
+            let i = idx((r, c));
+            let inside = (1..=3).contains(&r) && (1..=5).contains(&c);
+            if inside {
+                assert_eq!(m.occupancy()[i], OBSERVED_FREE, "({r}, {c})");
+            } else {
+                assert_eq!(
+                    m.occupancy()[i],
+                    OBSERVED_WALL,
+                    "({r}, {c}) is cut off and filled"
+                );
+            }
+        }
+    }
+    assert!(!m.has_unobserved());
+    // Filled cells are not observed walls: M_P stays 0 there.
+    assert_eq!(m.path()[idx((5, 5))], 0.0);
+}
+
+/// A brute-force mental map: the SPEC's rules applied literally, with a full flood fill on
+/// every step.
+struct Reference {
+    o: Vec<f32>,
+    p: Vec<f32>,
+    t: Vec<f32>,
+    r: Vec<f32>,
+}
+
+impl Reference {
+    fn new(n: usize) -> Self {
+        Self {
+            o: vec![0.5; n],
+            p: vec![0.0; n],
+            t: vec![0.0; n],
+            r: vec![0.0; n],
+        }
+    }
+
+    fn update(&mut self, env: &Env) {
+        let obs = env.observation();
+        let (rows, cols) = (obs.rows(), obs.cols());
+        let a = obs.agent().row * cols + obs.agent().col;
+        self.p[a] += 1.0;
+        for v in &mut self.r {
+            *v *= 0.99;
+        }
+        for i in 0..rows * cols {
+            if let Some(cell) = obs.cell(i) {
+                if cell.is_free() {
+                    self.o[i] = 1.0;
+                    self.r[i] = 1.0;
+                } else {
+                    self.o[i] = 0.0;
+                    self.p[i] = -1.0;
+                }
+            }
+        }
+        self.t[a] = 0.0;
+        for d in obs.detections() {
+            self.t[d.row * cols + d.col] += 1.0;
+        }
+        let mut seen = vec![false; rows * cols];
+        let mut stack = vec![a];
+        seen[a] = true;
+        while let Some(i) = stack.pop() {
+            let (r, c) = (i / cols, i % cols);
+            let mut n = Vec::new();
+            if r > 0 {
+                n.push(i - cols);
+            }
+            if r + 1 < rows {
+                n.push(i + cols);
+            }
+            if c > 0 {
+                n.push(i - 1);
+            }
+            if c + 1 < cols {
+                n.push(i + 1);
+            }
+            for j in n {
+                if !seen[j] && self.o[j] > 0.0 {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        for i in 0..rows * cols {
+            if self.o[i] == 0.5 && !seen[i] {
+                self.o[i] = 0.0;
+            }
+        }
+    }
+}
+
+#[test]
+fn matches_a_brute_force_reference_over_many_episodes() {
+    for (k, scenario) in [Scenario::detection(), Scenario::sweep()].into_iter().enumerate() {
+        let mut env = Env::new(scenario).unwrap();
+        let mut m = MentalMap::new(64, 64);
+        for seed in 0..30u64 {
+            env.reset(seed).unwrap();
+            m.reset(env.observation());
+            let mut reference = Reference::new(64 * 64);
+            reference.update(&env);
+            let mut rng = episode_rng(seed + 100 * k as u64, Stream::Policy);
+            let mut policy = Weighted::new(1.0);
+            for step in 0..400 {
+                assert_eq!(m.occupancy(), &reference.o[..], "M_O, seed {seed} step {step}");
+                assert_eq!(m.path(), &reference.p[..], "M_P, seed {seed} step {step}");
+                assert_eq!(m.targets(), &reference.t[..], "M_T, seed {seed} step {step}");
+                assert_eq!(m.recency(), &reference.r[..], "M_R, seed {seed} step {step}");
+                // Mix policy moves with random ones to reach odd configurations.
+                let a = if rng.random_bool(0.3) {
+                    Action::ALL[rng.random_range(0..4)]
+                } else {
+                    policy.act(&m)
+                };
+                let s = env.step(a).unwrap();
+                let done = s.terminated || s.truncated;
+                m.update(s.observation);
+                reference.update(&env);
+                if done {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_drawn_world_has_the_agent_where_drawn() {
+    let w = world(&ROOM);
+    assert_eq!(w.agent, Pos::new(1, 1));
+    assert_eq!(w.targets.len(), 2);
+}
