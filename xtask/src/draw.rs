@@ -212,3 +212,9 @@ pub fn viridis(v: f32) -> RGBColor {
     let c = plotters::style::colors::colormaps::ViridisRGB::get_color_normalized(v.clamp(0.0, 1.0), 0.0, 1.0);
     RGBColor(c.0, c.1, c.2)
 }
+
+/// A colour halfway to the unobserved grey (cells out of sight in animations).
+pub fn dim(c: RGBColor) -> RGBColor {
+    let mix = |a: u8, b: u8| ((a as u16 + b as u16) / 2) as u8;
+    RGBColor(mix(c.0, UNSEEN.0), mix(c.1, UNSEEN.1), mix(c.2, UNSEEN.2))
+}

@@ -7,6 +7,7 @@ mod bench;
 mod draw;
 mod map;
 mod render;
+mod run;
 mod suite;
 mod sweep;
 mod util;
@@ -18,7 +19,12 @@ use std::process::ExitCode;
 /// for targets (a reproduction of "Designing Reliable Navigation Behaviors for Autonomous
 /// Agents in Partially Observable Grid-world Environments", IJCNN 2024).
 #[derive(Parser)]
-#[command(name = "cargo xtask", version, about, long_about = None)]
+#[command(
+    name = "cargo xtask",
+    version,
+    about = "gridnav: agents that explore unknown, partially observable cave grid-worlds and search for targets",
+    long_about = None
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -30,11 +36,13 @@ enum Command {
     Map(map::Args),
     /// Draw a map, its observation and the six observation layers to a PNG (paper Figs. 1-2).
     Render(render::Args),
+    /// Run one episode of one policy; draw its path (Fig. 8) and animate it (Figs. 4-7).
+    Run(run::Args),
     /// Write an evaluation suite: a scenario and a list of episode seeds.
     Suite(suite::Args),
     /// The paper's parameter sweep (Fig. 9): the weighted policy for theta in [-2, 2].
     Sweep(sweep::Args),
-    /// Measure speed: `env` (generation and steps per second).
+    /// Measure speed: `env` (generation, steps per second) or `policy` (decisions per second).
     Bench(bench::Args),
 }
 
@@ -44,6 +52,7 @@ fn main() -> ExitCode {
         Command::Map(a) => map::run(a),
         Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Sweep(a) => sweep::run(a),
     };

@@ -214,6 +214,8 @@ fn plot(path: &std::path::Path, summary: &SweepSummary, per_theta: &[Vec<Episode
             .configure_mesh()
             .x_desc("theta (exploration < 0 < exploitation)")
             .y_desc("steps")
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| format!("{v:.1}"))
             .label_style((FONT, 14))
             .draw()
             .map_err(draw::de)?;

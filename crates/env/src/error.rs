@@ -52,9 +52,10 @@ pub enum ConfigError {
 }
 
 impl ConfigError {
-    pub(crate) fn from_path<E: std::fmt::Display>(e: serde_path_to_error::Error<E>) -> Self {
+    /// An error at a field path, with `describe` giving a one-line message of the inner error.
+    pub(crate) fn from_path<E>(e: serde_path_to_error::Error<E>, describe: impl Fn(&E) -> String) -> Self {
         let field = e.path().to_string();
-        let reason = e.inner().to_string();
+        let reason = describe(e.inner());
         if field == "." || field.is_empty() {
             ConfigError::Parse(reason)
         } else {

@@ -6,6 +6,20 @@ use crate::fov::LineOfSight;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// A TOML error on one line: its message and, where known, its line and column.
+fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim().replace('\n', "; ");
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!("{message} at line {line}, column {column}")
+        }
+        None => message,
+    }
+}
+
 /// Smallest grid side accepted (SPEC 1).
 pub const MIN_SIDE: usize = 16;
 
@@ -306,8 +320,10 @@ impl Scenario {
 
     /// Parses and validates a scenario written in TOML.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let de = toml::Deserializer::parse(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
-        let s: Self = serde_path_to_error::deserialize(de).map_err(ConfigError::from_path)?;
+        let describe = |e: &toml::de::Error| toml_message(text, e);
+        let de = toml::Deserializer::parse(text).map_err(|e| ConfigError::Parse(describe(&e)))?;
+        let s: Self =
+            serde_path_to_error::deserialize(de).map_err(|e| ConfigError::from_path(e, describe))?;
         s.validate()?;
         Ok(s)
     }
@@ -315,7 +331,8 @@ impl Scenario {
     /// Parses and validates a scenario written in JSON.
     pub fn from_json(text: &str) -> Result<Self, ConfigError> {
         let mut de = serde_json::Deserializer::from_str(text);
-        let s: Self = serde_path_to_error::deserialize(&mut de).map_err(ConfigError::from_path)?;
+        let s: Self = serde_path_to_error::deserialize(&mut de)
+            .map_err(|e| ConfigError::from_path(e, |e| e.to_string()))?;
         s.validate()?;
         Ok(s)
     }

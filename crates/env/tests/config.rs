@@ -1,5 +1,7 @@
 //! Scenario configuration: built-ins, files, and errors that name the field.
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 use gridnav_env::{ConfigError, Env, Goal, PlacementMethod, Scenario};
 
 fn err(text: &str, json: bool) -> String {

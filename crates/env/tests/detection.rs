@@ -1,5 +1,7 @@
 //! The detection model (SPEC 3, Eqs. 1-2).
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 use gridnav_env::{
     Action, Cell, DetectionConfig, Env, Grid, Pos, Scenario, Target, World, false_alarm_probability,
     true_target_probability,

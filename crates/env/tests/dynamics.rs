@@ -1,5 +1,7 @@
 //! Dynamics and rewards (SPEC 4), observation contents (SPEC 3), determinism.
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 use gridnav_env::{
     Action, Cell, Env, EnvError, Goal, Grid, Layer, Pos, Scenario, Stream, Target, World, episode_rng,
 };

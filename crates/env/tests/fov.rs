@@ -1,5 +1,7 @@
 //! Line of sight (SPEC 3): agreement with libtcod and symmetry.
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 use gridnav_env::{Cell, Env, FieldOfView, Grid, LineOfSight, Pos, Scenario};
 use serde::Deserialize;
 

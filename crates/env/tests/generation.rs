@@ -1,5 +1,7 @@
 //! Generation invariants of SPEC 2, over 1,000 seeds per scenario.
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 use gridnav_env::invariants::{free_regions, has_diagonal_gap};
 use gridnav_env::{Cell, Env, PlacementMethod, Pos, Scenario};
 

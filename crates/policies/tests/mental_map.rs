@@ -1,5 +1,7 @@
 //! The mental map (SPEC 6) on hand-drawn maps, and against a brute-force reference.
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 mod common;
 
 use common::{env_on, world};

@@ -1,5 +1,7 @@
 //! Distance maps, Eqs. 3-7, tie-breaking, oracles (SPEC 7, 10), and episode properties.
 
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
 mod common;
 
 use common::{env_on, sweep16, world};

@@ -1,0 +1,213 @@
+//! The command line as a user meets it: outputs that other tools parse, and bad input that
+//! must end in one clear line and a non-zero exit, never a panic or a half-written file.
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn xtask(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("gridnav-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Fails unless the command failed with exactly one line on stderr, starting `error:`.
+fn assert_clean_failure(out: &Output, mentions: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "should fail: {stderr}");
+    assert!(!stderr.contains("panicked"), "panicked: {stderr}");
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected, got: {stderr}");
+    assert!(lines[0].starts_with("error"), "{stderr}");
+    assert!(
+        stderr.contains(mentions),
+        "`{stderr}` should mention `{mentions}`"
+    );
+}
+
+#[test]
+fn map_json_has_the_documented_shape() {
+    let out = xtask(&["map", "--scenario", "detection", "--seed", "7", "--json"]);
+    assert!(out.status.success());
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["rows"], 64);
+    assert_eq!(v["cols"], 64);
+    let cells = v["cells"].as_array().unwrap();
+    let visible = v["visible"].as_array().unwrap();
+    assert_eq!(cells.len(), 64);
+    assert_eq!(visible.len(), 64);
+    for (c, s) in cells.iter().zip(visible) {
+        let (c, s) = (c.as_str().unwrap(), s.as_str().unwrap());
+        assert_eq!(c.len(), 64);
+        assert!(c.chars().all(|ch| "#.mf".contains(ch)));
+        assert!(s.chars().all(|ch| ch == '0' || ch == '1'));
+    }
+    let agent = v["agent"].as_array().unwrap();
+    let (r, c) = (
+        agent[0].as_u64().unwrap() as usize,
+        agent[1].as_u64().unwrap() as usize,
+    );
+    assert_eq!(
+        visible[r].as_str().unwrap().as_bytes()[c],
+        b'1',
+        "the agent sees its own cell"
+    );
+    assert_ne!(cells[r].as_str().unwrap().as_bytes()[c], b'#');
+    assert_eq!(v["targets"].as_array().unwrap().len(), 10);
+    assert!(v["true_target"].is_array());
+    let sweep: Value =
+        serde_json::from_slice(&xtask(&["map", "--scenario", "sweep", "--json"]).stdout).unwrap();
+    assert!(sweep["true_target"].is_null());
+}
+
+#[test]
+fn map_agent_moves_the_point_of_view() {
+    let v: Value = serde_json::from_slice(&xtask(&["map", "--seed", "7", "--json"]).stdout).unwrap();
+    let cells: Vec<String> = v["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap().to_owned())
+        .collect();
+    let (r, c) = (0..64)
+        .flat_map(|r| (0..64).map(move |c| (r, c)))
+        .filter(|&(r, c)| cells[r].as_bytes()[c] != b'#')
+        .nth(100)
+        .unwrap();
+    let at = format!("{r},{c}");
+    let moved: Value =
+        serde_json::from_slice(&xtask(&["map", "--seed", "7", "--agent", &at, "--json"]).stdout).unwrap();
+    assert_eq!(moved["agent"], serde_json::json!([r, c]));
+    assert_eq!(moved["visible"][r].as_str().unwrap().as_bytes()[c], b'1');
+}
+
+#[test]
+fn bad_input_fails_with_one_clear_line() {
+    assert_clean_failure(&xtask(&["map", "--scenario", "detectoin"]), "unknown scenario");
+    assert_clean_failure(
+        &xtask(&["map", "--seed", "7", "--agent", "0,0"]),
+        "not a FREE cell",
+    );
+    assert_clean_failure(
+        &xtask(&["map", "--seed", "7", "--agent", "900,3"]),
+        "not a FREE cell",
+    );
+    let dir = scratch("bad");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[caves]\nfill_probability = 2.0\n").unwrap();
+    assert_clean_failure(
+        &xtask(&["map", "--scenario", bad.to_str().unwrap()]),
+        "caves.fill_probability",
+    );
+    std::fs::write(&bad, "rows = [").unwrap();
+    assert_clean_failure(
+        &xtask(&["render", "--scenario", bad.to_str().unwrap()]),
+        "malformed",
+    );
+    let out = dir.join("map.jpg");
+    assert_clean_failure(&xtask(&["render", "--out", out.to_str().unwrap()]), ".png");
+    assert!(!out.exists());
+    assert_clean_failure(&xtask(&["sweep", "--suite", "nowhere.json"]), "cannot read suite");
+    assert_clean_failure(&xtask(&["run", "--policy", "oracle", "--gif", "x.gif"]), "oracle");
+    assert_clean_failure(&xtask(&["sweep", "--theta-step", "0"]), "theta");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn malformed_agent_is_a_usage_error() {
+    let out = xtask(&["map", "--agent", "3;4"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("ROW,COL") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn render_and_run_write_pictures_and_json() {
+    let dir = scratch("pictures");
+    let png = dir.join("map.png");
+    let out = xtask(&["render", "--seed", "3", "--out", png.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    let run_png = dir.join("run.png");
+    let gif = dir.join("run.gif");
+    let out = xtask(&[
+        "run",
+        "--policy",
+        "weighted",
+        "--theta",
+        "1",
+        "--scenario",
+        "sweep",
+        "--seed",
+        "4",
+        "--out",
+        run_png.to_str().unwrap(),
+        "--gif",
+        gif.to_str().unwrap(),
+        "--gif-every",
+        "25",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let steps = v["steps"].as_u64().unwrap() as usize;
+    assert_eq!(v["path"].as_array().unwrap().len(), steps + 1);
+    assert_eq!(v["cleared"].as_array().unwrap().len(), 10);
+    assert_eq!(v["terminated"], true);
+    assert_eq!(&std::fs::read(&run_png).unwrap()[..4], b"\x89PNG");
+    assert_eq!(&std::fs::read(&gif).unwrap()[..3], b"GIF");
+    // Nothing temporary is left beside the outputs.
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp")), "{names:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sweep_json_summarises_every_theta() {
+    let dir = scratch("sweep");
+    let out = xtask(&[
+        "sweep",
+        "--episodes",
+        "3",
+        "--theta-min",
+        "-1",
+        "--theta-max",
+        "1",
+        "--theta-step",
+        "1",
+        "--out-dir",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["episodes"], 3);
+    let thetas = v["thetas"].as_array().unwrap();
+    assert_eq!(thetas.len(), 3);
+    for (t, want) in thetas.iter().zip([-1.0, 0.0, 1.0]) {
+        assert_eq!(t["theta"].as_f64().unwrap(), want);
+        assert!(t["mean"].as_f64().unwrap() > 0.0);
+        assert!(t["oracle_ratio"].as_f64().unwrap() >= 1.0);
+        for key in ["median", "std", "truncated"] {
+            assert!(t.get(key).is_some(), "missing {key}");
+        }
+    }
+    let csv = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 9);
+    assert!(dir.join("sweep.png").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
