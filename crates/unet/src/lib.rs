@@ -1,0 +1,18 @@
+//! # gridnav-unet
+//!
+//! The U-Net of the paper's Section IV-A, written natively in burn: exactly
+//! `segmentation_models_pytorch.Unet(encoder_name="resnet34", in_channels=6, classes=1,
+//! activation="sigmoid")`, 24,445,777 parameters, whose module names follow smp's
+//! `state_dict` keys so that weights move both ways between burn and PyTorch
+//! ([`weights`]). It knows nothing of grids: input `[B, 6, H, W]`, output `[B, 1, H, W]`.
+
+pub mod decoder;
+pub mod encoder;
+pub mod error;
+pub mod layers;
+pub mod model;
+pub mod weights;
+
+pub use burn;
+pub use error::UnetError;
+pub use model::{SIZE_MULTIPLE, Unet, UnetConfig, masked_rmse};

@@ -1,0 +1,110 @@
+//! The whole network: `smp.Unet(encoder_name="resnet34", in_channels=6, classes=1,
+//! activation="sigmoid")`.
+
+use crate::decoder::{DECODER_CHANNELS, UnetDecoder};
+use crate::encoder::ResNet34Encoder;
+use crate::error::UnetError;
+use crate::layers::{SeqLayer, forward_seq};
+use burn::module::Param;
+use burn::nn::conv::Conv2dConfig;
+use burn::nn::{Initializer, PaddingConfig2d};
+use burn::prelude::*;
+use burn::tensor::activation::sigmoid;
+
+/// Spatial sizes must be multiples of this (five stride-2 stages).
+pub const SIZE_MULTIPLE: usize = 32;
+
+/// Architecture of the U-Net. The defaults are the SPEC's model; only the input and output
+/// channel counts may change.
+#[derive(Config, Debug, PartialEq)]
+pub struct UnetConfig {
+    /// Input layers (6: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A`).
+    #[config(default = 6)]
+    pub in_channels: usize,
+    /// Output maps (1: the destination map).
+    #[config(default = 1)]
+    pub classes: usize,
+}
+
+impl UnetConfig {
+    /// Builds the model with smp's initialisation: torchvision's Kaiming-normal (fan out)
+    /// encoder convolutions, Kaiming-uniform (fan in) decoder convolutions, Xavier-uniform
+    /// head with zero bias, BatchNorm weight 1 and bias 0.
+    pub fn init(&self, device: &Device) -> Unet {
+        let mut head = Conv2dConfig::new([DECODER_CHANNELS[4], self.classes], [3, 3])
+            .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+            .with_initializer(Initializer::XavierUniform { gain: 1.0 })
+            .init(device);
+        head.bias = Some(Param::from_tensor(Tensor::zeros([self.classes], device)));
+        Unet {
+            encoder: ResNet34Encoder::new(self.in_channels, device),
+            decoder: UnetDecoder::new(device),
+            segmentation_head: vec![SeqLayer::Conv(head)],
+        }
+    }
+}
+
+/// The ResNet-34 U-Net. Field names follow smp's `state_dict` keys.
+#[derive(Module, Debug)]
+pub struct Unet {
+    /// ResNet-34 encoder.
+    pub encoder: ResNet34Encoder,
+    /// U-Net decoder.
+    pub decoder: UnetDecoder,
+    /// `[conv 3x3 16 -> classes]` (the sigmoid has no parameters).
+    pub segmentation_head: Vec<SeqLayer>,
+}
+
+impl Unet {
+    /// Checks an input shape: `[B, in_channels, H, W]`, `B >= 1`, `H` and `W` positive
+    /// multiples of 32.
+    pub fn check_input(&self, dims: [usize; 4]) -> Result<(), UnetError> {
+        let [b, c, h, w] = dims;
+        let expected = self.in_channels();
+        if b == 0 || c != expected || h == 0 || w == 0 || h % SIZE_MULTIPLE != 0 || w % SIZE_MULTIPLE != 0 {
+            return Err(UnetError::InputShape { dims, expected });
+        }
+        Ok(())
+    }
+
+    /// Trainable parameters (smp's `sum(p.numel() for p in model.parameters())`): every
+    /// tensor but the BatchNorm running statistics. 24,445,777 for the default config.
+    pub fn parameter_count(&self) -> usize {
+        crate::weights::state_dict_shapes(self)
+            .into_iter()
+            .filter(|(name, _)| !name.ends_with("running_mean") && !name.ends_with("running_var"))
+            .map(|(_, shape)| shape.iter().product::<usize>())
+            .sum()
+    }
+
+    /// Input channels the model expects.
+    pub fn in_channels(&self) -> usize {
+        self.encoder.conv1.weight.dims()[1]
+    }
+
+    /// Pre-sigmoid output: `[B, C, H, W]` to `[B, classes, H, W]`.
+    pub fn forward_logits(&self, x: Tensor<4>) -> Tensor<4> {
+        let features = self.encoder.forward(x);
+        forward_seq(&self.segmentation_head, self.decoder.forward(features))
+    }
+
+    /// The prediction in `[0, 1]`: `[B, C, H, W]` to `[B, classes, H, W]`. Panics on a wrong
+    /// shape; use [`Unet::try_forward`] for input that may be wrong.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        sigmoid(self.forward_logits(x))
+    }
+
+    /// [`Unet::forward`] after checking the input shape.
+    pub fn try_forward(&self, x: Tensor<4>) -> Result<Tensor<4>, UnetError> {
+        self.check_input(x.dims())?;
+        Ok(self.forward(x))
+    }
+}
+
+/// The loss of SPEC 8: RMSE between `prediction` and `target` over the cells where `mask`
+/// is 1: `sqrt(sum(mask (p - t)^2) / sum(mask))`. All three are `[B, 1, H, W]`; returns `[1]`.
+pub fn masked_rmse(prediction: Tensor<4>, target: Tensor<4>, mask: Tensor<4>) -> Tensor<1> {
+    let diff = prediction - target;
+    let sq = diff.clone() * diff * mask.clone();
+    (sq.sum() / mask.sum()).sqrt()
+}
