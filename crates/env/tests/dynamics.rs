@@ -40,11 +40,11 @@ fn small(mut s: Scenario) -> Scenario {
 fn a_move_into_a_wall_leaves_the_agent_in_place() {
     for scenario in [Scenario::detection(), Scenario::sweep()] {
         let mut env = Env::new(scenario).unwrap();
-        for seed in 0..200 {
+        for seed in 0..1000 {
             env.reset(seed).unwrap();
             let mut rng = episode_rng(seed, Stream::Policy);
             let grid = env.grid().unwrap().clone();
-            for _ in 0..200 {
+            for _ in 0..100 {
                 let before = env.agent();
                 let a = Action::ALL[rng.random_range(0..4)];
                 let target = grid.neighbour(before, a).unwrap();

@@ -129,7 +129,7 @@ fn same_seed_same_world_different_seed_different_world() {
     for s in [Scenario::detection(), Scenario::sweep()] {
         let mut a = Env::new(s.clone()).unwrap();
         let mut b = Env::new(s.clone()).unwrap();
-        for seed in 0..50 {
+        for seed in 0..SEEDS {
             a.reset(seed).unwrap();
             b.reset(seed).unwrap();
             assert_eq!(a.world(), b.world(), "seed {seed}");

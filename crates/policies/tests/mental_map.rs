@@ -278,3 +278,58 @@ fn a_drawn_world_has_the_agent_where_drawn() {
     assert_eq!(w.agent, Pos::new(1, 1));
     assert_eq!(w.targets.len(), 2);
 }
+
+#[test]
+fn terrain_layers_keep_what_was_seen() {
+    use gridnav_env::{Cell, Env, Grid, Scenario, Target, World};
+    let mut grid = Grid::filled(16, 16, Cell::Wall);
+    for c in 1..15 {
+        grid.set(Pos::new(1, c), if c < 8 { Cell::Meadow } else { Cell::Forest });
+    }
+    for r in 2..10 {
+        grid.set(Pos::new(r, 14), Cell::Meadow);
+    }
+    let mut s = Scenario::detection();
+    s.rows = 16;
+    s.cols = 16;
+    let world = World {
+        grid,
+        agent: Pos::new(1, 1),
+        targets: vec![Target {
+            pos: Pos::new(9, 14),
+            is_true: true,
+        }],
+        separation: None,
+    };
+    let mut env = Env::new(s).unwrap();
+    env.reset_world(world, 0).unwrap();
+    let mut m = MentalMap::new(16, 16);
+    m.reset(env.observation());
+    for c in 1..15 {
+        let i = idx((1, c));
+        assert_eq!(m.meadow()[i], if c < 8 { 1.0 } else { 0.0 }, "M_t1 at column {c}");
+        assert_eq!(m.forest()[i], if c < 8 { 0.0 } else { 1.0 }, "M_t2 at column {c}");
+    }
+    // The corridor down column 14 is out of sight from (1, 1): not in M_t1 yet.
+    assert_eq!(m.meadow()[idx((5, 14))], 0.0);
+    // Walk to the corridor's top and look down: it appears; walking back keeps it.
+    for _ in 0..13 {
+        let st = env.step(Action::Right).unwrap();
+        m.update(st.observation);
+    }
+    assert_eq!(m.meadow()[idx((5, 14))], 1.0);
+    for _ in 0..13 {
+        let st = env.step(Action::Left).unwrap();
+        m.update(st.observation);
+    }
+    assert_eq!(m.meadow()[idx((5, 14))], 1.0, "terrain layers persist");
+    assert!(
+        m.recency()[idx((5, 14))] < 1.0,
+        "but M_R decays once out of sight"
+    );
+    let mut input = vec![0.0; 6 * 256];
+    m.write_input(&mut input, 1.0, 1.0);
+    assert_eq!(&input[2 * 256..3 * 256], m.meadow());
+    assert_eq!(&input[3 * 256..4 * 256], m.forest());
+    assert_eq!(&input[4 * 256..5 * 256], m.targets());
+}
