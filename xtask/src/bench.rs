@@ -15,6 +15,9 @@ pub enum Target {
     /// Decisions per second of the weighted policy (theta = 1): mental-map update, both
     /// BFS distance maps and the action choice, environment step excluded.
     Policy,
+    /// U-Net milliseconds per sample: training steps (forward, masked RMSE, backward, Adam)
+    /// and eval-mode inference.
+    Unet,
 }
 
 /// Arguments of `bench`.
@@ -34,6 +37,18 @@ pub struct Args {
     /// Print a JSON summary instead of a table.
     #[arg(long)]
     json: bool,
+    /// unet: training batch sizes to time.
+    #[arg(long, value_delimiter = ',', default_value = "1,8,32")]
+    batches: Vec<usize>,
+    /// unet: inference batch sizes to time.
+    #[arg(long, value_delimiter = ',', default_value = "1,32")]
+    infer_batches: Vec<usize>,
+    /// unet: timed steps per configuration (after one warm-up step); the median is reported.
+    #[arg(long, default_value_t = 5)]
+    unet_steps: usize,
+    /// unet: CPU backend.
+    #[arg(long, default_value = "flex", value_parser = gridnav_unet::Backend::parse)]
+    backend: gridnav_unet::Backend,
 }
 
 /// Median of a sample (sorts it).
@@ -60,6 +75,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.target {
         Target::Env => bench_env(&args),
         Target::Policy => bench_policy(&args),
+        Target::Unet => bench_unet(&args),
     }
 }
 
@@ -204,6 +220,91 @@ fn bench_policy(args: &Args) -> Result<()> {
                 "{:<10} {:>18.0} {:>14.1} {:>16.1} {:>10.1}",
                 r.scenario, r.decisions_per_second, r.us_per_decision, r.map_update_us, r.act_us
             );
+        }
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct UnetBench {
+    backend: String,
+    threads: usize,
+    train: std::collections::BTreeMap<String, f64>,
+    infer: std::collections::BTreeMap<String, f64>,
+}
+
+fn bench_unet(args: &Args) -> Result<()> {
+    use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
+    use gridnav_unet::burn::prelude::*;
+    use gridnav_unet::{UnetConfig, masked_rmse};
+    let steps = args.unet_steps.max(1);
+    let base = args.backend.device().map_err(anyhow::Error::msg)?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let inputs = |b: usize, device: &Device| {
+        // Deterministic inputs shaped like mental-map layers.
+        let n = b * 6 * 64 * 64;
+        let x: Vec<f32> = (0..n).map(|i| ((i * 2654435761) % 5) as f32 * 0.25).collect();
+        let t: Vec<f32> = (0..b * 4096)
+            .map(|i| ((i * 40503) % 101) as f32 / 100.0)
+            .collect();
+        let m: Vec<f32> = (0..b * 4096)
+            .map(|i| ((i * 7919) % 10 < 7) as u8 as f32)
+            .collect();
+        let t4 = |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [b, c, 64, 64]), device);
+        (t4(x, 6), t4(t, 1), t4(m, 1))
+    };
+    let mut train = std::collections::BTreeMap::new();
+    for &b in &args.batches {
+        let device = base.clone().autodiff();
+        let mut model = UnetConfig::new().init(&device);
+        let mut optim = AdamConfig::new().init();
+        let (x, t, m) = inputs(b, &device);
+        let mut times = Vec::new();
+        for k in 0..=steps {
+            let start = Instant::now();
+            let loss = masked_rmse(model.forward(x.clone()), t.clone(), m.clone());
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(1e-3, model, grads);
+            // Wait for the step's results before stopping the clock.
+            let _ = model.encoder.conv1.weight.val().into_data();
+            if k > 0 {
+                times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+            }
+        }
+        train.insert(b.to_string(), median(&mut times));
+    }
+    let mut infer = std::collections::BTreeMap::new();
+    for &b in &args.infer_batches {
+        let model = UnetConfig::new().init(&base);
+        let (x, _, _) = inputs(b, &base);
+        let mut times = Vec::new();
+        for k in 0..=steps {
+            let start = Instant::now();
+            let _ = model.forward(x.clone()).into_data();
+            if k > 0 {
+                times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+            }
+        }
+        infer.insert(b.to_string(), median(&mut times));
+    }
+    let result = UnetBench {
+        backend: args.backend.name().into(),
+        threads,
+        train,
+        infer,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&result)?);
+    } else {
+        println!(
+            "bench unet: {} backend, {} threads, median of {steps} steps after a warm-up, ms per sample",
+            result.backend, threads
+        );
+        for (b, ms) in &result.train {
+            println!("train batch {b:>3}: {ms:>8.1} ms/sample  (forward, masked RMSE, backward, Adam)");
+        }
+        for (b, ms) in &result.infer {
+            println!("infer batch {b:>3}: {ms:>8.1} ms/sample");
         }
     }
     Ok(())

@@ -6,6 +6,7 @@
 mod bench;
 mod draw;
 mod map;
+mod model;
 mod render;
 mod run;
 mod suite;
@@ -42,6 +43,12 @@ enum Command {
     Suite(suite::Args),
     /// The paper's parameter sweep (Fig. 9): the weighted policy for theta in [-2, 2].
     Sweep(sweep::Args),
+    /// Import an smp (PyTorch) U-Net state_dict into a native checkpoint folder.
+    Import(model::ImportArgs),
+    /// Export a checkpoint as an smp state_dict safetensors file that PyTorch loads strictly.
+    Export(model::ExportArgs),
+    /// Run a checkpoint on a batch of inputs stored in a safetensors file.
+    Infer(model::InferArgs),
     /// Measure speed: `env` (generation, steps per second) or `policy` (decisions per second).
     Bench(bench::Args),
 }
@@ -54,6 +61,9 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench::run(a),
         Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
+        Command::Import(a) => model::import(a),
+        Command::Export(a) => model::export(a),
+        Command::Infer(a) => model::infer(a),
         Command::Sweep(a) => sweep::run(a),
     };
     match result {

@@ -211,3 +211,125 @@ fn sweep_json_summarises_every_theta() {
     assert!(dir.join("sweep.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+fn reference(file: &str) -> String {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/reference/smp-unet-resnet34")
+        .join(file);
+    assert!(p.exists(), "reference data missing: {}", p.display());
+    p.to_string_lossy().into_owned()
+}
+
+#[test]
+fn import_export_and_infer_move_weights_both_ways() {
+    let dir = scratch("weights");
+    let ck = dir.join("ck");
+    let out = xtask(&[
+        "import",
+        "--smp",
+        &reference("weights.safetensors"),
+        "--out",
+        ck.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(ck.join("model.bpk").exists() && ck.join("manifest.json").exists());
+    let exported = dir.join("smp.safetensors");
+    let out = xtask(&[
+        "export",
+        "--checkpoint",
+        ck.to_str().unwrap(),
+        "--out",
+        exported.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The exported state_dict has every key of smp's, with the same dtypes and shapes.
+    let original = std::fs::read(reference("weights.safetensors")).unwrap();
+    let written = std::fs::read(&exported).unwrap();
+    let (a, b) = (
+        safetensors::SafeTensors::deserialize(&original).unwrap(),
+        safetensors::SafeTensors::deserialize(&written).unwrap(),
+    );
+    let mut ka: Vec<_> = a.names().into_iter().map(|s| s.to_owned()).collect();
+    let mut kb: Vec<_> = b.names().into_iter().map(|s| s.to_owned()).collect();
+    ka.sort();
+    kb.sort();
+    assert_eq!(ka, kb);
+    for k in &ka {
+        let (ta, tb) = (a.tensor(k).unwrap(), b.tensor(k).unwrap());
+        assert_eq!((ta.dtype(), ta.shape()), (tb.dtype(), tb.shape()), "{k}");
+        if ta.dtype() == safetensors::Dtype::F32 {
+            assert_eq!(ta.data(), tb.data(), "{k} changed");
+        }
+    }
+    let pred = dir.join("pred.safetensors");
+    let out = xtask(&[
+        "infer",
+        "--checkpoint",
+        ck.to_str().unwrap(),
+        "--input",
+        &reference("io.safetensors"),
+        "--out",
+        pred.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let p = std::fs::read(&pred).unwrap();
+    let p = safetensors::SafeTensors::deserialize(&p).unwrap();
+    assert_eq!(p.tensor("output").unwrap().shape(), &[2, 1, 64, 64]);
+    // Bad input: a missing tensor, another architecture, a wrong format.
+    assert_clean_failure(
+        &xtask(&[
+            "infer",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--input",
+            exported.to_str().unwrap(),
+            "--out",
+            "x.safetensors",
+        ]),
+        "input",
+    );
+    assert_clean_failure(
+        &xtask(&[
+            "import",
+            "--smp",
+            &reference("io.safetensors"),
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ]),
+        "not a tensor of this model",
+    );
+    assert_clean_failure(
+        &xtask(&[
+            "export",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--format",
+            "onnx",
+            "--out",
+            "m.onnx",
+        ]),
+        "format",
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bench_unet_json_has_the_documented_shape() {
+    let out = xtask(&[
+        "bench",
+        "unet",
+        "--batches",
+        "1",
+        "--infer-batches",
+        "1",
+        "--unet-steps",
+        "1",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["backend"], "flex");
+    assert!(v["threads"].as_u64().unwrap() >= 1);
+    assert!(v["train"]["1"].as_f64().unwrap() > 0.0);
+    assert!(v["infer"]["1"].as_f64().unwrap() > 0.0);
+}

@@ -6,6 +6,8 @@
 //! `state_dict` keys so that weights move both ways between burn and PyTorch
 //! ([`weights`]). It knows nothing of grids: input `[B, 6, H, W]`, output `[B, 1, H, W]`.
 
+pub mod backend;
+pub mod checkpoint;
 pub mod decoder;
 pub mod encoder;
 pub mod error;
@@ -13,6 +15,7 @@ pub mod layers;
 pub mod model;
 pub mod weights;
 
+pub use backend::Backend;
 pub use burn;
 pub use error::UnetError;
 pub use model::{SIZE_MULTIPLE, Unet, UnetConfig, masked_rmse};

@@ -1,0 +1,180 @@
+//! Native checkpoints: a folder holding `model.bpk` (burnpack weights) and `manifest.json`
+//! (architecture, input scaling, provenance, the SHA-256 of the weights). Both are written
+//! to temporary names and renamed into place; loading checks the hash first.
+
+use crate::error::UnetError;
+use crate::model::{Unet, UnetConfig};
+use burn::prelude::*;
+use burn_store::burn_pack::Bytes;
+use burn_store::{BurnpackStore, ModuleSnapshot};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::Path;
+
+/// File name of the weights inside a checkpoint folder.
+pub const WEIGHTS_FILE: &str = "model.bpk";
+/// File name of the manifest inside a checkpoint folder.
+pub const MANIFEST_FILE: &str = "manifest.json";
+/// Version tag of the manifest format.
+pub const FORMAT: &str = "gridnav-unet-checkpoint/1";
+
+/// The fixed scaling applied to `M_P` and `M_T` before they enter the network (SPEC 6).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputScaling {
+    /// Multiplies `M_P`.
+    pub path: f32,
+    /// Multiplies `M_T`.
+    pub targets: f32,
+}
+
+impl Default for InputScaling {
+    fn default() -> Self {
+        Self {
+            path: 1.0,
+            targets: 1.0,
+        }
+    }
+}
+
+/// What produced the weights.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// How the weights came to be: `init`, `import <file>`, `train <run>`.
+    pub source: String,
+    /// Optimiser steps taken (0 for imported or fresh weights).
+    pub steps: u64,
+    /// Free-form details (training configuration, data), as JSON.
+    #[serde(default)]
+    pub details: serde_json::Value,
+}
+
+/// The manifest of a checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// The architecture (rebuilds the model before loading weights).
+    pub architecture: UnetConfig,
+    /// Input scaling the model was trained with.
+    pub input_scaling: InputScaling,
+    /// Where the weights came from.
+    pub provenance: Provenance,
+    /// Hex SHA-256 of `model.bpk`.
+    pub weights_sha256: String,
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> UnetError {
+    UnetError::Io {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), UnetError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(path, e)
+    })
+}
+
+/// Hex SHA-256 of some bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Saves `model` into the folder `dir` (created if needed). Returns the manifest written.
+pub fn save(
+    model: &Unet,
+    architecture: &UnetConfig,
+    input_scaling: InputScaling,
+    provenance: Provenance,
+    dir: &Path,
+) -> Result<Manifest, UnetError> {
+    std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let mut store = BurnpackStore::from_bytes(None);
+    model.save_into(&mut store).map_err(|e| UnetError::Format {
+        path: dir.display().to_string(),
+        reason: format!("cannot encode the weights: {e}"),
+    })?;
+    let bytes = store.get_bytes().map_err(|e| UnetError::Format {
+        path: dir.display().to_string(),
+        reason: format!("cannot encode the weights: {e}"),
+    })?;
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        architecture: architecture.clone(),
+        input_scaling,
+        provenance,
+        weights_sha256: sha256_hex(&bytes),
+    };
+    write_atomic(&dir.join(WEIGHTS_FILE), &bytes)?;
+    let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
+    write_atomic(&dir.join(MANIFEST_FILE), json.as_bytes())?;
+    Ok(manifest)
+}
+
+/// Reads the manifest of a checkpoint folder.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, UnetError> {
+    let path = dir.join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| UnetError::Format {
+        path: path.display().to_string(),
+        reason: format!("not a gridnav checkpoint manifest: {e}"),
+    })?;
+    if manifest.format != FORMAT {
+        return Err(UnetError::Format {
+            path: path.display().to_string(),
+            reason: format!("format `{}`, expected `{FORMAT}`", manifest.format),
+        });
+    }
+    Ok(manifest)
+}
+
+/// Loads a checkpoint folder onto `device`: the manifest, a hash check of the weights, the
+/// model built from the manifest's architecture, then every tensor.
+pub fn load(dir: &Path, device: &Device) -> Result<(Unet, Manifest), UnetError> {
+    let manifest = read_manifest(dir)?;
+    let path = dir.join(WEIGHTS_FILE);
+    let bytes = std::fs::read(&path).map_err(|e| io(&path, e))?;
+    let hash = sha256_hex(&bytes);
+    if hash != manifest.weights_sha256 {
+        return Err(UnetError::Format {
+            path: path.display().to_string(),
+            reason: format!(
+                "SHA-256 {hash} does not match the manifest's {} (corrupt or replaced file)",
+                manifest.weights_sha256
+            ),
+        });
+    }
+    let mut model = manifest.architecture.init(device);
+    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(bytes)));
+    let result = model.load_from(&mut store).map_err(|e| UnetError::Format {
+        path: path.display().to_string(),
+        reason: format!("cannot decode the weights: {e}"),
+    })?;
+    if let Some(e) = result.errors.first() {
+        return Err(UnetError::Weights {
+            path: path.display().to_string(),
+            tensor: "?".into(),
+            reason: e.to_string(),
+        });
+    }
+    if let Some((name, _)) = result.missing.first() {
+        return Err(UnetError::Weights {
+            path: path.display().to_string(),
+            tensor: name.clone(),
+            reason: "is missing".into(),
+        });
+    }
+    Ok((model, manifest))
+}

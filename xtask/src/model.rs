@@ -1,0 +1,124 @@
+//! `cargo xtask import | export | infer`: moving U-Net weights between gridnav and PyTorch,
+//! and running the model on a batch of inputs.
+
+use crate::util;
+use anyhow::{Context, Result, bail};
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::burn::tensor::TensorData;
+use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
+use gridnav_unet::weights::{self, F32Tensors};
+use gridnav_unet::{Backend, UnetConfig};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Arguments of `import`.
+#[derive(clap::Args)]
+pub struct ImportArgs {
+    /// An smp `state_dict` saved with `safetensors.torch.save_file(model.state_dict(), path)`.
+    #[arg(long)]
+    smp: PathBuf,
+    /// The checkpoint folder to write (model.bpk + manifest.json).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Arguments of `export`.
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// A checkpoint folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Output format (only smp-compatible safetensors for now).
+    #[arg(long, default_value = "safetensors")]
+    format: String,
+    /// Output file, loadable with `model.load_state_dict(load_file(path), strict=True)`.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Arguments of `infer`.
+#[derive(clap::Args)]
+pub struct InferArgs {
+    /// A checkpoint folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// A safetensors file with an f32 tensor `input` of shape [B, 6, H, W].
+    #[arg(long)]
+    input: PathBuf,
+    /// Output safetensors file: `output` [B, 1, H, W], the model in eval mode.
+    #[arg(long)]
+    out: PathBuf,
+    /// CPU backend.
+    #[arg(long, default_value = "flex", value_parser = Backend::parse)]
+    backend: Backend,
+}
+
+pub fn import(args: ImportArgs) -> Result<()> {
+    let device = Device::flex();
+    let config = UnetConfig::new();
+    let model = weights::load_smp(config.init(&device), &args.smp)?;
+    let provenance = Provenance {
+        source: format!("import {}", args.smp.display()),
+        steps: 0,
+        details: serde_json::Value::Null,
+    };
+    let m = checkpoint::save(&model, &config, InputScaling::default(), provenance, &args.out)?;
+    println!(
+        "wrote {} ({} parameters, weights sha256 {})",
+        args.out.display(),
+        model.parameter_count(),
+        &m.weights_sha256[..16]
+    );
+    Ok(())
+}
+
+pub fn export(args: ExportArgs) -> Result<()> {
+    if args.format != "safetensors" {
+        bail!(
+            "unknown --format `{}`: only `safetensors` (smp state_dict) is supported",
+            args.format
+        );
+    }
+    util::require_extension(&args.out, &["safetensors"])?;
+    let (model, manifest) = checkpoint::load(&args.checkpoint, &Device::flex())?;
+    let mut meta = BTreeMap::new();
+    meta.insert(
+        "model".to_string(),
+        "smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels=6, classes=1, activation='sigmoid')"
+            .to_string(),
+    );
+    meta.insert("source".to_string(), manifest.provenance.source.clone());
+    let bytes = weights::smp_bytes(&model, manifest.provenance.steps as i64, meta)?;
+    util::ensure_parent(&args.out)?;
+    util::write_atomic(&args.out, &bytes)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+pub fn infer(args: InferArgs) -> Result<()> {
+    let device = args.backend.device().map_err(anyhow::Error::msg)?;
+    let (model, _) = checkpoint::load(&args.checkpoint, &device)?;
+    let tensors = weights::read_f32_tensors(&args.input)?;
+    let Some((shape, values)) = tensors.get("input") else {
+        bail!("{}: no f32 tensor named `input`", args.input.display());
+    };
+    let dims: [usize; 4] = shape.as_slice().try_into().with_context(|| {
+        format!(
+            "{}: `input` has shape {shape:?}, expected [B, 6, H, W]",
+            args.input.display()
+        )
+    })?;
+    let x = Tensor::<4>::from_data(TensorData::new(values.clone(), dims), &device);
+    let y = model.try_forward(x)?;
+    let out_shape = y.dims().to_vec();
+    let out_values = y
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| anyhow::anyhow!("cannot read the output back: {e:?}"))?;
+    let mut out = F32Tensors::new();
+    out.insert("output".into(), (out_shape.clone(), out_values));
+    util::ensure_parent(&args.out)?;
+    util::write_atomic(&args.out, &weights::f32_tensors_bytes(&out)?)?;
+    println!("wrote {} (output {out_shape:?})", args.out.display());
+    Ok(())
+}
