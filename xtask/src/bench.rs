@@ -229,8 +229,8 @@ fn bench_policy(args: &Args) -> Result<()> {
 struct UnetBench {
     backend: String,
     threads: usize,
-    train: std::collections::BTreeMap<String, f64>,
-    infer: std::collections::BTreeMap<String, f64>,
+    train: std::collections::BTreeMap<usize, f64>,
+    infer: std::collections::BTreeMap<usize, f64>,
 }
 
 fn bench_unet(args: &Args) -> Result<()> {
@@ -271,7 +271,7 @@ fn bench_unet(args: &Args) -> Result<()> {
                 times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
             }
         }
-        train.insert(b.to_string(), median(&mut times));
+        train.insert(b, median(&mut times));
     }
     let mut infer = std::collections::BTreeMap::new();
     for &b in &args.infer_batches {
@@ -285,7 +285,7 @@ fn bench_unet(args: &Args) -> Result<()> {
                 times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
             }
         }
-        infer.insert(b.to_string(), median(&mut times));
+        infer.insert(b, median(&mut times));
     }
     let result = UnetBench {
         backend: args.backend.name().into(),
