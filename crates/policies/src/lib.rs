@@ -21,6 +21,7 @@ pub mod policy;
 pub mod runner;
 pub mod stats;
 pub mod suite;
+pub mod value_map;
 
 pub use distance::{DistanceMap, UNREACHABLE};
 pub use mental_map::{INPUT_LAYERS, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED};
@@ -29,6 +30,7 @@ pub use policy::{Greedy, Policy, Weighted, Weights, best_neighbour, destination_
 pub use runner::{EpisodeRecord, RunError, Runner};
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
+pub use value_map::{NnPolicy, Predictor, TeacherPredictor, ValueMap, ValueMapConfig};
 
 /// A policy by its command-line name: `greedy`, or `weighted:THETA` (e.g. `weighted:-0.5`).
 pub fn policy_by_name(name: &str) -> Option<Box<dyn Policy + Send>> {

@@ -139,7 +139,7 @@ impl Weighted {
     /// source cannot reach the cell.
     #[inline]
     pub fn combined_at(&self, map: &MentalMap, index: usize) -> f32 {
-        combine(
+        combine_terms(
             self.weights,
             self.target_distance.term(index),
             self.unobserved_distance.term(index),
@@ -152,7 +152,7 @@ impl Weighted {
         let w = self.weights;
         let terms = self.target_distance.terms().zip(self.unobserved_distance.terms());
         for ((o, (t, u)), &p) in out.iter_mut().zip(terms).zip(map.path()) {
-            *o = combine(w, t, u, p);
+            *o = combine_terms(w, t, u, p);
         }
     }
 
@@ -178,7 +178,7 @@ impl Weighted {
 /// Eq. 3 at one cell: `w_t D_T + w_u D_U + w_p M_P`, where a zero term (no source, or the
 /// source itself) adds nothing even with an infinite weight product elsewhere.
 #[inline]
-fn combine(w: Weights, target: f32, unobserved: f32, path: f32) -> f32 {
+pub fn combine_terms(w: Weights, target: f32, unobserved: f32, path: f32) -> f32 {
     let mut d = w.path * path;
     if target != 0.0 {
         d += w.target * target;

@@ -1,0 +1,320 @@
+//! From prediction to action (SPEC 9, paper Section IV-B, Algorithm 1): the persistent value
+//! map that turns a predicted destination map into a step, and the neural-network policy
+//! built on it. Nothing here knows burn: predictions come through the [`Predictor`] trait.
+
+use crate::distance::{DistanceMap, UNREACHABLE};
+use crate::mental_map::MentalMap;
+use crate::policy::{Policy, Weights, best_neighbour, combine_terms, destination_value};
+use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
+use rand::Rng;
+use std::collections::BinaryHeap;
+
+/// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
+pub trait Predictor {
+    /// A short name for tables.
+    fn name(&self) -> String;
+    /// Predicts a batch. `inputs` is `[batch, 6, rows, cols]` row-major (the mental map's
+    /// [`MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
+    /// `[0, 1]`, higher meaning "go there".
+    fn predict(&mut self, inputs: &[f32], batch: usize, rows: usize, cols: usize, out: &mut [f32]);
+    /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
+    fn input_scaling(&self) -> (f32, f32) {
+        (1.0, 1.0)
+    }
+}
+
+/// Parameters of Algorithm 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValueMapConfig {
+    /// `gamma` of Eq. 11: the per-step discount of the persistent values.
+    pub gamma: f32,
+    /// `mu` of Eq. 12: the discount per cell of propagation.
+    pub mu: f32,
+    /// Cells within this of the prediction's maximum are candidate destinations.
+    pub tolerance: f32,
+}
+
+impl Default for ValueMapConfig {
+    fn default() -> Self {
+        Self {
+            gamma: 0.99,
+            mu: 0.95,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+/// The persistent value map `V` of one episode, with reusable buffers.
+#[derive(Clone, Debug, Default)]
+pub struct ValueMap {
+    config: ValueMapConfig,
+    values: Vec<f32>,
+    from_agent: DistanceMap,
+    from_destination: DistanceMap,
+    candidates: Vec<(usize, f64)>,
+    heap: BinaryHeap<(u32, u32)>,
+    destination: Option<usize>,
+}
+
+impl ValueMap {
+    /// An empty value map.
+    pub fn new(config: ValueMapConfig) -> Self {
+        Self {
+            config,
+            ..Self::default()
+        }
+    }
+
+    /// Sets every value to 0 (start of an episode).
+    pub fn reset(&mut self, cells: usize) {
+        self.values.clear();
+        self.values.resize(cells, 0.0);
+        self.destination = None;
+    }
+
+    /// The values `V`, row-major.
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+
+    /// The destination `c_d` sampled on the last update.
+    pub fn destination(&self) -> Option<usize> {
+        self.destination
+    }
+
+    /// One step of Algorithm 1: candidates (line 4), sampling by Eqs. 8-9 (line 5), `D_P`
+    /// (line 6), Eqs. 10-11 (lines 7-8), the exact propagation of Eq. 12 (lines 9-10), and the
+    /// move to the traversable neighbour with the largest value (line 11).
+    pub fn update(&mut self, map: &MentalMap, prediction: &[f32], rng: &mut EpisodeRng) -> Action {
+        let n = map.len();
+        assert_eq!(prediction.len(), n, "one prediction value per cell");
+        if self.values.len() != n {
+            self.reset(n);
+        }
+        let o = map.occupancy();
+        // Line 4: the cells with the highest prediction (traversable ones only).
+        let max = (0..n)
+            .filter(|&i| o[i] > 0.0)
+            .map(|i| prediction[i])
+            .fold(f32::NEG_INFINITY, f32::max);
+        // Line 5, Eqs. 8-9: p(c) proportional to P(c) / (d(c) + 1), d the BFS distance
+        // from the agent.
+        self.from_agent.from_cell(map, map.agent_index());
+        self.candidates.clear();
+        let mut total = 0.0f64;
+        for i in 0..n {
+            if o[i] > 0.0 && prediction[i] >= max - self.config.tolerance {
+                let d = self.from_agent.get(i);
+                if d != UNREACHABLE {
+                    let w = prediction[i].max(0.0) as f64 / (d as f64 + 1.0);
+                    total += w;
+                    self.candidates.push((i, w));
+                }
+            }
+        }
+        let destination = if self.candidates.is_empty() {
+            map.agent_index()
+        } else if total <= 0.0 {
+            // A flat zero prediction: every candidate is equally likely.
+            self.candidates[rng.random_range(0..self.candidates.len())].0
+        } else {
+            let mut u = rng.random::<f64>() * total;
+            let mut pick = self.candidates[self.candidates.len() - 1].0;
+            for &(i, w) in &self.candidates {
+                if u < w {
+                    pick = i;
+                    break;
+                }
+                u -= w;
+            }
+            pick
+        };
+        self.destination = Some(destination);
+        // Line 6: D_P, distances from the destination.
+        self.from_destination.from_cell(map, destination);
+        // Lines 7-8.
+        temporary_values(map, &mut self.values, &self.from_destination, self.config.gamma);
+        // Lines 9-10, Eq. 12 solved exactly.
+        propagate(map, &mut self.values, self.config.mu, &mut self.heap);
+        // Line 11.
+        let v = &self.values;
+        best_neighbour(map, |i| -v[i])
+    }
+}
+
+/// Eqs. 10-11 in place: `V'(c) = lambda(c) (gamma V(c) + 1 / (D_P(c) + 1))` with
+/// `lambda(c) = 1` where `M_T > 0`, else `1 - M_R(c)` (Eq. 10); 0 on known walls and where
+/// `D_P` is infinite the distance term is 0.
+pub fn temporary_values(map: &MentalMap, values: &mut [f32], from_destination: &DistanceMap, gamma: f32) {
+    let (o, t, r) = (map.occupancy(), map.targets(), map.recency());
+    for (i, v) in values.iter_mut().enumerate() {
+        if o[i] <= 0.0 {
+            *v = 0.0;
+            continue;
+        }
+        // Eq. 10
+        let lambda = if t[i] > 0.0 { 1.0 } else { 1.0 - r[i] };
+        let d = from_destination.get(i);
+        let near = if d == UNREACHABLE {
+            0.0
+        } else {
+            1.0 / (d as f32 + 1.0)
+        };
+        // Eq. 11
+        *v = lambda * (gamma * *v + near);
+    }
+}
+
+/// Eq. 12 solved exactly: `V''(c) = max over traversable s of V'(s) mu^dist(s, c)`, `dist`
+/// through traversable cells; the fixed point of `V''(c) = max(V'(c), mu max_n V''(n))`. A
+/// Dijkstra search in the max-product semiring: cells leave a max-heap in decreasing order of
+/// value, and each offers `mu` times its value to its neighbours. Non-negative `f32` values
+/// order like their bit patterns, which the heap uses as keys.
+pub fn propagate(map: &MentalMap, values: &mut [f32], mu: f32, heap: &mut BinaryHeap<(u32, u32)>) {
+    let (rows, cols) = (map.rows(), map.cols());
+    heap.clear();
+    for (i, &v) in values.iter().enumerate() {
+        if v > 0.0 && map.traversable(i) {
+            heap.push((v.to_bits(), i as u32));
+        }
+    }
+    while let Some((bits, i)) = heap.pop() {
+        let i = i as usize;
+        let v = f32::from_bits(bits);
+        if v < values[i] {
+            continue; // stale entry
+        }
+        let offer = v * mu;
+        let (r, c) = (i / cols, i % cols);
+        let mut relax = |j: usize| {
+            if map.traversable(j) && offer > values[j] {
+                values[j] = offer;
+                heap.push((offer.to_bits(), j as u32));
+            }
+        };
+        if r > 0 {
+            relax(i - cols);
+        }
+        if r + 1 < rows {
+            relax(i + cols);
+        }
+        if c > 0 {
+            relax(i - 1);
+        }
+        if c + 1 < cols {
+            relax(i + 1);
+        }
+    }
+}
+
+/// The neural-network policy `pi_NN`: a predictor plus the value map (Algorithm 1). Its
+/// destination sampling draws from the episode's policy stream, so runs are reproducible.
+pub struct NnPolicy<P: Predictor> {
+    predictor: P,
+    value_map: ValueMap,
+    rng: EpisodeRng,
+    input: Vec<f32>,
+    prediction: Vec<f32>,
+}
+
+impl<P: Predictor> NnPolicy<P> {
+    /// The policy for a predictor, with the SPEC's `gamma` and `mu`.
+    pub fn new(predictor: P) -> Self {
+        Self {
+            predictor,
+            value_map: ValueMap::new(ValueMapConfig::default()),
+            rng: episode_rng(0, Stream::Policy),
+            input: Vec::new(),
+            prediction: Vec::new(),
+        }
+    }
+
+    /// The value map (for pictures).
+    pub fn value_map(&self) -> &ValueMap {
+        &self.value_map
+    }
+
+    /// The last prediction, row-major.
+    pub fn prediction(&self) -> &[f32] {
+        &self.prediction
+    }
+}
+
+impl<P: Predictor> Policy for NnPolicy<P> {
+    fn name(&self) -> String {
+        self.predictor.name()
+    }
+
+    fn reset(&mut self, episode_seed: u64) {
+        self.rng = episode_rng(episode_seed, Stream::Policy);
+        self.value_map.reset(0);
+    }
+
+    fn act(&mut self, map: &MentalMap) -> Action {
+        let n = map.len();
+        self.input.resize(6 * n, 0.0);
+        self.prediction.resize(n, 0.0);
+        let (ps, ts) = self.predictor.input_scaling();
+        map.write_input(&mut self.input, ps, ts);
+        self.predictor
+            .predict(&self.input, 1, map.rows(), map.cols(), &mut self.prediction);
+        self.value_map.update(map, &self.prediction, &mut self.rng)
+    }
+}
+
+/// A flawless stand-in for the U-Net: the teacher's own destination map `D'` (the weighted
+/// policy's Eq. 3 and Eq. 7), computed from the input layers. With it, `NnPolicy` shows what
+/// the controller does when every prediction is right: the mark that training aims at.
+#[derive(Clone, Debug)]
+pub struct TeacherPredictor {
+    weights: Weights,
+    theta: f32,
+    targets: DistanceMap,
+    unobserved: DistanceMap,
+    template: Vec<u32>,
+}
+
+impl TeacherPredictor {
+    /// The teacher with the weights of `theta` (the paper trains on theta = 1).
+    pub fn new(theta: f32) -> Self {
+        Self {
+            weights: Weights::from_theta(theta),
+            theta,
+            targets: DistanceMap::new(),
+            unobserved: DistanceMap::new(),
+            template: Vec::new(),
+        }
+    }
+}
+
+impl Predictor for TeacherPredictor {
+    fn name(&self) -> String {
+        format!("nn-perfect:{}", self.theta)
+    }
+
+    fn predict(&mut self, inputs: &[f32], batch: usize, rows: usize, cols: usize, out: &mut [f32]) {
+        use crate::distance::{BLOCKED, Padded};
+        let n = rows * cols;
+        let shape = Padded { rows, cols };
+        for b in 0..batch {
+            let layers = &inputs[b * 6 * n..(b + 1) * 6 * n];
+            let (occupancy, path, targets) = (&layers[..n], &layers[n..2 * n], &layers[4 * n..5 * n]);
+            self.template.clear();
+            self.template.resize(shape.len(), BLOCKED);
+            for (i, &o) in occupancy.iter().enumerate() {
+                if o > 0.0 {
+                    self.template[shape.pad(i)] = UNREACHABLE;
+                }
+            }
+            self.targets.compute(shape, &self.template, |i| targets[i] > 0.0);
+            self.unobserved.compute(shape, &self.template, |i| {
+                occupancy[i] == crate::mental_map::UNOBSERVED
+            });
+            let terms = self.targets.terms().zip(self.unobserved.terms());
+            for (i, (t, u)) in terms.enumerate() {
+                let d = combine_terms(self.weights, t, u, path[i]);
+                out[b * n + i] = destination_value(occupancy[i], d);
+            }
+        }
+    }
+}

@@ -1,0 +1,208 @@
+//! The value map of Algorithm 1 (SPEC 9) and the neural-network policy with a perfect
+//! predictor.
+
+#![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
+
+mod common;
+
+use common::env_on;
+use gridnav_env::{Scenario, Stream, episode_rng};
+use gridnav_policies::value_map::{propagate, temporary_values};
+use gridnav_policies::{
+    DistanceMap, MentalMap, NnPolicy, Runner, TeacherPredictor, ValueMap, ValueMapConfig, Weighted,
+};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, RngSeed, TestRunner};
+
+const OPEN: [&str; 8] = [
+    "################",
+    "#..............#",
+    "#..............#",
+    "#......A.......#",
+    "#......#.......#",
+    "#..............#",
+    "#..............#",
+    "################",
+];
+
+fn map_of(drawing: &[&str]) -> MentalMap {
+    let env = env_on(drawing);
+    let mut m = MentalMap::new(16, 16);
+    m.reset(env.observation());
+    m
+}
+
+/// Brute force Eq. 12: iterate `V''(c) = max(V'(c), mu max_n V''(n))` to a fixed point.
+fn iterate(map: &MentalMap, v: &[f32], mu: f32) -> Vec<f32> {
+    let (rows, cols) = (map.rows(), map.cols());
+    let mut cur: Vec<f32> = (0..v.len())
+        .map(|i| if map.traversable(i) { v[i] } else { 0.0 })
+        .collect();
+    loop {
+        let mut next = cur.clone();
+        for i in 0..cur.len() {
+            if !map.traversable(i) {
+                continue;
+            }
+            let (r, c) = (i / cols, i % cols);
+            let mut best = 0.0f32;
+            for (dr, dc) in [(-1i32, 0i32), (1, 0), (0, -1), (0, 1)] {
+                let (rr, cc) = (r as i32 + dr, c as i32 + dc);
+                if rr >= 0 && cc >= 0 && (rr as usize) < rows && (cc as usize) < cols {
+                    let j = rr as usize * cols + cc as usize;
+                    if map.traversable(j) {
+                        best = best.max(cur[j]);
+                    }
+                }
+            }
+            next[i] = cur[i].max(mu * best);
+        }
+        if next == cur {
+            return cur;
+        }
+        cur = next;
+    }
+}
+
+#[test]
+fn exact_propagation_equals_iteration_to_convergence() {
+    let m = map_of(&OPEN);
+    let mut runner = TestRunner::new(Config {
+        cases: 200,
+        rng_algorithm: RngAlgorithm::ChaCha,
+        rng_seed: RngSeed::Fixed(11),
+        failure_persistence: None,
+        ..Config::default()
+    });
+    let strategy = prop::collection::vec(prop_oneof![3 => Just(0.0f32), 1 => 0.0f32..2.0], 256);
+    runner
+        .run(&strategy, |v| {
+            let want = iterate(&m, &v, 0.95);
+            let mut got = v.clone();
+            for i in 0..256 {
+                if !m.traversable(i) {
+                    got[i] = 0.0;
+                }
+            }
+            propagate(&m, &mut got, 0.95, &mut Default::default());
+            for i in 0..256 {
+                prop_assert!(
+                    (got[i] - want[i]).abs() <= 1e-6 * want[i].max(1.0),
+                    "cell {}: {} vs {}",
+                    i,
+                    got[i],
+                    want[i]
+                );
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
+#[test]
+fn equations_10_and_11_on_hand_built_layers() {
+    let m = map_of(&OPEN);
+    let mut d = DistanceMap::new();
+    let dest = 16 + 1;
+    d.from_cell(&m, dest);
+    let mut v: Vec<f32> = (0..256).map(|i| (i % 7) as f32 * 0.1).collect();
+    let before = v.clone();
+    temporary_values(&m, &mut v, &d, 0.99);
+    for i in 0..256 {
+        if m.occupancy()[i] == 0.0 {
+            assert_eq!(v[i], 0.0);
+            continue;
+        }
+        let lambda = if m.targets()[i] > 0.0 {
+            1.0
+        } else {
+            1.0 - m.recency()[i]
+        };
+        let near = 1.0 / (d.get(i) as f32 + 1.0);
+        assert_eq!(v[i], lambda * (0.99 * before[i] + near), "cell {i}");
+    }
+    // Free cells in view were just seen (M_R = 1) and hold no target: lambda = 0, V' = 0;
+    // the shadow behind the pillar keeps its value.
+    let mut kept = 0;
+    for i in 0..256 {
+        if m.recency()[i] == 1.0 && m.targets()[i] == 0.0 {
+            assert_eq!(v[i], 0.0, "cell {i} is in view");
+        } else if m.occupancy()[i] > 0.0 {
+            assert!(v[i] > 0.0, "cell {i} is out of view");
+            kept += 1;
+        }
+    }
+    assert!(kept > 0, "the pillar casts a shadow");
+}
+
+/// Eqs. 8-9: with three equal maxima at BFS distances d, the destination is drawn with
+/// probability proportional to 1 / (d + 1). 20,000 draws; tolerance 4.5 standard errors.
+#[test]
+fn destination_sampling_follows_equations_8_and_9() {
+    let m = map_of(&OPEN);
+    let agent = m.agent_index();
+    let cells = [agent - 16 * 2, agent + 5, agent - 16 * 2 - 6];
+    let mut prediction = vec![0.1f32; 256];
+    for &c in &cells {
+        prediction[c] = 0.9;
+    }
+    let mut d = DistanceMap::new();
+    d.from_cell(&m, agent);
+    let w: Vec<f64> = cells.iter().map(|&c| 1.0 / (d.get(c) as f64 + 1.0)).collect();
+    let total: f64 = w.iter().sum();
+    let mut rng = episode_rng(3, Stream::Policy);
+    let mut counts = [0usize; 3];
+    let draws = 20_000;
+    for _ in 0..draws {
+        let mut vm = ValueMap::new(ValueMapConfig::default());
+        vm.update(&m, &prediction, &mut rng);
+        let k = cells
+            .iter()
+            .position(|&c| Some(c) == vm.destination())
+            .expect("a candidate");
+        counts[k] += 1;
+    }
+    for k in 0..3 {
+        let p = w[k] / total;
+        let rate = counts[k] as f64 / draws as f64;
+        let tol = 4.5 * (p * (1.0 - p) / draws as f64).sqrt();
+        assert!(
+            (rate - p).abs() <= tol,
+            "cell {k}: rate {rate:.4}, Eqs. 8-9 {p:.4}, tolerance {tol:.4}"
+        );
+    }
+}
+
+/// The controller works when the predictions are right: with the teacher's own D' the NN
+/// policy finishes 20 detection episodes, none truncated, within 1.5x the teacher's steps.
+#[test]
+fn a_perfect_predictor_finishes_detection_episodes() {
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let (mut nn_total, mut teacher_total) = (0usize, 0usize);
+    for seed in 2000..2020 {
+        let nn = runner
+            .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), seed)
+            .unwrap();
+        assert!(nn.terminated && !nn.truncated, "seed {seed}: {} steps", nn.steps);
+        assert!(nn.steps >= nn.oracle_steps);
+        nn_total += nn.steps;
+        teacher_total += runner.run(&mut Weighted::new(1.0), seed).unwrap().steps;
+    }
+    let ratio = nn_total as f64 / teacher_total as f64;
+    eprintln!(
+        "perfect-predictor NN: {nn_total} steps, weighted theta=1: {teacher_total} steps, ratio {ratio:.3}"
+    );
+    assert!(ratio <= 1.5, "ratio {ratio}");
+}
+
+#[test]
+fn the_nn_policy_is_reproducible() {
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let a = runner
+        .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), 2042)
+        .unwrap();
+    let b = runner
+        .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), 2042)
+        .unwrap();
+    assert_eq!(a, b);
+}
