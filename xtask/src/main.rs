@@ -5,6 +5,8 @@
 
 mod bench;
 mod draw;
+mod episodes;
+mod eval;
 mod map;
 mod model;
 mod render;
@@ -37,6 +39,8 @@ enum Command {
     Map(map::Args),
     /// Draw a map, its observation and the six observation layers to a PNG (paper Figs. 1-2).
     Render(render::Args),
+    /// Evaluate policies on the same maps (paper Section IV-C, Fig. 13): the main job.
+    Eval(eval::Args),
     /// Run one episode of one policy; draw its path (Fig. 8) and animate it (Figs. 4-7).
     Run(run::Args),
     /// Write an evaluation suite: a scenario and a list of episode seeds.
@@ -59,6 +63,7 @@ fn main() -> ExitCode {
         Command::Map(a) => map::run(a),
         Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Eval(a) => eval::run(a),
         Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Import(a) => model::import(a),

@@ -2,12 +2,11 @@
 //! policy for theta from -2 to 2 on the sweep suite.
 
 use crate::draw::{self, FONT};
+use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
-use gridnav_policies::{EpisodeRecord, Runner, Suite, Summary, Weighted};
-use indicatif::{ProgressBar, ProgressStyle};
+use gridnav_policies::{EpisodeRecord, Summary, Weighted};
 use plotters::prelude::*;
-use rayon::prelude::*;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -65,54 +64,14 @@ pub fn theta_grid(min: f32, max: f32, step: f32) -> Result<Vec<f32>> {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let root = util::project_root();
-    let suite_path = if args.suite.is_relative() && !args.suite.exists() {
-        root.join(&args.suite)
-    } else {
-        args.suite.clone()
-    };
-    let suite = Suite::load(&suite_path)?;
-    let seeds = suite.first(args.episodes).to_vec();
-    if args.episodes > seeds.len() {
-        eprintln!(
-            "note: the suite {} has {} episodes; running those",
-            suite.name,
-            seeds.len()
-        );
-    }
+    let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let thetas = theta_grid(args.theta_min, args.theta_max, args.theta_step)?;
-    let jobs: Vec<(usize, u64)> = (0..thetas.len())
-        .flat_map(|t| seeds.iter().map(move |&s| (t, s)))
-        .collect();
-    let bar = ProgressBar::new(jobs.len() as u64).with_style(
-        ProgressStyle::with_template(
-            "{prefix} [{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar.set_prefix("sweep");
+    let names: Vec<String> = thetas.iter().map(|t| format!("weighted:{t}")).collect();
     let start = std::time::Instant::now();
-    let results: Vec<(usize, EpisodeRecord)> = jobs
-        .par_iter()
-        .map_init(
-            || Runner::new(suite.scenario.clone()),
-            |runner, &(t, seed)| {
-                let runner = runner.as_mut().map_err(|e| anyhow::anyhow!("{e}"))?;
-                let rec = runner
-                    .run(&mut Weighted::new(thetas[t]), seed)
-                    .with_context(|| format!("theta {} seed {seed}", thetas[t]))?;
-                bar.inc(1);
-                Ok((t, rec))
-            },
-        )
-        .collect::<Result<_>>()?;
-    bar.finish_and_clear();
+    let per_theta = episodes::run_grid("sweep", &suite.scenario, thetas.len(), &names, &seeds, |t| {
+        Driver::Policy(Box::new(Weighted::new(thetas[t])))
+    })?;
     let wall = start.elapsed().as_secs_f64();
-    let mut per_theta: Vec<Vec<EpisodeRecord>> = vec![Vec::new(); thetas.len()];
-    for (t, rec) in results {
-        per_theta[t].push(rec);
-    }
     let summary = SweepSummary {
         suite: suite.name.clone(),
         episodes: seeds.len(),

@@ -333,3 +333,43 @@ fn bench_unet_json_has_the_documented_shape() {
     assert!(v["train"]["1"].as_f64().unwrap() > 0.0);
     assert!(v["infer"]["1"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn eval_json_lists_every_policy_with_per_episode_steps() {
+    let dir = scratch("eval");
+    let out = xtask(&[
+        "eval",
+        "--episodes",
+        "3",
+        "--policies",
+        "nn-perfect,weighted:1,oracle",
+        "--out-dir",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["episodes"], 3);
+    let policies = v["policies"].as_array().unwrap();
+    let names: Vec<&str> = policies.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["nn-perfect", "weighted:1", "oracle"]);
+    let oracle: Vec<u64> = policies[2]["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+    for p in policies {
+        let steps = p["steps"].as_array().unwrap();
+        assert_eq!(steps.len(), 3);
+        for (s, o) in steps.iter().zip(&oracle) {
+            assert!(s.as_u64().unwrap() >= *o, "{} beat the oracle", p["name"]);
+        }
+        for key in ["mean", "median", "std", "truncated", "oracle_ratio"] {
+            assert!(p.get(key).is_some(), "missing {key}");
+        }
+    }
+    assert!(dir.join("eval.png").exists() && dir.join("episodes.csv").exists());
+    assert_clean_failure(&xtask(&["eval", "--policies", "weighted:x"]), "unknown policy");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

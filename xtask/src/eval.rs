@@ -1,0 +1,328 @@
+//! `cargo xtask eval`: every policy on the same maps of a suite (paper Section IV-C, Fig. 13),
+//! beside the oracle's lower bound.
+
+use crate::draw::{self, FONT};
+use crate::episodes::{self, Driver};
+use crate::util;
+use anyhow::{Context, Result, bail};
+use gridnav_policies::{EpisodeRecord, NnPolicy, Summary, TeacherPredictor, policy_by_name};
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The policies evaluated when `--policies` is not given.
+pub const DEFAULT_POLICIES: &str = "nn,nn-perfect,weighted:-1,weighted:0,weighted:1,greedy,oracle";
+
+/// Arguments of `eval`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Episodes: the first N seeds of the suite.
+    #[arg(long, default_value_t = 100)]
+    episodes: usize,
+    /// A trained U-Net checkpoint folder for the `nn` policy (default: the one in checkpoints/).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Comma-separated policies: nn, nn-perfect (the value-map controller fed the teacher's
+    /// own destination map: a flawless model), weighted:THETA, greedy, oracle.
+    #[arg(long, default_value = DEFAULT_POLICIES)]
+    policies: String,
+    /// The suite file.
+    #[arg(long, default_value = "datasets/detection-100.json")]
+    suite: PathBuf,
+    /// Output directory for episodes.csv, summary.json and eval.png.
+    #[arg(long, default_value = "results/eval")]
+    out_dir: PathBuf,
+    /// Print the JSON summary on stdout instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct PolicyRow {
+    name: String,
+    #[serde(flatten)]
+    summary: Summary,
+    /// Mean over episodes of steps / the reference policy's steps (NN when evaluated).
+    reference_ratio: Option<f64>,
+    steps: Vec<usize>,
+}
+
+#[derive(Serialize)]
+struct EvalSummary {
+    suite: String,
+    episodes: usize,
+    reference: Option<String>,
+    policies: Vec<PolicyRow>,
+}
+
+/// The checkpoint `nn` would use, if any.
+fn shipped_checkpoint() -> Option<PathBuf> {
+    let dir = util::project_root().join("checkpoints");
+    std::fs::read_dir(&dir)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.join("manifest.json").exists())
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let mut names: Vec<String> = args
+        .policies
+        .split(',')
+        .map(|s| s.trim().to_owned())
+        .filter(|s| !s.is_empty())
+        .collect();
+    if names.is_empty() {
+        bail!("--policies is empty");
+    }
+    for n in &names {
+        let known = matches!(n.as_str(), "nn" | "nn-perfect" | "oracle") || policy_by_name(n).is_some();
+        if !known {
+            bail!("unknown policy `{n}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle");
+        }
+    }
+    if names.iter().any(|n| n == "nn") {
+        let checkpoint = args.checkpoint.clone().or_else(shipped_checkpoint);
+        match checkpoint {
+            Some(dir) => bail!(
+                "{}: evaluating a U-Net checkpoint needs the U-Net predictor, which lands with the training loop; \
+                 use --policies without nn for now",
+                dir.display()
+            ),
+            None => {
+                eprintln!(
+                    "note: no trained U-Net checkpoint in checkpoints/ yet (the training loop, `cargo xtask train`, \
+                     is not built yet): evaluating the other policies"
+                );
+                names.retain(|n| n != "nn");
+            }
+        }
+    }
+    if names.is_empty() {
+        bail!("nothing left to evaluate");
+    }
+    let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
+    let start = std::time::Instant::now();
+    let records = episodes::run_grid(
+        "eval",
+        &suite.scenario,
+        names.len(),
+        &names,
+        &seeds,
+        |c| match names[c].as_str() {
+            "oracle" => Driver::Oracle,
+            "nn-perfect" => Driver::Policy(Box::new(NnPolicy::new(TeacherPredictor::new(1.0)))),
+            n => Driver::Policy(policy_by_name(n).expect("checked above")),
+        },
+    )?;
+    let wall = start.elapsed().as_secs_f64();
+    let reference = ["nn", "nn-perfect"]
+        .iter()
+        .find_map(|r| names.iter().position(|n| n == r));
+    let rows: Vec<PolicyRow> = names
+        .iter()
+        .zip(&records)
+        .map(|(name, recs)| PolicyRow {
+            name: name.clone(),
+            summary: Summary::of(recs),
+            reference_ratio: reference.map(|r| {
+                let ratios: Vec<f64> = recs
+                    .iter()
+                    .zip(&records[r])
+                    .map(|(a, b)| a.steps as f64 / b.steps.max(1) as f64)
+                    .collect();
+                gridnav_policies::stats::mean(&ratios)
+            }),
+            steps: recs.iter().map(|r| r.steps).collect(),
+        })
+        .collect();
+    let summary = EvalSummary {
+        suite: suite.name.clone(),
+        episodes: seeds.len(),
+        reference: reference.map(|r| names[r].clone()),
+        policies: rows,
+    };
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
+    let mut csv = String::from("policy,seed,steps,terminated,truncated,oracle_steps,oracle_ratio\n");
+    for (name, recs) in names.iter().zip(&records) {
+        for r in recs {
+            writeln!(
+                csv,
+                "{name},{},{},{},{},{},{:.4}",
+                r.seed,
+                r.steps,
+                r.terminated,
+                r.truncated,
+                r.oracle_steps,
+                r.oracle_ratio()
+            )?;
+        }
+    }
+    util::write_atomic(&args.out_dir.join("episodes.csv"), csv.as_bytes())?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
+    plot(&args.out_dir.join("eval.png"), &summary, &records)?;
+    if args.json {
+        println!("{json}");
+        return Ok(());
+    }
+    println!(
+        "eval: {} episodes of suite {}, {} policies, {:.1} s on {} threads",
+        seeds.len(),
+        suite.name,
+        names.len(),
+        wall,
+        rayon::current_num_threads()
+    );
+    let refname = summary.reference.clone().unwrap_or_else(|| "-".into());
+    println!(
+        "{:<14} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}",
+        "policy",
+        "mean",
+        "median",
+        "std",
+        "truncated",
+        format!("x {refname}"),
+        "x oracle"
+    );
+    for row in &summary.policies {
+        let s = &row.summary;
+        println!(
+            "{:<14} {:>8.1} {:>8.1} {:>8.1} {:>10} {:>10} {:>10.2}",
+            row.name,
+            s.mean,
+            s.median,
+            s.std,
+            s.truncated,
+            row.reference_ratio.map_or("-".into(), |r| format!("{r:.2}")),
+            s.oracle_ratio
+        );
+    }
+    println!(
+        "wrote {}/episodes.csv, summary.json, eval.png",
+        args.out_dir.display()
+    );
+    Ok(())
+}
+
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(30, 80, 230),
+    RGBColor(230, 120, 0),
+    RGBColor(40, 160, 60),
+    RGBColor(200, 30, 30),
+    RGBColor(130, 60, 190),
+    RGBColor(120, 120, 120),
+    RGBColor(0, 0, 0),
+];
+
+/// Fig. 13: episodes sorted by their mean steps over the policies; raw counts on top, counts
+/// relative to the reference policy below.
+fn plot(path: &Path, summary: &EvalSummary, records: &[Vec<EpisodeRecord>]) -> Result<()> {
+    draw::init_fonts();
+    let n = summary.episodes;
+    let mut order: Vec<usize> = (0..n).collect();
+    let mean_of = |e: usize| records.iter().map(|r| r[e].steps as f64).sum::<f64>() / records.len() as f64;
+    order.sort_by(|&a, &b| mean_of(a).total_cmp(&mean_of(b)));
+    let ymax = records.iter().flatten().map(|r| r.steps).max().unwrap_or(1) as f64 * 1.05;
+    let reference = summary
+        .reference
+        .as_ref()
+        .and_then(|r| summary.policies.iter().position(|p| &p.name == r));
+    util::with_atomic_path(path, |tmp| {
+        let area = BitMapBackend::new(tmp, (1000, 760)).into_drawing_area();
+        area.fill(&WHITE).map_err(draw::de)?;
+        let (top, bottom) = area.split_vertically(430);
+        let mut chart = ChartBuilder::on(&top)
+            .caption(
+                format!(
+                    "{} episodes of {}, sorted by mean steps over the policies",
+                    n, summary.suite
+                ),
+                (FONT, 18),
+            )
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..n as f64, 0.0..ymax.max(1.0))
+            .map_err(draw::de)?;
+        chart
+            .configure_mesh()
+            .y_desc("steps")
+            .x_desc("episode (sorted)")
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .label_style((FONT, 13))
+            .draw()
+            .map_err(draw::de)?;
+        for (k, (row, recs)) in summary.policies.iter().zip(records).enumerate() {
+            let c = PALETTE[k % PALETTE.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    order
+                        .iter()
+                        .enumerate()
+                        .map(|(x, &e)| (x as f64 + 0.5, recs[e].steps as f64)),
+                    c.stroke_width(2),
+                ))
+                .map_err(draw::de)?
+                .label(format!("{} (mean {:.0})", row.name, row.summary.mean))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font((FONT, 13))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(draw::de)?;
+        if let Some(r) = reference {
+            let ratios: Vec<Vec<f64>> = records
+                .iter()
+                .map(|recs| {
+                    order
+                        .iter()
+                        .map(|&e| recs[e].steps as f64 / records[r][e].steps.max(1) as f64)
+                        .collect()
+                })
+                .collect();
+            let rmax = ratios.iter().flatten().copied().fold(1.0, f64::max) * 1.2;
+            let rmin = ratios
+                .iter()
+                .flatten()
+                .copied()
+                .filter(|v| *v > 0.0)
+                .fold(1.0, f64::min)
+                / 1.2;
+            let mut chart = ChartBuilder::on(&bottom)
+                .margin(12)
+                .x_label_area_size(35)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..n as f64, (rmin..rmax).log_scale())
+                .map_err(draw::de)?;
+            chart
+                .configure_mesh()
+                .y_desc(format!("steps / {} (log scale)", summary.policies[r].name))
+                .y_label_formatter(&|v| format!("{v:.2}"))
+                .x_desc("episode (sorted)")
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .label_style((FONT, 13))
+                .draw()
+                .map_err(draw::de)?;
+            for (k, rs) in ratios.iter().enumerate() {
+                let c = PALETTE[k % PALETTE.len()];
+                chart
+                    .draw_series(
+                        rs.iter()
+                            .enumerate()
+                            .filter(|(_, v)| **v > 0.0)
+                            .map(|(x, &v)| Circle::new((x as f64 + 0.5, v), 2, c.filled())),
+                    )
+                    .map_err(draw::de)?;
+            }
+        }
+        area.present().map_err(draw::de)?;
+        Ok(())
+    })
+}
