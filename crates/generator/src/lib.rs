@@ -1,0 +1,331 @@
+//! # gridnav-generator
+//!
+//! The training data of the paper's Section IV-A, produced live: the weighted policy with
+//! `theta = 1` runs continuously on fresh `detection` episodes, and every step yields a
+//! [`Sample`] — the six network-input layers, the destination map `D'` of Eq. 7 and the loss
+//! mask (`M_O != 0`). A finished episode is replaced by a new one.
+//!
+//! [`Generator`] runs [`LabelSource`]s in worker threads, each feeding its own bounded queue
+//! (back-pressure); the consumer takes samples from the workers in a fixed round-robin order
+//! and passes them through a seeded shuffle buffer, so the stream is the same for a given
+//! seed and worker count however fast it is consumed. Dropping the generator stops the
+//! workers.
+
+use gridnav_env::{Env, EnvError, Scenario, Stream, episode_rng};
+use gridnav_policies::{MentalMap, Policy, Weighted};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// One training example, all row-major over a `rows x cols` grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// `[6, rows, cols]`: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A` (scaled as configured).
+    pub input: Vec<f32>,
+    /// `[rows, cols]`: the destination map `D'` (Eq. 7).
+    pub target: Vec<f32>,
+    /// `[rows, cols]`: 1 where the loss counts (`M_O != 0`), else 0.
+    pub mask: Vec<f32>,
+}
+
+/// Configuration of the label stream.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GeneratorConfig {
+    /// The scenario episodes are drawn from.
+    pub scenario: Scenario,
+    /// Theta of the teacher (the paper: 1).
+    pub theta: f32,
+    /// Seed of the stream: episode seeds and the shuffle derive from it.
+    pub seed: u64,
+    /// Worker threads.
+    pub workers: usize,
+    /// Samples held by the shuffle buffer (consecutive steps of an episode are alike).
+    pub shuffle_buffer: usize,
+    /// Capacity of each worker's queue.
+    pub queue: usize,
+    /// Multiplies `M_P` in the input (SPEC 6 allows a fixed scaling; recorded with the model).
+    pub path_scale: f32,
+    /// Multiplies `M_T` in the input.
+    pub target_scale: f32,
+}
+
+impl Default for GeneratorConfig {
+    fn default() -> Self {
+        Self {
+            scenario: Scenario::detection(),
+            theta: 1.0,
+            seed: 0,
+            workers: 2,
+            shuffle_buffer: 2048,
+            queue: 64,
+            path_scale: 1.0,
+            target_scale: 1.0,
+        }
+    }
+}
+
+/// Errors of the generator.
+#[derive(Debug, thiserror::Error)]
+pub enum GeneratorError {
+    /// The scenario cannot make episodes.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// A configuration value is out of range.
+    #[error("invalid generator config `{field}`: {reason}")]
+    Invalid {
+        /// The field.
+        field: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// A worker stopped (it failed or panicked).
+    #[error("label worker {0} stopped unexpectedly")]
+    WorkerStopped(usize),
+}
+
+/// The episode seed of worker `worker`'s `episode`-th episode of a stream: high-bit seeds, so
+/// they never meet the evaluation suites' small ones.
+pub fn episode_seed(stream_seed: u64, worker: usize, episode: u64) -> u64 {
+    let mut z = stream_seed
+        ^ (worker as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ episode.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    // splitmix64 finaliser
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (z ^ (z >> 31)) | (1 << 63)
+}
+
+/// One teacher on its own sequence of episodes, producing samples step by step.
+pub struct LabelSource {
+    env: Env,
+    map: MentalMap,
+    teacher: Weighted,
+    config: GeneratorConfig,
+    worker: usize,
+    episode: u64,
+    /// A fixed list of episode seeds to cycle through (validation), instead of derived ones.
+    fixed: Option<Vec<u64>>,
+}
+
+impl LabelSource {
+    /// The source of worker `worker`.
+    pub fn new(config: &GeneratorConfig, worker: usize) -> Result<Self, GeneratorError> {
+        Self::build(config, worker, None)
+    }
+
+    /// A source on a fixed list of episode seeds (a validation set), cycling through them.
+    pub fn on_seeds(config: &GeneratorConfig, seeds: Vec<u64>) -> Result<Self, GeneratorError> {
+        if seeds.is_empty() {
+            return Err(GeneratorError::Invalid {
+                field: "seeds",
+                reason: "a fixed source needs at least one seed".into(),
+            });
+        }
+        Self::build(config, 0, Some(seeds))
+    }
+
+    fn build(
+        config: &GeneratorConfig,
+        worker: usize,
+        fixed: Option<Vec<u64>>,
+    ) -> Result<Self, GeneratorError> {
+        let s = &config.scenario;
+        let mut source = Self {
+            env: Env::new(s.clone())?,
+            map: MentalMap::new(s.rows, s.cols),
+            teacher: Weighted::new(config.theta),
+            config: config.clone(),
+            worker,
+            episode: 0,
+            fixed,
+        };
+        source.start_episode()?;
+        Ok(source)
+    }
+
+    fn start_episode(&mut self) -> Result<(), GeneratorError> {
+        let seed = match &self.fixed {
+            Some(list) => list[self.episode as usize % list.len()],
+            None => episode_seed(self.config.seed, self.worker, self.episode),
+        };
+        let first = self.env.reset(seed)?;
+        self.map.reset(first);
+        self.teacher.reset(seed);
+        self.episode += 1;
+        Ok(())
+    }
+
+    /// Episodes started so far.
+    pub fn episodes(&self) -> u64 {
+        self.episode
+    }
+
+    /// The sample of the current step (label from the current mental map), then the teacher's
+    /// move; a finished episode is replaced.
+    pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
+        let sample = label(
+            &self.map,
+            &mut self.teacher,
+            self.config.path_scale,
+            self.config.target_scale,
+        );
+        let action = self.teacher.act(&self.map);
+        let step = self.env.step(action)?;
+        let done = step.terminated || step.truncated;
+        self.map.update(step.observation);
+        if done {
+            self.start_episode()?;
+        }
+        Ok(sample)
+    }
+}
+
+/// The sample of a mental map: its input layers (scaled), the teacher's `D'` (Eq. 7) and the
+/// mask `M_O != 0`.
+pub fn label(map: &MentalMap, teacher: &mut Weighted, path_scale: f32, target_scale: f32) -> Sample {
+    let n = map.len();
+    let mut sample = Sample {
+        input: vec![0.0; 6 * n],
+        target: vec![0.0; n],
+        mask: vec![0.0; n],
+    };
+    map.write_input(&mut sample.input, path_scale, target_scale);
+    teacher.compute(map);
+    teacher.destination_map(map, &mut sample.target);
+    for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
+        *m = if o != 0.0 { 1.0 } else { 0.0 };
+    }
+    sample
+}
+
+/// The shuffled, multi-threaded label stream.
+pub struct Generator {
+    receivers: Vec<Receiver<Result<Sample, String>>>,
+    handles: Vec<JoinHandle<()>>,
+    buffer: Vec<Sample>,
+    capacity: usize,
+    rng: ChaCha8Rng,
+    next_worker: usize,
+    produced: u64,
+    waited: Duration,
+    started: Instant,
+}
+
+impl Generator {
+    /// Starts the workers.
+    pub fn start(config: &GeneratorConfig) -> Result<Self, GeneratorError> {
+        if config.workers == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "workers",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if config.queue == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "queue",
+                reason: "must be at least 1".into(),
+            });
+        }
+        for (field, v) in [
+            ("path_scale", config.path_scale),
+            ("target_scale", config.target_scale),
+            ("theta", config.theta),
+        ] {
+            if !v.is_finite() {
+                return Err(GeneratorError::Invalid {
+                    field,
+                    reason: format!("{v} is not finite"),
+                });
+            }
+        }
+        let mut receivers = Vec::new();
+        let mut handles = Vec::new();
+        for worker in 0..config.workers {
+            let mut source = LabelSource::new(config, worker)?;
+            let (tx, rx): (SyncSender<Result<Sample, String>>, _) = sync_channel(config.queue);
+            handles.push(std::thread::spawn(move || {
+                loop {
+                    let item = source.next_sample().map_err(|e| e.to_string());
+                    let failed = item.is_err();
+                    if tx.send(item).is_err() || failed {
+                        return; // the consumer is gone, or this source cannot go on
+                    }
+                }
+            }));
+            receivers.push(rx);
+        }
+        Ok(Self {
+            receivers,
+            handles,
+            buffer: Vec::with_capacity(config.shuffle_buffer),
+            capacity: config.shuffle_buffer.max(1),
+            rng: episode_rng(config.seed, Stream::Policy),
+            next_worker: 0,
+            produced: 0,
+            waited: Duration::ZERO,
+            started: Instant::now(),
+        })
+    }
+
+    /// The next raw sample, from the workers in round-robin order.
+    fn pull(&mut self) -> Result<Sample, GeneratorError> {
+        let k = self.next_worker;
+        self.next_worker = (k + 1) % self.receivers.len();
+        let t = Instant::now();
+        let item = self.receivers[k]
+            .recv()
+            .map_err(|_| GeneratorError::WorkerStopped(k))?;
+        self.waited += t.elapsed();
+        item.map_err(|_| GeneratorError::WorkerStopped(k))
+    }
+
+    /// The next sample of the shuffled stream.
+    pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
+        while self.buffer.len() < self.capacity {
+            let s = self.pull()?;
+            self.buffer.push(s);
+        }
+        let j = self.rng.random_range(0..self.buffer.len());
+        let fresh = self.pull()?;
+        let out = std::mem::replace(&mut self.buffer[j], fresh);
+        self.produced += 1;
+        Ok(out)
+    }
+
+    /// Skips `n` samples (to resume a stream where a run stopped).
+    pub fn skip(&mut self, n: u64) -> Result<(), GeneratorError> {
+        for _ in 0..n {
+            self.next_sample()?;
+        }
+        Ok(())
+    }
+
+    /// Samples handed out so far: the stream position.
+    pub fn position(&self) -> u64 {
+        self.produced
+    }
+
+    /// Samples per second handed out since the start.
+    pub fn throughput(&self) -> f64 {
+        self.produced as f64 / self.started.elapsed().as_secs_f64().max(1e-9)
+    }
+
+    /// Total time spent waiting for workers.
+    pub fn waited(&self) -> Duration {
+        self.waited
+    }
+}
+
+impl Drop for Generator {
+    fn drop(&mut self) {
+        // Dropping the receivers makes every blocked `send` fail, so the workers return.
+        self.receivers.clear();
+        for h in self.handles.drain(..) {
+            let _ = h.join();
+        }
+    }
+}

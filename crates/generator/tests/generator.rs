@@ -1,0 +1,148 @@
+//! The label stream: Eq. 7 labels, determinism, independence from the consumer's pace.
+
+use gridnav_env::{Cell, Env, Grid, Pos, Scenario, Target, World};
+use gridnav_generator::{Generator, GeneratorConfig, LabelSource, label};
+use gridnav_policies::{MentalMap, Weighted};
+
+fn config() -> GeneratorConfig {
+    GeneratorConfig {
+        shuffle_buffer: 64,
+        queue: 8,
+        seed: 5,
+        ..GeneratorConfig::default()
+    }
+}
+
+#[test]
+fn the_label_of_a_hand_built_map_is_equation_7() {
+    // A closed corridor `A . . x`: everything is seen at once, nothing is left unobserved,
+    // so D = w_t D_T + w_p M_P = 2 D_T + M_P for theta = 1, and D' = 1 / (D + 1).
+    let mut s = Scenario::detection();
+    s.rows = 16;
+    s.cols = 16;
+    let mut grid = Grid::filled(16, 16, Cell::Wall);
+    for c in 1..=4 {
+        grid.set(Pos::new(1, c), Cell::Meadow);
+    }
+    let world = World {
+        grid,
+        agent: Pos::new(1, 1),
+        targets: vec![Target {
+            pos: Pos::new(1, 4),
+            is_true: true,
+        }],
+        separation: None,
+    };
+    let mut env = Env::new(s).unwrap();
+    env.reset_world(world, 0).unwrap();
+    let mut map = MentalMap::new(16, 16);
+    map.reset(env.observation());
+    let sample = label(&map, &mut Weighted::new(1.0), 1.0, 1.0);
+    let at = |c: usize| 16 + c;
+    // D_T = 3, 2, 1, 0 and M_P = 1, 0, 0, 0 -> D = 7, 4, 2, 0.
+    for (c, want) in [(1, 1.0 / 8.0), (2, 1.0 / 5.0), (3, 1.0 / 3.0), (4, 1.0)] {
+        assert_eq!(sample.target[at(c)], want, "column {c}");
+        assert_eq!(sample.mask[at(c)], 1.0);
+    }
+    for i in 0..256 {
+        if !(17..=20).contains(&i) {
+            assert_eq!(sample.target[i], 0.0, "walls get 0");
+            assert_eq!(sample.mask[i], 0.0, "walls are masked out");
+        }
+    }
+    assert_eq!(sample.input[5 * 256 + at(1)], 1.0, "agent layer");
+    assert_eq!(sample.input[4 * 256 + at(4)], 1.0, "target layer");
+}
+
+fn take(generator: &mut Generator, n: usize, pause: impl Fn(usize) -> u64) -> Vec<gridnav_generator::Sample> {
+    (0..n)
+        .map(|k| {
+            std::thread::sleep(std::time::Duration::from_micros(pause(k)));
+            generator.next_sample().unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn same_seed_same_stream_at_any_pace() {
+    let mut a = Generator::start(&config()).unwrap();
+    let fast = take(&mut a, 300, |_| 0);
+    let mut b = Generator::start(&config()).unwrap();
+    // A consumer that stalls now and then, so the workers run ahead and fill their queues.
+    let slow = take(&mut b, 300, |k| if k % 37 == 0 { 20_000 } else { 0 });
+    assert!(fast == slow, "the stream depends on the consumer's pace");
+    assert_eq!(b.position(), 300);
+    let mut other = Generator::start(&GeneratorConfig { seed: 6, ..config() }).unwrap();
+    assert!(
+        take(&mut other, 50, |_| 0) != fast[..50],
+        "another seed gives another stream"
+    );
+}
+
+#[test]
+fn skipping_resumes_the_stream() {
+    let mut a = Generator::start(&config()).unwrap();
+    let all = take(&mut a, 120, |_| 0);
+    let mut b = Generator::start(&config()).unwrap();
+    b.skip(70).unwrap();
+    let rest = take(&mut b, 50, |_| 0);
+    assert!(
+        rest == all[70..],
+        "skip(n) continues exactly where n samples left off"
+    );
+}
+
+#[test]
+fn samples_are_well_formed_and_shuffled() {
+    let mut g = Generator::start(&config()).unwrap();
+    let samples = take(&mut g, 200, |_| 0);
+    let n = 64 * 64;
+    for s in &samples {
+        assert_eq!((s.input.len(), s.target.len(), s.mask.len()), (6 * n, n, n));
+        assert!(s.target.iter().all(|v| (0.0..=1.0).contains(v)));
+        assert!(s.mask.iter().all(|&m| m == 0.0 || m == 1.0));
+        assert_eq!(s.input[5 * n..].iter().sum::<f32>(), 1.0, "one agent");
+        for i in 0..n {
+            if s.mask[i] == 0.0 {
+                assert_eq!(s.target[i], 0.0);
+            }
+        }
+    }
+    // The unshuffled source gives consecutive steps of one episode; the shuffle mixes them.
+    let mut src = LabelSource::new(&config(), 0).unwrap();
+    let a = src.next_sample().unwrap();
+    let b = src.next_sample().unwrap();
+    let agent = |s: &gridnav_generator::Sample| s.input[5 * n..].iter().position(|&v| v == 1.0).unwrap();
+    let step = |x: usize, y: usize| (x / 64).abs_diff(y / 64) + (x % 64).abs_diff(y % 64);
+    assert!(
+        step(agent(&a), agent(&b)) <= 1,
+        "consecutive raw samples are one move apart"
+    );
+    let jumps = samples
+        .windows(2)
+        .filter(|w| step(agent(&w[0]), agent(&w[1])) > 1)
+        .count();
+    assert!(
+        jumps > 150,
+        "shuffled neighbours should rarely be one move apart ({jumps} jumps of 199)"
+    );
+}
+
+#[test]
+fn bad_configs_are_errors() {
+    assert!(
+        Generator::start(&GeneratorConfig {
+            workers: 0,
+            ..config()
+        })
+        .is_err()
+    );
+    assert!(
+        Generator::start(&GeneratorConfig {
+            path_scale: f32::NAN,
+            ..config()
+        })
+        .is_err()
+    );
+    assert!(LabelSource::on_seeds(&config(), vec![]).is_err());
+}
