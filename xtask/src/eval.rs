@@ -5,7 +5,11 @@ use crate::draw::{self, FONT};
 use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
+use gridnav_policies::lockstep::run_lockstep;
 use gridnav_policies::{EpisodeRecord, NnPolicy, Summary, TeacherPredictor, policy_by_name};
+use gridnav_trainer::UnetPredictor;
+use gridnav_unet::burn::prelude::Device;
+use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -81,18 +85,14 @@ pub fn run(args: Args) -> Result<()> {
             bail!("unknown policy `{n}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle");
         }
     }
+    let mut checkpoint = None;
     if names.iter().any(|n| n == "nn") {
-        let checkpoint = args.checkpoint.clone().or_else(shipped_checkpoint);
-        match checkpoint {
-            Some(dir) => bail!(
-                "{}: evaluating a U-Net checkpoint needs the U-Net predictor, which lands with the training loop; \
-                 use --policies without nn for now",
-                dir.display()
-            ),
+        match args.checkpoint.clone().or_else(shipped_checkpoint) {
+            Some(dir) => checkpoint = Some(dir),
             None => {
                 eprintln!(
-                    "note: no trained U-Net checkpoint in checkpoints/ yet (the training loop, `cargo xtask train`, \
-                     is not built yet): evaluating the other policies"
+                    "note: no trained U-Net checkpoint in checkpoints/ yet; train one with `cargo xtask train` \
+                     (then pass --checkpoint RUN/checkpoint): evaluating the other policies"
                 );
                 names.retain(|n| n != "nn");
             }
@@ -103,18 +103,35 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let start = std::time::Instant::now();
-    let records = episodes::run_grid(
+    let others: Vec<String> = names.iter().filter(|n| *n != "nn").cloned().collect();
+    let mut other_records = episodes::run_grid(
         "eval",
         &suite.scenario,
-        names.len(),
-        &names,
+        others.len(),
+        &others,
         &seeds,
-        |c| match names[c].as_str() {
+        |c| match others[c].as_str() {
             "oracle" => Driver::Oracle,
             "nn-perfect" => Driver::Policy(Box::new(NnPolicy::new(TeacherPredictor::new(1.0)))),
             n => Driver::Policy(policy_by_name(n).expect("checked above")),
         },
-    )?;
+    )?
+    .into_iter();
+    let nn_records = match &checkpoint {
+        Some(dir) => Some(eval_nn(dir, &suite.scenario, &seeds)?),
+        None => None,
+    };
+    let mut nn_records = nn_records.into_iter();
+    let records: Vec<Vec<EpisodeRecord>> = names
+        .iter()
+        .map(|n| {
+            if n == "nn" {
+                nn_records.next().expect("nn evaluated")
+            } else {
+                other_records.next().expect("one column per policy")
+            }
+        })
+        .collect();
     let wall = start.elapsed().as_secs_f64();
     let reference = ["nn", "nn-perfect"]
         .iter()
@@ -204,6 +221,27 @@ pub fn run(args: Args) -> Result<()> {
         args.out_dir.display()
     );
     Ok(())
+}
+
+/// The NN policy with a trained checkpoint, all episodes in lockstep (one batch per step).
+fn eval_nn(dir: &Path, scenario: &gridnav_env::Scenario, seeds: &[u64]) -> Result<Vec<EpisodeRecord>> {
+    let (mut predictor, manifest) = UnetPredictor::load(dir, &Device::flex())?;
+    eprintln!(
+        "nn: {} ({}, {} training steps)",
+        dir.display(),
+        manifest.provenance.source,
+        manifest.provenance.steps
+    );
+    let bar = ProgressBar::new_spinner().with_style(
+        ProgressStyle::with_template("nn {spinner} step {pos}, {msg} episodes running, {elapsed} elapsed")
+            .expect("valid template"),
+    );
+    let records = run_lockstep(scenario, seeds, &mut predictor, |live| {
+        bar.inc(1);
+        bar.set_message(live.to_string());
+    })?;
+    bar.finish_and_clear();
+    Ok(records)
 }
 
 const PALETTE: [RGBColor; 7] = [

@@ -13,6 +13,7 @@ mod render;
 mod run;
 mod suite;
 mod sweep;
+mod train;
 mod util;
 
 use clap::{Parser, Subcommand};
@@ -47,6 +48,12 @@ enum Command {
     Suite(suite::Args),
     /// The paper's parameter sweep (Fig. 9): the weighted policy for theta in [-2, 2].
     Sweep(sweep::Args),
+    /// Train the U-Net on the weighted policy's labels (SPEC 8), with resumable checkpoints.
+    Train(train::TrainArgs),
+    /// Dump shuffled label samples (input, target, mask) to a safetensors file.
+    Generate(train::GenerateArgs),
+    /// Plot the loss curves of a training run.
+    PlotLoss(train::PlotLossArgs),
     /// Import an smp (PyTorch) U-Net state_dict into a native checkpoint folder.
     Import(model::ImportArgs),
     /// Export a checkpoint as an smp state_dict safetensors file that PyTorch loads strictly.
@@ -66,6 +73,9 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval::run(a),
         Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
+        Command::Train(a) => train::run_train(a),
+        Command::Generate(a) => train::run_generate(a),
+        Command::PlotLoss(a) => train::run_plot_loss(a),
         Command::Import(a) => model::import(a),
         Command::Export(a) => model::export(a),
         Command::Infer(a) => model::infer(a),

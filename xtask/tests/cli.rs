@@ -373,3 +373,63 @@ fn eval_json_lists_every_policy_with_per_episode_steps() {
     assert_clean_failure(&xtask(&["eval", "--policies", "weighted:x"]), "unknown policy");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn eval_runs_a_checkpoint_as_the_nn_policy() {
+    let dir = scratch("eval-nn");
+    let ck = dir.join("ck");
+    let out = xtask(&[
+        "import",
+        "--smp",
+        &reference("weights.safetensors"),
+        "--out",
+        ck.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Short episodes keep an untrained model's wandering cheap.
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, "max_steps = 15\n").unwrap();
+    let suite = dir.join("short.json");
+    let out = xtask(&[
+        "suite",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--name",
+        "short",
+        "--first-seed",
+        "2000",
+        "--count",
+        "2",
+        "--out",
+        suite.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = xtask(&[
+        "eval",
+        "--episodes",
+        "2",
+        "--suite",
+        suite.to_str().unwrap(),
+        "--policies",
+        "nn,weighted:1",
+        "--checkpoint",
+        ck.to_str().unwrap(),
+        "--out-dir",
+        dir.join("out").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["reference"], "nn");
+    let nn = &v["policies"][0];
+    assert_eq!(nn["name"], "nn");
+    assert_eq!(nn["steps"].as_array().unwrap().len(), 2);
+    assert!(
+        nn["steps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s.as_u64().unwrap() <= 15)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -15,6 +15,7 @@
 //! ```
 
 pub mod distance;
+pub mod lockstep;
 pub mod mental_map;
 pub mod oracle;
 pub mod policy;

@@ -206,3 +206,20 @@ fn the_nn_policy_is_reproducible() {
         .unwrap();
     assert_eq!(a, b);
 }
+
+/// Lockstep batching changes nothing: the same records as one episode at a time.
+#[test]
+fn lockstep_equals_one_episode_at_a_time() {
+    let scenario = Scenario::detection();
+    let seeds: Vec<u64> = (2000..2006).collect();
+    let mut predictor = TeacherPredictor::new(1.0);
+    let batched =
+        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, |_| {}).unwrap();
+    let mut runner = Runner::new(scenario).unwrap();
+    for (rec, &seed) in batched.iter().zip(&seeds) {
+        let single = runner
+            .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), seed)
+            .unwrap();
+        assert_eq!(*rec, single, "seed {seed}");
+    }
+}

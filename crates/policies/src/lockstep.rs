@@ -1,0 +1,98 @@
+//! Lockstep evaluation of the NN policy: every live episode of a suite advances together, so
+//! the predictor sees one batch per step instead of one sample.
+
+use crate::mental_map::MentalMap;
+use crate::oracle::oracle_steps;
+use crate::runner::{EpisodeRecord, RunError};
+use crate::value_map::{Predictor, ValueMap, ValueMapConfig};
+use gridnav_env::{Env, EpisodeRng, Scenario, Stream, episode_rng};
+
+struct Live {
+    env: Env,
+    map: MentalMap,
+    values: ValueMap,
+    rng: EpisodeRng,
+    record: EpisodeRecord,
+    done: bool,
+}
+
+/// Runs the NN policy (`predictor` + value map) on every seed at once. The records equal
+/// those of [`crate::Runner::run`] with [`crate::NnPolicy`] on the same predictor, episode by
+/// episode; `on_step(live)` is called after every batched step with the number of episodes
+/// still running.
+pub fn run_lockstep(
+    scenario: &Scenario,
+    seeds: &[u64],
+    predictor: &mut dyn Predictor,
+    mut on_step: impl FnMut(usize),
+) -> Result<Vec<EpisodeRecord>, RunError> {
+    let (rows, cols) = (scenario.rows, scenario.cols);
+    let n = rows * cols;
+    let mut live = Vec::with_capacity(seeds.len());
+    for &seed in seeds {
+        let mut env = Env::new(scenario.clone())?;
+        let mut map = MentalMap::new(rows, cols);
+        map.reset(env.reset(seed)?);
+        let oracle = oracle_steps(env.world().expect("reset succeeded"), scenario.goal)?;
+        let record = EpisodeRecord {
+            seed,
+            steps: 0,
+            total_reward: 0.0,
+            terminated: false,
+            truncated: false,
+            path: vec![env.agent()],
+            cleared: Vec::new(),
+            oracle_steps: oracle,
+        };
+        let mut values = ValueMap::new(ValueMapConfig::default());
+        values.reset(n);
+        live.push(Live {
+            env,
+            map,
+            values,
+            rng: episode_rng(seed, Stream::Policy),
+            record,
+            done: false,
+        });
+    }
+    let (ps, ts) = predictor.input_scaling();
+    let mut inputs = Vec::new();
+    let mut outputs = Vec::new();
+    loop {
+        let active: Vec<usize> = (0..live.len()).filter(|&k| !live[k].done).collect();
+        if active.is_empty() {
+            break;
+        }
+        inputs.resize(active.len() * 6 * n, 0.0);
+        outputs.resize(active.len() * n, 0.0);
+        for (j, &k) in active.iter().enumerate() {
+            live[k]
+                .map
+                .write_input(&mut inputs[j * 6 * n..(j + 1) * 6 * n], ps, ts);
+        }
+        predictor.predict(&inputs, active.len(), rows, cols, &mut outputs);
+        for (j, &k) in active.iter().enumerate() {
+            let e = &mut live[k];
+            let action = e.values.update(&e.map, &outputs[j * n..(j + 1) * n], &mut e.rng);
+            let step = e.env.step(action)?;
+            e.record.total_reward += step.reward;
+            if let Some(p) = step.info.cleared {
+                e.record.cleared.push(p);
+            }
+            if step.info.found_true_target {
+                e.record.cleared.push(step.observation.agent());
+            }
+            let (terminated, truncated) = (step.terminated, step.truncated);
+            e.map.update(step.observation);
+            e.record.path.push(e.env.agent());
+            if terminated || truncated {
+                e.record.terminated = terminated;
+                e.record.truncated = truncated;
+                e.record.steps = e.env.steps();
+                e.done = true;
+            }
+        }
+        on_step(active.len());
+    }
+    Ok(live.into_iter().map(|e| e.record).collect())
+}

@@ -1,0 +1,134 @@
+//! The training configuration: every knob with a default a new user can run as is.
+
+use gridnav_generator::GeneratorConfig;
+use serde::{Deserialize, Serialize};
+
+/// How the learning rate changes over the run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum LrSchedule {
+    /// The same rate throughout.
+    Constant,
+    /// Linear warm-up over `warmup` steps, then cosine decay to `final_fraction` of the rate.
+    Cosine {
+        /// Warm-up steps.
+        warmup: u64,
+        /// Rate at the end, as a fraction of the peak.
+        final_fraction: f64,
+    },
+}
+
+impl LrSchedule {
+    /// The rate at `step` (0-based) of `total`, for a peak rate `lr`.
+    pub fn rate(&self, lr: f64, step: u64, total: u64) -> f64 {
+        match *self {
+            LrSchedule::Constant => lr,
+            LrSchedule::Cosine {
+                warmup,
+                final_fraction,
+            } => {
+                if step < warmup {
+                    lr * (step + 1) as f64 / warmup as f64
+                } else {
+                    let span = total.saturating_sub(warmup).max(1) as f64;
+                    let t = ((step - warmup) as f64 / span).min(1.0);
+                    let cos = 0.5 * (1.0 + (std::f64::consts::PI * t).cos());
+                    lr * (final_fraction + (1.0 - final_fraction) * cos)
+                }
+            }
+        }
+    }
+}
+
+/// A training run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Optimiser steps in the whole run.
+    pub steps: u64,
+    /// Samples per step.
+    pub batch: usize,
+    /// Peak learning rate of Adam.
+    pub lr: f64,
+    /// Learning-rate schedule.
+    pub schedule: LrSchedule,
+    /// Steps between metric lines.
+    pub log_every: u64,
+    /// Steps between validation losses.
+    pub validate_every: u64,
+    /// Steps between checkpoints (one is always written at the end).
+    pub checkpoint_every: u64,
+    /// Validation samples, drawn deterministically from `validation_seeds`.
+    pub validation_samples: usize,
+    /// Validation: take one sample every this many steps of the teacher.
+    pub validation_stride: usize,
+    /// Episode seeds of the validation samples (default: the detection-val suite's).
+    pub validation_seeds: Vec<u64>,
+    /// The label stream.
+    pub generator: GeneratorConfig,
+    /// Seed of the model's initial weights.
+    pub init_seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            steps: 2000,
+            batch: 32,
+            lr: 1e-3,
+            schedule: LrSchedule::Cosine {
+                warmup: 50,
+                final_fraction: 0.05,
+            },
+            log_every: 10,
+            validate_every: 100,
+            checkpoint_every: 50,
+            validation_samples: 128,
+            validation_stride: 7,
+            validation_seeds: (9000..9100).collect(),
+            generator: GeneratorConfig::default(),
+            init_seed: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks every value; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("steps", self.steps),
+            ("log_every", self.log_every),
+            ("validate_every", self.validate_every),
+            ("checkpoint_every", self.checkpoint_every),
+            ("batch", self.batch as u64),
+            ("validation_samples", self.validation_samples as u64),
+            ("validation_stride", self.validation_stride as u64),
+        ];
+        for (field, v) in positive {
+            if v == 0 {
+                return Err(format!("`{field}` must be at least 1"));
+            }
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return Err(format!("`lr` = {} must be a positive number", self.lr));
+        }
+        if let LrSchedule::Cosine { final_fraction, .. } = self.schedule
+            && !(0.0..=1.0).contains(&final_fraction)
+        {
+            return Err(format!(
+                "`schedule.final_fraction` = {final_fraction} must be in [0, 1]"
+            ));
+        }
+        if self.validation_seeds.is_empty() {
+            return Err("`validation_seeds` must not be empty".into());
+        }
+        Ok(())
+    }
+
+    /// Parses a TOML file's text (missing fields take their defaults).
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let c: Self = toml::from_str(text).map_err(|e| e.message().to_owned())?;
+        c.validate()?;
+        Ok(c)
+    }
+}

@@ -1,0 +1,17 @@
+//! # gridnav-trainer
+//!
+//! Where the grid-world and the model meet: training the U-Net on the teacher's label stream
+//! (SPEC 8: masked RMSE, Adam, a step budget) with metrics, validation and resumable
+//! checkpoints ([`train`]), and the trained model as the NN policy's predictor
+//! ([`UnetPredictor`]).
+
+pub mod batch;
+pub mod config;
+pub mod predictor;
+pub mod train;
+
+pub use config::{LrSchedule, TrainConfig};
+pub use predictor::UnetPredictor;
+pub use train::{
+    Outcome, Progress, TrainError, TrainState, read_config, train, validation_loss, validation_set,
+};

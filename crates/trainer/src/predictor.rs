@@ -1,0 +1,55 @@
+//! The U-Net as the NN policy's [`Predictor`]: eval mode, no autodiff, batched.
+
+use gridnav_policies::Predictor;
+use gridnav_unet::Unet;
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::burn::tensor::TensorData;
+use gridnav_unet::checkpoint::{self, Manifest};
+use std::path::Path;
+
+/// A trained U-Net answering prediction requests.
+pub struct UnetPredictor {
+    model: Unet,
+    device: Device,
+    scaling: (f32, f32),
+    name: String,
+}
+
+impl UnetPredictor {
+    /// Loads a checkpoint folder onto `device` (a plain device: eval-mode BatchNorm).
+    pub fn load(dir: &Path, device: &Device) -> Result<(Self, Manifest), gridnav_unet::UnetError> {
+        let (model, manifest) = checkpoint::load(dir, device)?;
+        let scaling = (manifest.input_scaling.path, manifest.input_scaling.targets);
+        Ok((
+            Self {
+                model,
+                device: device.clone(),
+                scaling,
+                name: "nn".into(),
+            },
+            manifest,
+        ))
+    }
+}
+
+impl Predictor for UnetPredictor {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn input_scaling(&self) -> (f32, f32) {
+        self.scaling
+    }
+
+    fn predict(&mut self, inputs: &[f32], batch: usize, rows: usize, cols: usize, out: &mut [f32]) {
+        let x = Tensor::<4>::from_data(
+            TensorData::new(inputs.to_vec(), [batch, 6, rows, cols]),
+            &self.device,
+        );
+        let y = self.model.forward(x).into_data();
+        match y.try_to_vec::<f32>() {
+            Ok(v) => out.copy_from_slice(&v),
+            Err(_) => out.fill(0.0),
+        }
+    }
+}

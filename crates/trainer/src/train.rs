@@ -1,0 +1,333 @@
+//! The training loop.
+//!
+//! A custom loop rather than burn-train's `SupervisedTraining`/`Learner`: the data is an
+//! endless, deterministic stream whose position must be saved and restored exactly for
+//! bit-identical resumes, and the Learner's epoch/dataloader model (a dataset of known
+//! length, its own checkpointing of model and optimizer but not of an external stream's
+//! position) would have to be worked around at every one of those points. The loop is short:
+//! batch, forward, masked RMSE, backward, Adam, and every so often metrics, validation and an
+//! atomic checkpoint.
+
+use crate::batch::Batch;
+use crate::config::TrainConfig;
+use gridnav_generator::{Generator, GeneratorError, LabelSource, Sample};
+use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::burn::tensor::Bytes;
+use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
+use gridnav_unet::{Unet, UnetConfig, UnetError, masked_rmse};
+use serde::{Deserialize, Serialize};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// File names inside a run folder.
+pub mod files {
+    /// The run's configuration.
+    pub const CONFIG: &str = "train.json";
+    /// Metrics, one line per logged step.
+    pub const METRICS: &str = "metrics.csv";
+    /// The latest checkpoint (a U-Net checkpoint folder plus optimizer and stream state).
+    pub const CHECKPOINT: &str = "checkpoint";
+    /// Adam's state inside the checkpoint.
+    pub const OPTIMIZER: &str = "optimizer.bpk";
+    /// Step and stream position inside the checkpoint.
+    pub const STATE: &str = "state.json";
+}
+
+/// Errors of a training run.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The configuration is invalid.
+    #[error("invalid training config: {0}")]
+    Config(String),
+    /// The label stream failed.
+    #[error(transparent)]
+    Generator(#[from] GeneratorError),
+    /// Reading or writing the model failed.
+    #[error(transparent)]
+    Model(#[from] UnetError),
+    /// A file of the run could not be read or written.
+    #[error("{path}: {reason}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What happened.
+        reason: String,
+    },
+    /// The loss became NaN or infinite.
+    #[error("the training loss is {loss} at step {step}; stopped, keeping the last checkpoint (step {kept})")]
+    NonFinite {
+        /// The step.
+        step: u64,
+        /// The value.
+        loss: f64,
+        /// The step of the checkpoint kept.
+        kept: u64,
+    },
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Io {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Where a run stands, saved in every checkpoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// Optimiser steps done.
+    pub step: u64,
+    /// Samples drawn from the label stream (its position).
+    pub samples: u64,
+    /// Last validation loss.
+    pub val_loss: Option<f64>,
+}
+
+/// A metrics line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    /// Steps done.
+    pub step: u64,
+    /// Steps in the run.
+    pub total: u64,
+    /// Masked RMSE of the last batch.
+    pub train_loss: f64,
+    /// Validation loss, when computed at this step.
+    pub val_loss: Option<f64>,
+    /// Training samples per second since the last line.
+    pub samples_per_second: f64,
+    /// Fraction of the time since the last line spent waiting for data.
+    pub data_wait_fraction: f64,
+    /// Learning rate of the step.
+    pub lr: f64,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// The final state.
+    pub state: TrainState,
+    /// Whether it stopped early on request (Ctrl-C).
+    pub interrupted: bool,
+}
+
+/// A deterministic validation set: every `stride`-th step of the teacher on the validation
+/// seeds, `count` samples.
+pub fn validation_set(config: &TrainConfig) -> Result<Vec<Sample>, TrainError> {
+    let mut source = LabelSource::on_seeds(&config.generator, config.validation_seeds.clone())?;
+    let mut out = Vec::with_capacity(config.validation_samples);
+    let mut k = 0usize;
+    while out.len() < config.validation_samples {
+        let s = source.next_sample()?;
+        if k.is_multiple_of(config.validation_stride) {
+            out.push(s);
+        }
+        k += 1;
+    }
+    Ok(out)
+}
+
+/// Mean masked RMSE of `model` (eval mode) over `samples`, in batches of `batch`.
+pub fn validation_loss(model: &Unet, samples: &[Sample], batch: usize, rows: usize, cols: usize) -> f64 {
+    let device = Device::flex();
+    let model = model.clone().to_device(&device);
+    let mut total = 0.0;
+    let mut count = 0;
+    for chunk in samples.chunks(batch.max(1)) {
+        let b = Batch::from_samples(chunk, rows, cols, &device);
+        let loss = masked_rmse(model.forward(b.input), b.target, b.mask);
+        let v = loss
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_or(f64::NAN, |v| v[0] as f64);
+        total += v * chunk.len() as f64;
+        count += chunk.len();
+    }
+    total / count.max(1) as f64
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
+    let text = serde_json::to_string_pretty(value).expect("serialisable");
+    checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
+}
+
+/// Writes the checkpoint of `state` into `dir/checkpoint`, through a new folder that replaces
+/// the old one only once complete.
+fn save_checkpoint(
+    dir: &Path,
+    config: &TrainConfig,
+    model: &Unet,
+    optim_bytes: &[u8],
+    state: &TrainState,
+) -> Result<(), TrainError> {
+    let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
+    let _ = std::fs::remove_dir_all(&fresh);
+    let provenance = Provenance {
+        source: format!("train {}", dir.display()),
+        steps: state.step,
+        details: serde_json::to_value(config).expect("serialisable"),
+    };
+    let scaling = InputScaling {
+        path: config.generator.path_scale,
+        targets: config.generator.target_scale,
+    };
+    checkpoint::save(model, &UnetConfig::new(), scaling, provenance, &fresh)?;
+    checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
+    write_json(&fresh.join(files::STATE), state)?;
+    let current = dir.join(files::CHECKPOINT);
+    let old = dir.join(format!("{}.old", files::CHECKPOINT));
+    let _ = std::fs::remove_dir_all(&old);
+    if current.exists() {
+        std::fs::rename(&current, &old).map_err(|e| io_err(&current, e))?;
+    }
+    std::fs::rename(&fresh, &current).map_err(|e| io_err(&fresh, e))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// burn draws initial weights from the device's RNG, which is shared by the whole process:
+/// seeding it and building the model must not interleave with another thread doing the same.
+static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// A fresh model whose initial weights depend only on `seed` (within this process, as long
+/// as nothing else draws from the device RNG at the same time; see [`INIT_LOCK`]).
+pub fn seeded_init(device: &Device, seed: u64) -> Unet {
+    let _guard = INIT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    device.seed(seed);
+    UnetConfig::new().init(device)
+}
+
+/// Reads a run's configuration.
+pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
+    let path = dir.join(files::CONFIG);
+    let text = std::fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| io_err(&path, format!("not a training config: {e}")))
+}
+
+/// Trains into the run folder `dir`. With `resume`, continues the run saved there (same
+/// configuration, step, stream position, weights and optimizer state); `steps_override`
+/// may extend its budget. `stop` ends the run early with a checkpoint.
+pub fn train(
+    config: &TrainConfig,
+    dir: &Path,
+    resume: bool,
+    stop: &AtomicBool,
+    mut on_progress: impl FnMut(&Progress),
+) -> Result<Outcome, TrainError> {
+    config.validate().map_err(TrainError::Config)?;
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let device = Device::flex().autodiff();
+    let (rows, cols) = (config.generator.scenario.rows, config.generator.scenario.cols);
+    let mut optim = AdamConfig::new().init();
+    let (mut model, mut state) = if resume {
+        let ck = dir.join(files::CHECKPOINT);
+        let (model, _) = checkpoint::load(&ck, &device)?;
+        let opt_path = ck.join(files::OPTIMIZER);
+        let bytes = std::fs::read(&opt_path).map_err(|e| io_err(&opt_path, e))?;
+        optim = optim
+            .from_bytes(Bytes::from_bytes_vec(bytes))
+            .map_err(|e| io_err(&opt_path, format!("cannot read the optimizer state: {e:?}")))?;
+        let state_path = ck.join(files::STATE);
+        let text = std::fs::read_to_string(&state_path).map_err(|e| io_err(&state_path, e))?;
+        let state: TrainState = serde_json::from_str(&text).map_err(|e| io_err(&state_path, e))?;
+        (model, state)
+    } else {
+        (seeded_init(&device, config.init_seed), TrainState::default())
+    };
+    write_json(&dir.join(files::CONFIG), config)?;
+    let metrics_path: PathBuf = dir.join(files::METRICS);
+    let mut metrics = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&metrics_path)
+        .map_err(|e| io_err(&metrics_path, e))?;
+    if metrics.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+        writeln!(
+            metrics,
+            "step,train_loss,val_loss,samples_per_second,data_wait_fraction,lr"
+        )
+        .map_err(|e| io_err(&metrics_path, e))?;
+    }
+    let validation = validation_set(config)?;
+    let mut generator = Generator::start(&config.generator)?;
+    generator.skip(state.samples)?;
+    let mut kept = state.step;
+    let mut window_start = Instant::now();
+    let mut window_wait = generator.waited();
+    let mut window_samples = 0usize;
+    let mut interrupted = false;
+    while state.step < config.steps {
+        let lr = config.schedule.rate(config.lr, state.step, config.steps);
+        let samples: Vec<Sample> = (0..config.batch)
+            .map(|_| generator.next_sample())
+            .collect::<Result<_, _>>()?;
+        state.samples += samples.len() as u64;
+        window_samples += samples.len();
+        let batch = Batch::from_samples(&samples, rows, cols, &device);
+        let loss = masked_rmse(model.forward(batch.input), batch.target, batch.mask);
+        let loss_value = loss
+            .clone()
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_or(f64::NAN, |v| v[0] as f64);
+        if !loss_value.is_finite() {
+            return Err(TrainError::NonFinite {
+                step: state.step,
+                loss: loss_value,
+                kept,
+            });
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(lr, model, grads);
+        state.step += 1;
+        let validate = state.step.is_multiple_of(config.validate_every) || state.step == config.steps;
+        if validate {
+            state.val_loss = Some(validation_loss(&model, &validation, config.batch, rows, cols));
+        }
+        let stop_now = stop.load(Ordering::Relaxed);
+        if state.step.is_multiple_of(config.log_every) || validate || state.step == config.steps || stop_now {
+            let elapsed = window_start.elapsed().as_secs_f64().max(1e-9);
+            let waited: Duration = generator.waited() - window_wait;
+            let p = Progress {
+                step: state.step,
+                total: config.steps,
+                train_loss: loss_value,
+                val_loss: if validate { state.val_loss } else { None },
+                samples_per_second: window_samples as f64 / elapsed,
+                data_wait_fraction: (waited.as_secs_f64() / elapsed).min(1.0),
+                lr,
+            };
+            writeln!(
+                metrics,
+                "{},{:.6},{},{:.3},{:.4},{:.3e}",
+                p.step,
+                p.train_loss,
+                p.val_loss.map_or(String::new(), |v| format!("{v:.6}")),
+                p.samples_per_second,
+                p.data_wait_fraction,
+                p.lr
+            )
+            .map_err(|e| io_err(&metrics_path, e))?;
+            metrics.flush().map_err(|e| io_err(&metrics_path, e))?;
+            on_progress(&p);
+            window_start = Instant::now();
+            window_wait = generator.waited();
+            window_samples = 0;
+        }
+        if state.step.is_multiple_of(config.checkpoint_every) || state.step == config.steps || stop_now {
+            let bytes = optim
+                .into_bytes()
+                .map_err(|e| io_err(dir, format!("cannot encode the optimizer state: {e:?}")))?;
+            save_checkpoint(dir, config, &model, &bytes, &state)?;
+            kept = state.step;
+        }
+        if stop_now {
+            interrupted = true;
+            break;
+        }
+    }
+    Ok(Outcome { state, interrupted })
+}

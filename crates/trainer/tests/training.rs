@@ -1,0 +1,138 @@
+//! Training: a small batch is learned, and a resumed run equals one that never stopped.
+
+use gridnav_generator::{GeneratorConfig, LabelSource};
+use gridnav_trainer::batch::Batch;
+use gridnav_trainer::train::files;
+use gridnav_trainer::{LrSchedule, TrainConfig, train};
+use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::masked_rmse;
+use gridnav_unet::weights::state_dict;
+use std::sync::atomic::AtomicBool;
+
+fn small_config(steps: u64) -> TrainConfig {
+    TrainConfig {
+        steps,
+        batch: 1,
+        schedule: LrSchedule::Constant,
+        log_every: 1,
+        validate_every: 1000,
+        checkpoint_every: 1000,
+        validation_samples: 1,
+        validation_stride: 1,
+        validation_seeds: vec![9000],
+        generator: GeneratorConfig {
+            shuffle_buffer: 8,
+            queue: 4,
+            workers: 2,
+            ..GeneratorConfig::default()
+        },
+        ..TrainConfig::default()
+    }
+}
+
+/// Model initialisation draws from burn's process-wide device RNG, so the tests that build
+/// models take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("gridnav-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Four fixed samples, 40 Adam steps: the masked RMSE falls at least 5x.
+#[test]
+fn a_fixed_small_batch_is_learned() {
+    let _turn = serial();
+    let device = Device::flex().autodiff();
+    let mut model = gridnav_trainer::train::seeded_init(&device, 1);
+    let mut source = LabelSource::new(&GeneratorConfig::default(), 0).unwrap();
+    let samples: Vec<_> = (0..4).map(|_| source.next_sample().unwrap()).collect();
+    let mut optim = AdamConfig::new().init();
+    let mut losses = Vec::new();
+    for _ in 0..40 {
+        let b = Batch::from_samples(&samples, 64, 64, &device);
+        let loss = masked_rmse(model.forward(b.input), b.target, b.mask);
+        losses.push(loss.clone().into_data().try_to_vec::<f32>().unwrap()[0]);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(1e-3, model, grads);
+    }
+    let (first, last) = (losses[0], *losses.last().unwrap());
+    assert!(last * 5.0 <= first, "loss {first} -> {last}: {losses:?}");
+}
+
+/// 2 steps straight against 1 step, a stop, a resume and 1 more step: identical weights.
+#[test]
+fn a_resumed_run_equals_an_uninterrupted_one() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let straight = scratch("straight");
+    let out = train(&small_config(2), &straight, false, &stop, |_| {}).unwrap();
+    assert_eq!(out.state.step, 2);
+    assert_eq!(out.state.samples, 2);
+    let split = scratch("split");
+    train(&small_config(1), &split, false, &stop, |_| {}).unwrap();
+    let resumed = train(&small_config(2), &split, true, &stop, |_| {}).unwrap();
+    let device = Device::flex();
+    let (a, _) = gridnav_unet::checkpoint::load(&straight.join(files::CHECKPOINT), &device).unwrap();
+    let (b, mb) = gridnav_unet::checkpoint::load(&split.join(files::CHECKPOINT), &device).unwrap();
+    let (sa, sb) = (state_dict(&a).unwrap(), state_dict(&b).unwrap());
+    let differing: Vec<&str> = sa
+        .iter()
+        .zip(&sb)
+        .filter(|(x, y)| x != y)
+        .map(|(x, _)| x.0.as_str())
+        .collect();
+    assert!(
+        differing.is_empty(),
+        "{} tensors differ after resume, first: {:?}",
+        differing.len(),
+        &differing[..differing.len().min(5)]
+    );
+    assert_eq!(resumed.state, out.state);
+    assert_eq!(mb.provenance.steps, 2);
+    let metrics = std::fs::read_to_string(split.join(files::METRICS)).unwrap();
+    assert_eq!(
+        metrics.lines().count(),
+        3,
+        "a header and one line per step: {metrics}"
+    );
+    std::fs::remove_dir_all(&straight).unwrap();
+    std::fs::remove_dir_all(&split).unwrap();
+}
+
+#[test]
+fn a_stop_request_checkpoints_and_ends_the_run() {
+    let _turn = serial();
+    let stop = AtomicBool::new(true);
+    let dir = scratch("stop");
+    let out = train(&small_config(50), &dir, false, &stop, |_| {}).unwrap();
+    assert!(out.interrupted);
+    assert_eq!(out.state.step, 1, "one step, then the stop is seen");
+    assert!(dir.join(files::CHECKPOINT).join(files::STATE).exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_training_configs_name_the_field() {
+    let e = TrainConfig::from_toml("batch = 0").unwrap_err();
+    assert!(e.contains("batch"), "{e}");
+    let e = TrainConfig::from_toml("lr = -1.0").unwrap_err();
+    assert!(e.contains("lr"), "{e}");
+    let e = TrainConfig::from_toml("stepz = 3").unwrap_err();
+    assert!(e.contains("stepz"), "{e}");
+    let c = TrainConfig::from_toml("steps = 10\n[generator]\nworkers = 1\n").unwrap();
+    assert_eq!((c.steps, c.generator.workers, c.batch), (10, 1, 32));
+    let s = LrSchedule::Cosine {
+        warmup: 10,
+        final_fraction: 0.1,
+    };
+    assert!((s.rate(1.0, 0, 100) - 0.1).abs() < 1e-12);
+    assert!((s.rate(1.0, 9, 100) - 1.0).abs() < 1e-12);
+    assert!((s.rate(1.0, 100, 100) - 0.1).abs() < 1e-9);
+}

@@ -1,0 +1,283 @@
+//! `cargo xtask train | generate | plot-loss`: training the U-Net on the teacher's labels.
+
+use crate::draw::{self, FONT};
+use crate::util;
+use anyhow::{Context, Result, bail};
+use gridnav_generator::Generator;
+use gridnav_trainer::train::files;
+use gridnav_trainer::{TrainConfig, read_config, train};
+use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
+use indicatif::{ProgressBar, ProgressStyle};
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Arguments of `train`.
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// A TOML training config (fields left out take their defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Optimiser steps in the run.
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Samples per step.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Peak learning rate (Adam).
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Label worker threads.
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Seed of the label stream and of the initial weights.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// The run folder (metrics.csv, train.json, checkpoint/).
+    #[arg(long, default_value = "results/train/run")]
+    out: PathBuf,
+    /// Continue the run saved in this folder (same config; `--steps` may extend it).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// CPU backend (training runs on flex; ndarray is for inference only).
+    #[arg(long, default_value = "flex")]
+    backend: String,
+}
+
+pub fn run_train(args: TrainArgs) -> Result<()> {
+    if args.backend != "flex" {
+        bail!("training runs on the flex backend only (got `{}`)", args.backend);
+    }
+    let (mut config, dir, resume) = match &args.resume {
+        Some(dir) => (read_config(dir)?, dir.clone(), true),
+        None => {
+            let config = match &args.config {
+                Some(p) => {
+                    let text =
+                        std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+                    TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+                }
+                None => TrainConfig::default(),
+            };
+            if args.out.join(files::CHECKPOINT).exists() {
+                bail!(
+                    "{} already holds a run: continue it with --resume {}, or choose another --out",
+                    args.out.display(),
+                    args.out.display()
+                );
+            }
+            (config, args.out.clone(), false)
+        }
+    };
+    if let Some(s) = args.steps {
+        config.steps = s;
+    }
+    if !resume {
+        if let Some(b) = args.batch {
+            config.batch = b;
+        }
+        if let Some(lr) = args.lr {
+            config.lr = lr;
+        }
+        if let Some(w) = args.workers {
+            config.generator.workers = w;
+        }
+        if let Some(s) = args.seed {
+            config.generator.seed = s;
+            config.init_seed = s;
+        }
+    } else if args.batch.is_some() || args.lr.is_some() || args.workers.is_some() || args.seed.is_some() {
+        bail!("--resume continues the saved configuration; only --steps may change");
+    }
+    config.validate().map_err(anyhow::Error::msg)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("cannot install the Ctrl-C handler")?;
+    }
+    let bar = ProgressBar::new(config.steps).with_style(
+        ProgressStyle::with_template(
+            "train [{bar:30}] {pos}/{len} steps {msg} · {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    eprintln!(
+        "training into {} ({} steps of {} samples, lr {}, {} label workers){}",
+        dir.display(),
+        config.steps,
+        config.batch,
+        config.lr,
+        config.generator.workers,
+        if resume { ", resumed" } else { "" }
+    );
+    let mut last_val = None;
+    let outcome = train(&config, &dir, resume, &stop, |p| {
+        if p.val_loss.is_some() {
+            last_val = p.val_loss;
+        }
+        bar.set_position(p.step);
+        bar.set_message(format!(
+            "loss {:.4} val {} · {:.1} samples/s · data wait {:.0}%",
+            p.train_loss,
+            last_val.map_or("-".into(), |v| format!("{v:.4}")),
+            p.samples_per_second,
+            100.0 * p.data_wait_fraction
+        ));
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "{} at step {} ({} samples), validation loss {}; checkpoint in {}",
+        if outcome.interrupted {
+            "stopped"
+        } else {
+            "finished"
+        },
+        outcome.state.step,
+        outcome.state.samples,
+        outcome.state.val_loss.map_or("-".into(), |v| format!("{v:.4}")),
+        dir.join(files::CHECKPOINT).display()
+    );
+    Ok(())
+}
+
+/// Arguments of `generate`.
+#[derive(clap::Args)]
+pub struct GenerateArgs {
+    /// Number of samples.
+    #[arg(long, default_value_t = 256)]
+    samples: usize,
+    /// Seed of the stream.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output: `input [N,6,64,64]`, `target [N,1,64,64]`, `mask [N,1,64,64]`.
+    #[arg(long, default_value = "results/samples.safetensors")]
+    out: PathBuf,
+}
+
+pub fn run_generate(args: GenerateArgs) -> Result<()> {
+    util::require_extension(&args.out, &["safetensors"])?;
+    if args.samples == 0 {
+        bail!("--samples must be at least 1");
+    }
+    let config = gridnav_generator::GeneratorConfig {
+        seed: args.seed,
+        ..Default::default()
+    };
+    let (rows, cols) = (config.scenario.rows, config.scenario.cols);
+    let mut g = Generator::start(&config)?;
+    let (mut input, mut target, mut mask) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..args.samples {
+        let s = g.next_sample()?;
+        input.extend(s.input);
+        target.extend(s.target);
+        mask.extend(s.mask);
+    }
+    let n = args.samples;
+    let mut t = F32Tensors::new();
+    t.insert("input".into(), (vec![n, 6, rows, cols], input));
+    t.insert("target".into(), (vec![n, 1, rows, cols], target));
+    t.insert("mask".into(), (vec![n, 1, rows, cols], mask));
+    util::ensure_parent(&args.out)?;
+    util::write_atomic(&args.out, &f32_tensors_bytes(&t)?)?;
+    println!(
+        "wrote {} ({n} samples, {:.0} samples/s)",
+        args.out.display(),
+        g.throughput()
+    );
+    Ok(())
+}
+
+/// Arguments of `plot-loss`.
+#[derive(clap::Args)]
+pub struct PlotLossArgs {
+    /// A run folder (with metrics.csv).
+    run: PathBuf,
+    /// Output PNG.
+    #[arg(long, default_value = "results/train/loss.png")]
+    out: PathBuf,
+}
+
+/// Reads `step, train_loss, val_loss` from a metrics file.
+fn read_metrics(path: &Path) -> Result<Vec<(f64, f64, Option<f64>)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut rows = Vec::new();
+    for (k, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let parse = |s: &str| s.parse::<f64>().ok();
+        let (Some(step), Some(loss)) = (f.first().and_then(|s| parse(s)), f.get(1).and_then(|s| parse(s)))
+        else {
+            bail!("{}: line {} is not `step,train_loss,...`", path.display(), k + 1);
+        };
+        rows.push((step, loss, f.get(2).and_then(|s| parse(s))));
+    }
+    if rows.is_empty() {
+        bail!("{}: no metrics yet", path.display());
+    }
+    Ok(rows)
+}
+
+pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
+    util::require_extension(&args.out, &["png"])?;
+    let rows = read_metrics(&args.run.join(files::METRICS))?;
+    draw::init_fonts();
+    let xmax = rows.iter().map(|r| r.0).fold(1.0, f64::max);
+    let ymax = rows
+        .iter()
+        .map(|r| r.1.max(r.2.unwrap_or(0.0)))
+        .fold(0.0, f64::max)
+        * 1.1;
+    util::with_atomic_path(&args.out, |tmp| {
+        let area = BitMapBackend::new(tmp, (900, 520)).into_drawing_area();
+        area.fill(&WHITE).map_err(draw::de)?;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(
+                format!("U-Net training: masked RMSE ({})", args.run.display()),
+                (FONT, 18),
+            )
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..xmax, 0.0..ymax.max(1e-3))
+            .map_err(draw::de)?;
+        chart
+            .configure_mesh()
+            .x_desc("optimiser step")
+            .y_desc("masked RMSE")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .label_style((FONT, 13))
+            .draw()
+            .map_err(draw::de)?;
+        let blue = RGBColor(30, 80, 230);
+        let orange = RGBColor(230, 120, 0);
+        chart
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r.0, r.1)),
+                blue.stroke_width(1),
+            ))
+            .map_err(draw::de)?
+            .label("train (per logged batch)")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(2)));
+        chart
+            .draw_series(LineSeries::new(
+                rows.iter().filter_map(|r| r.2.map(|v| (r.0, v))),
+                orange.stroke_width(3),
+            ))
+            .map_err(draw::de)?
+            .label("validation (detection-val)")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font((FONT, 13))
+            .draw()
+            .map_err(draw::de)?;
+        area.present().map_err(draw::de)?;
+        Ok(())
+    })?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
