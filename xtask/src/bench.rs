@@ -15,6 +15,8 @@ pub enum Target {
     /// Decisions per second of the weighted policy (theta = 1): mental-map update, both
     /// BFS distance maps and the action choice, environment step excluded.
     Policy,
+    /// Label samples per second of one teacher on one core (no threads, no shuffle).
+    Generator,
     /// U-Net milliseconds per sample: training steps (forward, masked RMSE, backward, Adam)
     /// and eval-mode inference.
     Unet,
@@ -76,6 +78,7 @@ pub fn run(args: Args) -> Result<()> {
         Target::Env => bench_env(&args),
         Target::Policy => bench_policy(&args),
         Target::Unet => bench_unet(&args),
+        Target::Generator => bench_generator(&args),
     }
 }
 
@@ -306,6 +309,34 @@ fn bench_unet(args: &Args) -> Result<()> {
         for (b, ms) in &result.infer {
             println!("infer batch {b:>3}: {ms:>8.1} ms/sample");
         }
+    }
+    Ok(())
+}
+
+fn bench_generator(args: &Args) -> Result<()> {
+    let runs = args.runs.max(1);
+    let config = gridnav_generator::GeneratorConfig::default();
+    let mut rates = Vec::new();
+    for run in 0..runs {
+        let mut source = gridnav_generator::LabelSource::new(&config, run)?;
+        let n = (args.steps / 20).max(100);
+        let t = Instant::now();
+        for _ in 0..n {
+            source.next_sample()?;
+        }
+        rates.push(n as f64 / t.elapsed().as_secs_f64());
+    }
+    let rate = median(&mut rates);
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({"samples_per_second": rate, "runs": runs})
+        );
+    } else {
+        println!(
+            "bench generator: one teacher (weighted theta = 1) on detection episodes, one thread, median of {runs} runs"
+        );
+        println!("{rate:.0} samples per second (input layers, D' and mask, then the teacher's step)");
     }
     Ok(())
 }

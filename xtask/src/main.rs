@@ -9,6 +9,7 @@ mod episodes;
 mod eval;
 mod map;
 mod model;
+mod predict;
 mod render;
 mod run;
 mod suite;
@@ -54,6 +55,8 @@ enum Command {
     Generate(train::GenerateArgs),
     /// Plot the loss curves of a training run.
     PlotLoss(train::PlotLossArgs),
+    /// Show the input layers, the teacher's D' and the U-Net's prediction at one step (Figs. 10-11).
+    Predict(predict::Args),
     /// Import an smp (PyTorch) U-Net state_dict into a native checkpoint folder.
     Import(model::ImportArgs),
     /// Export a checkpoint as an smp state_dict safetensors file that PyTorch loads strictly.
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
         Command::Train(a) => train::run_train(a),
         Command::Generate(a) => train::run_generate(a),
         Command::PlotLoss(a) => train::run_plot_loss(a),
+        Command::Predict(a) => predict::run(a),
         Command::Import(a) => model::import(a),
         Command::Export(a) => model::export(a),
         Command::Infer(a) => model::infer(a),

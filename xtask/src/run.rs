@@ -5,7 +5,11 @@ use crate::draw::{self, Panel};
 use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::{Env, Pos};
-use gridnav_policies::{EpisodeRecord, MentalMap, Runner, UNOBSERVED, policy_by_name};
+use gridnav_policies::{
+    EpisodeRecord, MentalMap, NnPolicy, Policy, Runner, TeacherPredictor, UNOBSERVED, policy_by_name,
+};
+use gridnav_trainer::UnetPredictor;
+use gridnav_unet::burn::prelude::Device;
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -19,6 +23,10 @@ pub enum PolicyKind {
     Weighted,
     /// The lower bound: the shortest route on the true map (it sees everything).
     Oracle,
+    /// Algorithm 1 with a trained U-Net (`--checkpoint`).
+    Nn,
+    /// Algorithm 1 fed the teacher's own destination map (a flawless model).
+    NnPerfect,
 }
 
 /// Arguments of `run`.
@@ -36,6 +44,9 @@ pub struct Args {
     /// Episode seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// The U-Net checkpoint folder of `--policy nn`.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
     /// Write a PNG of the path over the true map.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -83,13 +94,25 @@ pub fn run(args: Args) -> Result<()> {
         PolicyKind::Greedy => "greedy".to_string(),
         PolicyKind::Weighted => format!("weighted:{}", args.theta),
         PolicyKind::Oracle => "oracle".to_string(),
+        PolicyKind::Nn => "nn".to_string(),
+        PolicyKind::NnPerfect => "nn-perfect".to_string(),
+    };
+    let make = || -> Result<Box<dyn Policy>> {
+        Ok(match args.policy {
+            PolicyKind::Nn => {
+                let Some(dir) = &args.checkpoint else {
+                    bail!("--policy nn needs --checkpoint DIR (a training run's checkpoint folder)");
+                };
+                let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
+                Box::new(NnPolicy::new(predictor))
+            }
+            PolicyKind::NnPerfect => Box::new(NnPolicy::new(TeacherPredictor::new(1.0))),
+            _ => policy_by_name(&name).expect("a known policy name"),
+        })
     };
     let record = match args.policy {
         PolicyKind::Oracle => runner.run_oracle(args.seed)?,
-        _ => {
-            let mut policy = policy_by_name(&name).expect("a known policy name");
-            runner.run(policy.as_mut(), args.seed)?
-        }
+        _ => runner.run(make()?.as_mut(), args.seed)?,
     };
     if let Some(gif) = &args.gif {
         let every = if args.gif_every > 0 {
@@ -104,18 +127,18 @@ pub fn run(args: Args) -> Result<()> {
         let mut step = 0usize;
         let total = record.steps;
         let mut failure = None;
-        let mut draw_frame = |env: &Env, map: &MentalMap| {
+        let mut draw_frame = |env: &Env, map: &MentalMap, policy: &dyn Policy| {
             frames.path.push(env.agent());
             let last = env.is_done();
             if failure.is_none()
                 && (step.is_multiple_of(every) || last)
-                && let Err(e) = frames.frame(env, map, &name, step, total)
+                && let Err(e) = frames.frame(env, map, policy, &name, step, total)
             {
                 failure = Some(e);
             }
             step += 1;
         };
-        let mut policy = policy_by_name(&name).expect("a known policy name");
+        let mut policy = make()?;
         let replay = runner.run_observed(policy.as_mut(), args.seed, &mut draw_frame);
         drop(frames);
         if let Some(e) = failure.or(replay.err().map(anyhow::Error::from)) {
@@ -273,7 +296,15 @@ impl<'a> GifWriter<'a> {
         })
     }
 
-    fn frame(&mut self, env: &Env, map: &MentalMap, name: &str, step: usize, total: usize) -> Result<()> {
+    fn frame(
+        &mut self,
+        env: &Env,
+        map: &MentalMap,
+        policy: &dyn Policy,
+        name: &str,
+        step: usize,
+        total: usize,
+    ) -> Result<()> {
         let area = &self.area;
         area.fill(&WHITE).map_err(draw::de)?;
         let world = env.world().expect("an episode is running");
@@ -307,7 +338,8 @@ impl<'a> GifWriter<'a> {
         big.agent(area, env.agent())?;
         let max_path = map.path().iter().copied().fold(1.0f32, f32::max);
         let max_targets = map.targets().iter().copied().fold(1.0f32, f32::max);
-        let layers: [(&str, Colouring); 4] = [
+        let inspected = policy.inspect();
+        let mut layers: Vec<(&str, Colouring)> = vec![
             (
                 "M_O occupancy",
                 Box::new(|i| {
@@ -329,6 +361,13 @@ impl<'a> GifWriter<'a> {
             ),
             ("M_R time since seen", Box::new(|i| draw::grey(map.recency()[i]))),
         ];
+        // A policy with layers of its own (the NN policy's prediction and value map, Figs. 12
+        // and 15) shows them in place of M_T and M_R.
+        let inspected = inspected.into_iter().filter(|(_, v)| v.len() == map.len());
+        for (k, (title, values)) in inspected.take(2).enumerate() {
+            let top = values.iter().copied().fold(1e-12f32, f32::max);
+            layers[2 + k] = (title, Box::new(move |i| draw::viridis(values[i] / top)));
+        }
         for (panel, (title, colour)) in self.small.iter().zip(layers) {
             panel.cells(area, colour)?;
             panel.title(area, title, 12)?;

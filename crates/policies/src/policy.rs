@@ -14,6 +14,12 @@ pub trait Policy {
     fn reset(&mut self, _episode_seed: u64) {}
     /// The action for the current mental map.
     fn act(&mut self, map: &MentalMap) -> Action;
+    /// Named per-cell layers of the last decision worth drawing (row-major, values in
+    /// `[0, 1]` after normalising by their maximum), e.g. the NN policy's prediction and
+    /// value map. Empty by default.
+    fn inspect(&self) -> Vec<(&'static str, &[f32])> {
+        Vec::new()
+    }
 }
 
 /// The move to the traversable neighbour (`M_O > 0`) with the smallest `score`; ties, and

@@ -69,16 +69,16 @@ impl Runner {
 
     /// Runs `policy` on the episode of `seed` to its end.
     pub fn run(&mut self, policy: &mut dyn Policy, seed: u64) -> Result<EpisodeRecord, RunError> {
-        self.run_observed(policy, seed, |_, _| {})
+        self.run_observed(policy, seed, |_, _, _| {})
     }
 
-    /// Like [`Runner::run`], calling `observe(env, map)` after the reset and after every
-    /// step, once the mental map is updated (for animations).
+    /// Like [`Runner::run`], calling `observe(env, map, policy)` after the reset and after
+    /// every step, once the mental map is updated (for animations).
     pub fn run_observed(
         &mut self,
         policy: &mut dyn Policy,
         seed: u64,
-        mut observe: impl FnMut(&Env, &MentalMap),
+        mut observe: impl FnMut(&Env, &MentalMap, &dyn Policy),
     ) -> Result<EpisodeRecord, RunError> {
         let first = self.env.reset(seed)?;
         self.map.reset(first);
@@ -95,7 +95,7 @@ impl Runner {
             cleared: Vec::new(),
             oracle_steps: oracle,
         };
-        observe(&self.env, &self.map);
+        observe(&self.env, &self.map, &*policy);
         loop {
             let action = policy.act(&self.map);
             let step = self.env.step(action)?;
@@ -109,7 +109,7 @@ impl Runner {
             }
             self.map.update(step.observation);
             record.path.push(self.env.agent());
-            observe(&self.env, &self.map);
+            observe(&self.env, &self.map, &*policy);
             if terminated || truncated {
                 record.terminated = terminated;
                 record.truncated = truncated;

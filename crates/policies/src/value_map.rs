@@ -250,6 +250,13 @@ impl<P: Predictor> Policy for NnPolicy<P> {
         self.value_map.reset(0);
     }
 
+    fn inspect(&self) -> Vec<(&'static str, &[f32])> {
+        vec![
+            ("P prediction", &self.prediction),
+            ("V value map", self.value_map.values()),
+        ]
+    }
+
     fn act(&mut self, map: &MentalMap) -> Action {
         let n = map.len();
         self.input.resize(6 * n, 0.0);

@@ -1,0 +1,142 @@
+//! `cargo xtask predict`: what the U-Net makes of one moment of an episode (Figs. 10-11) —
+//! the six input layers, the teacher's destination map `D'` and the prediction side by side.
+
+use crate::draw::{self, Panel};
+use crate::util;
+use anyhow::{Result, bail};
+use gridnav_env::{Env, Pos};
+use gridnav_policies::{INPUT_LAYERS, MentalMap, Policy, Predictor, Weighted};
+use gridnav_trainer::UnetPredictor;
+use gridnav_unet::burn::prelude::Device;
+use plotters::prelude::*;
+use std::path::PathBuf;
+
+/// Arguments of `predict`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A U-Net checkpoint folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Built-in scenario or a scenario file.
+    #[arg(long, default_value = "detection")]
+    scenario: String,
+    /// Episode seed.
+    #[arg(long, default_value_t = 2000)]
+    seed: u64,
+    /// The step of the teacher's (weighted theta = 1) episode to show.
+    #[arg(long, default_value_t = 20)]
+    step: usize,
+    /// Output PNG.
+    #[arg(long, default_value = "results/predict/pred.png")]
+    out: PathBuf,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    util::require_extension(&args.out, &["png"])?;
+    let scenario = util::scenario(&args.scenario)?;
+    let (rows, cols) = (scenario.rows, scenario.cols);
+    let (mut predictor, manifest) = UnetPredictor::load(&args.checkpoint, &Device::flex())?;
+    let mut env = Env::new(scenario)?;
+    let mut map = MentalMap::new(rows, cols);
+    map.reset(env.reset(args.seed)?);
+    let mut teacher = Weighted::new(1.0);
+    for k in 0..args.step {
+        let a = teacher.act(&map);
+        let s = env.step(a)?;
+        let done = s.terminated || s.truncated;
+        map.update(s.observation);
+        if done {
+            bail!(
+                "the episode of seed {} ends after {} steps; choose --step < {}",
+                args.seed,
+                k + 1,
+                k + 1
+            );
+        }
+    }
+    let n = rows * cols;
+    let (ps, ts) = predictor.input_scaling();
+    let mut input = vec![0.0; 6 * n];
+    map.write_input(&mut input, ps, ts);
+    let mut prediction = vec![0.0; n];
+    predictor.predict(&input, 1, rows, cols, &mut prediction);
+    let mut target = vec![0.0; n];
+    teacher.compute(&map);
+    teacher.destination_map(&map, &mut target);
+    let masked: Vec<(f32, f32)> = (0..n)
+        .filter(|&i| map.occupancy()[i] != 0.0)
+        .map(|i| (prediction[i], target[i]))
+        .collect();
+    let rmse =
+        (masked.iter().map(|(p, t)| (p - t) * (p - t)).sum::<f32>() / masked.len().max(1) as f32).sqrt();
+    draw::init_fonts();
+    let cell = (256 / cols.max(rows)).max(2) as i32;
+    let small = (cell / 2).max(1);
+    let (w, h) = (
+        3 * (cell * cols as i32 + 20) + 3 * (small * cols as i32 + 12) + 40,
+        cell * rows as i32 + 110,
+    );
+    util::with_atomic_path(&args.out, |tmp| {
+        let area = BitMapBackend::new(tmp, (w as u32, h as u32)).into_drawing_area();
+        area.fill(&WHITE).map_err(draw::de)?;
+        draw::label(
+            &area,
+            &format!(
+                "seed {} step {} · checkpoint {} ({} training steps) · masked RMSE {rmse:.4}",
+                args.seed,
+                args.step,
+                args.checkpoint.display(),
+                manifest.provenance.steps
+            ),
+            (16, 8),
+            15,
+            Pos::new(0, 0),
+        )?;
+        for (k, name) in INPUT_LAYERS.iter().enumerate() {
+            let layer = &input[k * n..(k + 1) * n];
+            let top = layer.iter().copied().fold(1e-12f32, f32::max);
+            let p = Panel {
+                x: 16 + (k % 3) as i32 * (small * cols as i32 + 12),
+                y: 50 + (k / 3) as i32 * (small * rows as i32 + 28),
+                cell: small,
+                rows,
+                cols,
+            };
+            p.cells(&area, |i| draw::grey(layer[i].max(0.0) / top))?;
+            p.title(&area, name, 12)?;
+        }
+        let x0 = 16 + 3 * (small * cols as i32 + 12) + 20;
+        let diff: Vec<f32> = (0..n)
+            .map(|i| {
+                if map.occupancy()[i] != 0.0 {
+                    (prediction[i] - target[i]).abs()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        for (k, (title, values)) in [
+            ("teacher's D' (Eq. 7)", &target),
+            ("U-Net prediction P", &prediction),
+            ("|P - D'| on the mask", &diff),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let p = Panel {
+                x: x0 + k as i32 * (cell * cols as i32 + 20),
+                y: 50,
+                cell,
+                rows,
+                cols,
+            };
+            p.cells(&area, |i| draw::viridis(values[i]))?;
+            p.title(&area, title, 13)?;
+            p.agent(&area, map.agent())?;
+        }
+        area.present().map_err(draw::de)?;
+        Ok(())
+    })?;
+    println!("wrote {} (masked RMSE {rmse:.4})", args.out.display());
+    Ok(())
+}
