@@ -40,15 +40,12 @@ pub struct TrainArgs {
     /// Continue the run saved in this folder (same config; `--steps` may extend it).
     #[arg(long)]
     resume: Option<PathBuf>,
-    /// CPU backend (training runs on flex; ndarray is for inference only).
-    #[arg(long, default_value = "flex")]
-    backend: String,
+    /// CPU backend: flex, or ndarray (in a build with `--features gridnav-unet/ndarray`).
+    #[arg(long, default_value = "flex", value_parser = gridnav_unet::Backend::parse)]
+    backend: gridnav_unet::Backend,
 }
 
 pub fn run_train(args: TrainArgs) -> Result<()> {
-    if args.backend != "flex" {
-        bail!("training runs on the flex backend only (got `{}`)", args.backend);
-    }
     let (mut config, dir, resume) = match &args.resume {
         Some(dir) => (read_config(dir)?, dir.clone(), true),
         None => {
@@ -114,7 +111,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         if resume { ", resumed" } else { "" }
     );
     let mut last_val = None;
-    let outcome = train(&config, &dir, resume, &stop, |p| {
+    let outcome = train(&config, &dir, resume, args.backend, &stop, |p| {
         if p.val_loss.is_some() {
             last_val = p.val_loss;
         }

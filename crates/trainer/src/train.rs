@@ -15,7 +15,7 @@ use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
 use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
-use gridnav_unet::{Unet, UnetConfig, UnetError, masked_rmse};
+use gridnav_unet::{Backend, Unet, UnetConfig, UnetError, masked_rmse};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -130,9 +130,17 @@ pub fn validation_set(config: &TrainConfig) -> Result<Vec<Sample>, TrainError> {
     Ok(out)
 }
 
-/// Mean masked RMSE of `model` (eval mode) over `samples`, in batches of `batch`.
-pub fn validation_loss(model: &Unet, samples: &[Sample], batch: usize, rows: usize, cols: usize) -> f64 {
-    let device = Device::flex();
+/// Mean masked RMSE of `model` (eval mode, on the plain `device`) over `samples`, in
+/// batches of `batch`.
+pub fn validation_loss(
+    model: &Unet,
+    samples: &[Sample],
+    batch: usize,
+    rows: usize,
+    cols: usize,
+    device: &Device,
+) -> f64 {
+    let device = device.clone();
     let model = model.clone().to_device(&device);
     let mut total = 0.0;
     let mut count = 0;
@@ -207,19 +215,21 @@ pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
     serde_json::from_str(&text).map_err(|e| io_err(&path, format!("not a training config: {e}")))
 }
 
-/// Trains into the run folder `dir`. With `resume`, continues the run saved there (same
-/// configuration, step, stream position, weights and optimizer state); `steps_override`
-/// may extend its budget. `stop` ends the run early with a checkpoint.
+/// Trains into the run folder `dir` on `backend`. With `resume`, continues the run saved
+/// there (same configuration, step, stream position, weights and optimizer state). `stop`
+/// ends the run early with a checkpoint.
 pub fn train(
     config: &TrainConfig,
     dir: &Path,
     resume: bool,
+    backend: Backend,
     stop: &AtomicBool,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<Outcome, TrainError> {
     config.validate().map_err(TrainError::Config)?;
+    let plain = backend.device().map_err(TrainError::Config)?;
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let device = Device::flex().autodiff();
+    let device = plain.clone().autodiff();
     let (rows, cols) = (config.generator.scenario.rows, config.generator.scenario.cols);
     let mut optim = AdamConfig::new().init();
     let (mut model, mut state) = if resume {
@@ -285,7 +295,14 @@ pub fn train(
         state.step += 1;
         let validate = state.step.is_multiple_of(config.validate_every) || state.step == config.steps;
         if validate {
-            state.val_loss = Some(validation_loss(&model, &validation, config.batch, rows, cols));
+            state.val_loss = Some(validation_loss(
+                &model,
+                &validation,
+                config.batch,
+                rows,
+                cols,
+                &plain,
+            ));
         }
         let stop_now = stop.load(Ordering::Relaxed);
         if state.step.is_multiple_of(config.log_every) || validate || state.step == config.steps || stop_now {

@@ -72,12 +72,36 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     let _turn = serial();
     let stop = AtomicBool::new(false);
     let straight = scratch("straight");
-    let out = train(&small_config(2), &straight, false, &stop, |_| {}).unwrap();
+    let out = train(
+        &small_config(2),
+        &straight,
+        false,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
     assert_eq!(out.state.step, 2);
     assert_eq!(out.state.samples, 2);
     let split = scratch("split");
-    train(&small_config(1), &split, false, &stop, |_| {}).unwrap();
-    let resumed = train(&small_config(2), &split, true, &stop, |_| {}).unwrap();
+    train(
+        &small_config(1),
+        &split,
+        false,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    let resumed = train(
+        &small_config(2),
+        &split,
+        true,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
     let device = Device::flex();
     let (a, _) = gridnav_unet::checkpoint::load(&straight.join(files::CHECKPOINT), &device).unwrap();
     let (b, mb) = gridnav_unet::checkpoint::load(&split.join(files::CHECKPOINT), &device).unwrap();
@@ -111,7 +135,15 @@ fn a_stop_request_checkpoints_and_ends_the_run() {
     let _turn = serial();
     let stop = AtomicBool::new(true);
     let dir = scratch("stop");
-    let out = train(&small_config(50), &dir, false, &stop, |_| {}).unwrap();
+    let out = train(
+        &small_config(50),
+        &dir,
+        false,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
     assert!(out.interrupted);
     assert_eq!(out.state.step, 1, "one step, then the stop is seen");
     assert!(dir.join(files::CHECKPOINT).join(files::STATE).exists());
