@@ -58,9 +58,10 @@ pub struct TrainConfig {
     pub validate_every: u64,
     /// Steps between checkpoints (one is always written at the end).
     pub checkpoint_every: u64,
-    /// Validation samples, drawn deterministically from `validation_seeds`.
+    /// Validation samples, drawn deterministically from `validation_seeds`, an equal share
+    /// from each episode.
     pub validation_samples: usize,
-    /// Validation: take one sample every this many steps of the teacher.
+    /// Validation: within an episode, take one sample every this many steps of the teacher.
     pub validation_stride: usize,
     /// Episode seeds of the validation samples (default: the detection-val suite's).
     pub validation_seeds: Vec<u64>,
@@ -83,8 +84,8 @@ impl Default for TrainConfig {
             log_every: 10,
             validate_every: 100,
             checkpoint_every: 50,
-            validation_samples: 128,
-            validation_stride: 7,
+            validation_samples: 200,
+            validation_stride: 15,
             validation_seeds: (9000..9100).collect(),
             generator: GeneratorConfig::default(),
             init_seed: 0,

@@ -114,18 +114,30 @@ pub struct Outcome {
     pub interrupted: bool,
 }
 
-/// A deterministic validation set: every `stride`-th step of the teacher on the validation
-/// seeds, `count` samples.
+/// A deterministic validation set of up to `validation_samples` samples spread over the
+/// validation episodes: from each seed once, the teacher's steps `stride, 2 stride, ...` (as
+/// many as that seed's share, fewer if its episode is shorter), so early and late moments of
+/// many maps are represented.
 pub fn validation_set(config: &TrainConfig) -> Result<Vec<Sample>, TrainError> {
-    let mut source = LabelSource::on_seeds(&config.generator, config.validation_seeds.clone())?;
+    let seeds = &config.validation_seeds;
+    let share = config.validation_samples.div_ceil(seeds.len()).max(1);
     let mut out = Vec::with_capacity(config.validation_samples);
-    let mut k = 0usize;
-    while out.len() < config.validation_samples {
-        let s = source.next_sample()?;
-        if k.is_multiple_of(config.validation_stride) {
-            out.push(s);
+    for &seed in seeds {
+        if out.len() >= config.validation_samples {
+            break;
         }
-        k += 1;
+        let mut source = LabelSource::on_seeds(&config.generator, vec![seed])?;
+        let mut taken = 0;
+        let mut step = 0usize;
+        // `episodes()` is 1 while the first episode runs; it grows when the episode ends.
+        while taken < share && out.len() < config.validation_samples && source.episodes() == 1 {
+            let s = source.next_sample()?;
+            step += 1;
+            if step.is_multiple_of(config.validation_stride) {
+                out.push(s);
+                taken += 1;
+            }
+        }
     }
     Ok(out)
 }
