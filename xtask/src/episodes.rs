@@ -80,3 +80,30 @@ pub fn run_grid(
     }
     Ok(per_column)
 }
+
+/// Writes one CSV line per episode: `{column},seed,steps,terminated,truncated,oracle_steps,
+/// oracle_ratio`, where the first field is the column's label (a policy, a theta).
+pub fn write_episodes_csv(
+    path: &Path,
+    column: &str,
+    labels: &[String],
+    records: &[Vec<EpisodeRecord>],
+) -> Result<()> {
+    use std::fmt::Write as _;
+    let mut csv = format!("{column},seed,steps,terminated,truncated,oracle_steps,oracle_ratio\n");
+    for (label, recs) in labels.iter().zip(records) {
+        for r in recs {
+            writeln!(
+                csv,
+                "{label},{},{},{},{},{},{:.4}",
+                r.seed,
+                r.steps,
+                r.terminated,
+                r.truncated,
+                r.oracle_steps,
+                r.oracle_ratio()
+            )?;
+        }
+    }
+    util::write_atomic(path, csv.as_bytes())
+}

@@ -12,7 +12,6 @@ use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The policies evaluated when `--policies` is not given.
@@ -161,22 +160,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let mut csv = String::from("policy,seed,steps,terminated,truncated,oracle_steps,oracle_ratio\n");
-    for (name, recs) in names.iter().zip(&records) {
-        for r in recs {
-            writeln!(
-                csv,
-                "{name},{},{},{},{},{},{:.4}",
-                r.seed,
-                r.steps,
-                r.terminated,
-                r.truncated,
-                r.oracle_steps,
-                r.oracle_ratio()
-            )?;
-        }
-    }
-    util::write_atomic(&args.out_dir.join("episodes.csv"), csv.as_bytes())?;
+    episodes::write_episodes_csv(&args.out_dir.join("episodes.csv"), "policy", &names, &records)?;
     let json = serde_json::to_string_pretty(&summary)?;
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
     plot(&args.out_dir.join("eval.png"), &summary, &records)?;

@@ -8,7 +8,6 @@ use anyhow::{Context, Result, bail};
 use gridnav_policies::{EpisodeRecord, Summary, Weighted};
 use plotters::prelude::*;
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 /// Arguments of `sweep`.
@@ -86,22 +85,8 @@ pub fn run(args: Args) -> Result<()> {
     };
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let mut csv = String::from("theta,seed,steps,terminated,truncated,oracle_steps,oracle_ratio\n");
-    for (&theta, recs) in thetas.iter().zip(&per_theta) {
-        for r in recs {
-            writeln!(
-                csv,
-                "{theta},{},{},{},{},{},{:.4}",
-                r.seed,
-                r.steps,
-                r.terminated,
-                r.truncated,
-                r.oracle_steps,
-                r.oracle_ratio()
-            )?;
-        }
-    }
-    util::write_atomic(&args.out_dir.join("episodes.csv"), csv.as_bytes())?;
+    let labels: Vec<String> = thetas.iter().map(|t| t.to_string()).collect();
+    episodes::write_episodes_csv(&args.out_dir.join("episodes.csv"), "theta", &labels, &per_theta)?;
     let json = serde_json::to_string_pretty(&summary)?;
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
     plot(&args.out_dir.join("sweep.png"), &summary, &per_theta)?;
