@@ -74,23 +74,10 @@ pub fn run_lockstep(
         for (j, &k) in active.iter().enumerate() {
             let e = &mut live[k];
             let action = e.values.update(&e.map, &outputs[j * n..(j + 1) * n], &mut e.rng);
+            let steps = e.env.steps() + 1;
             let step = e.env.step(action)?;
-            e.record.total_reward += step.reward;
-            if let Some(p) = step.info.cleared {
-                e.record.cleared.push(p);
-            }
-            if step.info.found_true_target {
-                e.record.cleared.push(step.observation.agent());
-            }
-            let (terminated, truncated) = (step.terminated, step.truncated);
+            e.done = e.record.absorb(&step, steps);
             e.map.update(step.observation);
-            e.record.path.push(e.env.agent());
-            if terminated || truncated {
-                e.record.terminated = terminated;
-                e.record.truncated = truncated;
-                e.record.steps = e.env.steps();
-                e.done = true;
-            }
         }
         on_step(active.len());
     }

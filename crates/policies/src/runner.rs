@@ -3,7 +3,7 @@
 use crate::mental_map::MentalMap;
 use crate::oracle::{OracleError, oracle_path, oracle_steps, path_actions};
 use crate::policy::Policy;
-use gridnav_env::{Env, EnvError, Pos, Scenario};
+use gridnav_env::{Env, EnvError, Pos, Scenario, Step};
 use serde::{Deserialize, Serialize};
 
 /// Errors of a run.
@@ -39,6 +39,28 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// Adds one environment step: its reward, what it cleared or found, the agent's new cell,
+    /// and, if the episode ended, how (`steps_so_far` is the environment's step count).
+    /// Returns whether the episode ended.
+    pub fn absorb(&mut self, step: &Step<'_>, steps_so_far: usize) -> bool {
+        self.total_reward += step.reward;
+        if let Some(p) = step.info.cleared {
+            self.cleared.push(p);
+        }
+        let agent = step.observation.agent();
+        if step.info.found_true_target {
+            self.cleared.push(agent);
+        }
+        self.path.push(agent);
+        let ended = step.terminated || step.truncated;
+        if ended {
+            self.terminated = step.terminated;
+            self.truncated = step.truncated;
+            self.steps = steps_so_far;
+        }
+        ended
+    }
+
     /// Steps relative to the oracle's lower bound (at least 1 for any policy).
     pub fn oracle_ratio(&self) -> f64 {
         self.steps as f64 / self.oracle_steps.max(1) as f64
@@ -98,22 +120,12 @@ impl Runner {
         observe(&self.env, &self.map, &*policy);
         loop {
             let action = policy.act(&self.map);
+            let steps = self.env.steps() + 1;
             let step = self.env.step(action)?;
-            record.total_reward += step.reward;
-            if let Some(p) = step.info.cleared {
-                record.cleared.push(p);
-            }
-            let (terminated, truncated) = (step.terminated, step.truncated);
-            if step.info.found_true_target {
-                record.cleared.push(step.observation.agent());
-            }
+            let ended = record.absorb(&step, steps);
             self.map.update(step.observation);
-            record.path.push(self.env.agent());
             observe(&self.env, &self.map, &*policy);
-            if terminated || truncated {
-                record.terminated = terminated;
-                record.truncated = truncated;
-                record.steps = self.env.steps();
+            if ended {
                 return Ok(record);
             }
         }
