@@ -51,6 +51,22 @@ pub struct Args {
     /// unet: CPU backend.
     #[arg(long, default_value = "flex", value_parser = gridnav_unet::Backend::parse)]
     backend: gridnav_unet::Backend,
+    /// unet: also time PyTorch's smp U-Net (scripts/bench_torch.py) right before ours, with
+    /// the same inputs, batch sizes, steps and thread count, and print the ratios. Without an
+    /// importable torch and segmentation_models_pytorch it says so and times ours alone.
+    #[arg(long)]
+    compare_torch: bool,
+    /// unet: time inference of the plain model instead of the one with its BatchNorms folded
+    /// into the convolutions (which is what `eval`, `predict` and `infer` run).
+    #[arg(long)]
+    unfolded: bool,
+    /// unet: time training steps with burn's Adam instead of gridnav's fused Adam (which is
+    /// what `train` uses).
+    #[arg(long)]
+    burn_adam: bool,
+    /// unet: the Python interpreter for --compare-torch.
+    #[arg(long, env = "GRIDNAV_PYTHON", default_value = "python3")]
+    python: std::path::PathBuf,
 }
 
 /// Median of a sample (sorts it).
@@ -228,7 +244,8 @@ fn bench_policy(args: &Args) -> Result<()> {
     Ok(())
 }
 
-#[derive(Serialize)]
+/// One `bench unet` measurement, in milliseconds per sample by batch size.
+#[derive(Serialize, serde::Deserialize)]
 struct UnetBench {
     backend: String,
     threads: usize,
@@ -236,7 +253,121 @@ struct UnetBench {
     infer: std::collections::BTreeMap<usize, f64>,
 }
 
+/// `bench unet --json` with `--compare-torch`: ours, PyTorch's (absent without torch) and
+/// gridnav's time over PyTorch's per configuration.
+#[derive(Serialize)]
+struct UnetComparison<'a> {
+    #[serde(flatten)]
+    ours: &'a UnetBench,
+    torch: Option<&'a UnetBench>,
+    ratio: Option<UnetRatios>,
+}
+
+/// Our milliseconds per sample over PyTorch's, by batch size.
+#[derive(Serialize)]
+struct UnetRatios {
+    train: std::collections::BTreeMap<usize, f64>,
+    infer: std::collections::BTreeMap<usize, f64>,
+}
+
 fn bench_unet(args: &Args) -> Result<()> {
+    let torch = if args.compare_torch {
+        time_torch(args)
+    } else {
+        None
+    };
+    let ours = time_unet(args)?;
+    let ratio = torch.as_ref().map(|t| {
+        let over = |a: &std::collections::BTreeMap<usize, f64>,
+                    b: &std::collections::BTreeMap<usize, f64>| {
+            a.iter()
+                .filter_map(|(k, v)| b.get(k).map(|w| (*k, v / w)))
+                .collect()
+        };
+        UnetRatios {
+            train: over(&ours.train, &t.train),
+            infer: over(&ours.infer, &t.infer),
+        }
+    });
+    if args.json {
+        if args.compare_torch {
+            let all = UnetComparison {
+                ours: &ours,
+                torch: torch.as_ref(),
+                ratio,
+            };
+            println!("{}", serde_json::to_string(&all)?);
+        } else {
+            println!("{}", serde_json::to_string(&ours)?);
+        }
+        return Ok(());
+    }
+    let steps = args.unet_steps.max(1);
+    println!(
+        "bench unet: {} backend, {} threads, median of {steps} steps after a warm-up, ms per sample",
+        ours.backend, ours.threads
+    );
+    let row = |what: &str, b: usize, ms: f64, theirs: Option<f64>| match theirs {
+        Some(t) => println!(
+            "{what} batch {b:>3}: {ms:>8.1} ms/sample   PyTorch {t:>7.1}   ratio {:>5.2}",
+            ms / t
+        ),
+        None => println!("{what} batch {b:>3}: {ms:>8.1} ms/sample"),
+    };
+    if let Some(t) = &torch {
+        println!("PyTorch: {}, {} threads, timed just before", t.backend, t.threads);
+    }
+    for (b, ms) in &ours.train {
+        row(
+            "train",
+            *b,
+            *ms,
+            torch.as_ref().and_then(|t| t.train.get(b).copied()),
+        );
+    }
+    for (b, ms) in &ours.infer {
+        row(
+            "infer",
+            *b,
+            *ms,
+            torch.as_ref().and_then(|t| t.infer.get(b).copied()),
+        );
+    }
+    println!("train = forward, masked RMSE, backward, Adam; infer = eval-mode forward");
+    Ok(())
+}
+
+/// PyTorch's timings from `scripts/bench_torch.py`, or `None` (said on stderr) where the
+/// interpreter, torch or segmentation_models_pytorch is missing or the script fails.
+fn time_torch(args: &Args) -> Option<UnetBench> {
+    let script = crate::util::project_root().join("scripts/bench_torch.py");
+    let list = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let output = std::process::Command::new(&args.python)
+        .arg(&script)
+        .args(["--batches", &list(&args.batches)])
+        .args(["--infer-batches", &list(&args.infer_batches)])
+        .args(["--steps", &args.unet_steps.max(1).to_string()])
+        .args(["--threads", &threads.to_string()])
+        .output();
+    let reason = match output {
+        Err(e) => format!("cannot run {}: {e}", args.python.display()),
+        Ok(out) if out.status.success() => match serde_json::from_slice::<UnetBench>(&out.stdout) {
+            Ok(b) => return Some(b),
+            Err(e) => format!("{} printed no timings: {e}", script.display()),
+        },
+        Ok(out) => String::from_utf8_lossy(&out.stderr)
+            .lines()
+            .last()
+            .unwrap_or("the script failed")
+            .to_owned(),
+    };
+    eprintln!("no PyTorch comparison ({reason}); timing gridnav alone");
+    None
+}
+
+/// Times our model: training steps and eval-mode inference, ms per sample by batch size.
+fn time_unet(args: &Args) -> Result<UnetBench> {
     use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
     use gridnav_unet::burn::prelude::*;
     use gridnav_unet::{UnetConfig, masked_rmse};
@@ -244,7 +375,8 @@ fn bench_unet(args: &Args) -> Result<()> {
     let base = args.backend.device().map_err(anyhow::Error::msg)?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let inputs = |b: usize, device: &Device| {
-        // Deterministic inputs shaped like mental-map layers.
+        // Deterministic inputs shaped like mental-map layers (scripts/bench_torch.py makes
+        // the same ones).
         let n = b * 6 * 64 * 64;
         let x: Vec<f32> = (0..n).map(|i| ((i * 2654435761) % 5) as f32 * 0.25).collect();
         let t: Vec<f32> = (0..b * 4096)
@@ -260,7 +392,12 @@ fn bench_unet(args: &Args) -> Result<()> {
     for &b in &args.batches {
         let device = base.clone().autodiff();
         let mut model = UnetConfig::new().init(&device);
-        let mut optim = AdamConfig::new().init();
+        // The optimizer `train` uses; `--burn-adam` times burn's own Adam instead.
+        let mut optim = if args.burn_adam {
+            AdamConfig::new().init()
+        } else {
+            gridnav_trainer::FusedAdam::default().init()
+        };
         let (x, t, m) = inputs(b, &device);
         let mut times = Vec::new();
         for k in 0..=steps {
@@ -279,6 +416,11 @@ fn bench_unet(args: &Args) -> Result<()> {
     let mut infer = std::collections::BTreeMap::new();
     for &b in &args.infer_batches {
         let model = UnetConfig::new().init(&base);
+        let model = if args.unfolded {
+            model
+        } else {
+            model.fold_batch_norm()
+        };
         let (x, _, _) = inputs(b, &base);
         let mut times = Vec::new();
         for k in 0..=steps {
@@ -290,27 +432,12 @@ fn bench_unet(args: &Args) -> Result<()> {
         }
         infer.insert(b, median(&mut times));
     }
-    let result = UnetBench {
+    Ok(UnetBench {
         backend: args.backend.name().into(),
         threads,
         train,
         infer,
-    };
-    if args.json {
-        println!("{}", serde_json::to_string(&result)?);
-    } else {
-        println!(
-            "bench unet: {} backend, {} threads, median of {steps} steps after a warm-up, ms per sample",
-            result.backend, threads
-        );
-        for (b, ms) in &result.train {
-            println!("train batch {b:>3}: {ms:>8.1} ms/sample  (forward, masked RMSE, backward, Adam)");
-        }
-        for (b, ms) in &result.infer {
-            println!("infer batch {b:>3}: {ms:>8.1} ms/sample");
-        }
-    }
-    Ok(())
+    })
 }
 
 fn bench_generator(args: &Args) -> Result<()> {

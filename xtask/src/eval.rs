@@ -216,13 +216,20 @@ fn eval_nn(dir: &Path, scenario: &gridnav_env::Scenario, seeds: &[u64]) -> Resul
         manifest.provenance.source,
         manifest.provenance.steps
     );
-    let bar = ProgressBar::new_spinner().with_style(
-        ProgressStyle::with_template("nn {spinner} step {pos}, {msg} episodes running, {elapsed} elapsed")
-            .expect("valid template"),
+    // Episodes finish at very different steps, so the bar counts finished episodes (its ETA
+    // extrapolates their rate) and the message gives the lockstep step and the episodes left.
+    let bar = ProgressBar::new(seeds.len() as u64).with_style(
+        ProgressStyle::with_template(
+            "nn [{bar:40}] {pos}/{len} episodes done, {msg}, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
+    let mut step = 0usize;
     let records = run_lockstep(scenario, seeds, &mut predictor, |live| {
-        bar.inc(1);
-        bar.set_message(live.to_string());
+        step += 1;
+        bar.set_position((seeds.len() - live) as u64);
+        bar.set_message(format!("step {step}, {live} running"));
     })?;
     bar.finish_and_clear();
     Ok(records)

@@ -19,7 +19,7 @@ struct Live {
 /// Runs the NN policy (`predictor` + value map) on every seed at once. The records equal
 /// those of [`crate::Runner::run`] with [`crate::NnPolicy`] on the same predictor, episode by
 /// episode; `on_step(live)` is called after every batched step with the number of episodes
-/// still running.
+/// still running after it.
 pub fn run_lockstep(
     scenario: &Scenario,
     seeds: &[u64],
@@ -79,7 +79,7 @@ pub fn run_lockstep(
             e.done = e.record.absorb(&step, steps);
             e.map.update(step.observation);
         }
-        on_step(active.len());
+        on_step(live.iter().filter(|e| !e.done).count());
     }
     Ok(live.into_iter().map(|e| e.record).collect())
 }

@@ -5,11 +5,13 @@
 //! checkpoints ([`train`]), and the trained model as the NN policy's predictor
 //! ([`UnetPredictor`]).
 
+pub mod adam;
 pub mod batch;
 pub mod config;
 pub mod predictor;
 pub mod train;
 
+pub use adam::FusedAdam;
 pub use config::{LrSchedule, TrainConfig};
 pub use predictor::UnetPredictor;
 pub use train::{

@@ -8,10 +8,11 @@
 //! batch, forward, masked RMSE, backward, Adam, and every so often metrics, validation and an
 //! atomic checkpoint.
 
+use crate::adam::FusedAdam;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use gridnav_generator::{Generator, GeneratorError, LabelSource, Sample};
-use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
+use gridnav_unet::burn::optim::GradientsParams;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
 use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
@@ -243,7 +244,7 @@ pub fn train(
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let device = plain.clone().autodiff();
     let (rows, cols) = (config.generator.scenario.rows, config.generator.scenario.cols);
-    let mut optim = AdamConfig::new().init();
+    let mut optim = FusedAdam::default().init();
     let (mut model, mut state) = if resume {
         let ck = dir.join(files::CHECKPOINT);
         let (model, _) = checkpoint::load(&ck, &device)?;

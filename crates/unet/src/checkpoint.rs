@@ -100,6 +100,9 @@ pub fn save(
     provenance: Provenance,
     dir: &Path,
 ) -> Result<Manifest, UnetError> {
+    if model.is_folded() {
+        return Err(UnetError::Folded);
+    }
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut store = BurnpackStore::from_bytes(None);
     model.save_into(&mut store).map_err(|e| UnetError::Format {

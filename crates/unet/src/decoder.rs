@@ -1,7 +1,7 @@
 //! smp's U-Net decoder: five blocks of nearest x2 upsampling, concatenation with the skip
 //! connection, and two 3x3 convolution-BatchNorm-ReLU layers.
 
-use crate::layers::{SeqLayer, batch_norm, conv, decoder_init, forward_seq};
+use crate::layers::{SeqLayer, batch_norm, conv, decoder_init, fold_seq, forward_seq};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use burn::tensor::module::interpolate;
@@ -48,6 +48,14 @@ impl DecoderBlock {
         let x = relu(forward_seq(&self.conv1, x));
         relu(forward_seq(&self.conv2, x))
     }
+
+    /// The block with its BatchNorms folded into the convolutions, for inference only.
+    pub fn fold_batch_norm(self) -> Self {
+        Self {
+            conv1: fold_seq(&self.conv1),
+            conv2: fold_seq(&self.conv2),
+        }
+    }
 }
 
 /// The decoder: from the deepest feature map back to the input resolution.
@@ -80,5 +88,16 @@ impl UnetDecoder {
             x = block.forward(x, skip);
         }
         x
+    }
+
+    /// The decoder with its BatchNorms folded into the convolutions, for inference only.
+    pub fn fold_batch_norm(self) -> Self {
+        Self {
+            blocks: self
+                .blocks
+                .into_iter()
+                .map(DecoderBlock::fold_batch_norm)
+                .collect(),
+        }
     }
 }

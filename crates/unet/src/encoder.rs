@@ -1,6 +1,8 @@
 //! The ResNet-34 encoder (torchvision's `resnet34` as smp uses it, without the classifier).
 
-use crate::layers::{SeqLayer, batch_norm, conv, forward_seq, resnet_init};
+use crate::layers::{
+    SeqLayer, batch_norm, conv, fold_batch_norm, fold_seq, forward_norm, forward_seq, resnet_init,
+};
 use burn::nn::BatchNorm;
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
@@ -20,12 +22,12 @@ pub const STEM_CHANNELS: usize = 64;
 pub struct BasicBlock {
     /// 3x3, stride 1 or 2.
     pub conv1: Conv2d,
-    /// BatchNorm after `conv1`.
-    pub bn1: BatchNorm,
+    /// BatchNorm after `conv1` (`None` once folded into it, for inference).
+    pub bn1: Option<BatchNorm>,
     /// 3x3, stride 1.
     pub conv2: Conv2d,
-    /// BatchNorm after `conv2`.
-    pub bn2: BatchNorm,
+    /// BatchNorm after `conv2` (`None` once folded into it).
+    pub bn2: Option<BatchNorm>,
     /// 1x1 convolution + BatchNorm on the shortcut where the shape changes.
     pub downsample: Option<Vec<SeqLayer>>,
 }
@@ -41,9 +43,9 @@ impl BasicBlock {
         });
         Self {
             conv1: conv(channels_in, channels_out, 3, stride, resnet_init(), device),
-            bn1: batch_norm(channels_out, device),
+            bn1: Some(batch_norm(channels_out, device)),
             conv2: conv(channels_out, channels_out, 3, 1, resnet_init(), device),
-            bn2: batch_norm(channels_out, device),
+            bn2: Some(batch_norm(channels_out, device)),
             downsample,
         }
     }
@@ -54,9 +56,27 @@ impl BasicBlock {
             Some(d) => forward_seq(d, x.clone()),
             None => x.clone(),
         };
-        let out = relu(self.bn1.forward(self.conv1.forward(x)));
-        let out = self.bn2.forward(self.conv2.forward(out));
+        let out = relu(forward_norm(&self.bn1, self.conv1.forward(x)));
+        let out = forward_norm(&self.bn2, self.conv2.forward(out));
         relu(out + identity)
+    }
+
+    /// The block with every BatchNorm folded into its convolution (see
+    /// [`fold_batch_norm`]); the same eval-mode function, for inference only.
+    pub fn fold_batch_norm(self) -> Self {
+        let fold = |conv: Conv2d, norm: Option<BatchNorm>| match norm {
+            Some(n) => (fold_batch_norm(&conv, &n), None),
+            None => (conv, None),
+        };
+        let (conv1, bn1) = fold(self.conv1, self.bn1);
+        let (conv2, bn2) = fold(self.conv2, self.bn2);
+        Self {
+            conv1,
+            bn1,
+            conv2,
+            bn2,
+            downsample: self.downsample.as_deref().map(fold_seq),
+        }
     }
 }
 
@@ -65,8 +85,8 @@ impl BasicBlock {
 pub struct ResNet34Encoder {
     /// 7x7 stride-2 stem convolution.
     pub conv1: Conv2d,
-    /// Stem BatchNorm.
-    pub bn1: BatchNorm,
+    /// Stem BatchNorm (`None` once folded into `conv1`, for inference).
+    pub bn1: Option<BatchNorm>,
     /// 3x3 stride-2 max pooling after the stem.
     pub maxpool: MaxPool2d,
     /// Stage 1: 3 blocks, 64 channels.
@@ -102,7 +122,7 @@ impl ResNet34Encoder {
         };
         Self {
             conv1: conv(in_channels, STEM_CHANNELS, 7, 2, resnet_init(), device),
-            bn1: batch_norm(STEM_CHANNELS, device),
+            bn1: Some(batch_norm(STEM_CHANNELS, device)),
             maxpool: MaxPool2dConfig::new([3, 3])
                 .with_strides([2, 2])
                 .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
@@ -117,12 +137,31 @@ impl ResNet34Encoder {
     /// The feature pyramid for an input `[B, C, H, W]`: the input itself, then
     /// `[B, 64, H/2]`, `[B, 64, H/4]`, `[B, 128, H/8]`, `[B, 256, H/16]`, `[B, 512, H/32]`.
     pub fn forward(&self, x: Tensor<4>) -> Vec<Tensor<4>> {
-        let f1 = relu(self.bn1.forward(self.conv1.forward(x.clone())));
+        let f1 = relu(forward_norm(&self.bn1, self.conv1.forward(x.clone())));
         let run = |blocks: &[BasicBlock], x: Tensor<4>| blocks.iter().fold(x, |x, b| b.forward(x));
         let f2 = run(&self.layer1, self.maxpool.forward(f1.clone()));
         let f3 = run(&self.layer2, f2.clone());
         let f4 = run(&self.layer3, f3.clone());
         let f5 = run(&self.layer4, f4.clone());
         vec![x, f1, f2, f3, f4, f5]
+    }
+
+    /// The encoder with every BatchNorm folded into its convolution, for inference only.
+    pub fn fold_batch_norm(self) -> Self {
+        let fold_all =
+            |blocks: Vec<BasicBlock>| blocks.into_iter().map(BasicBlock::fold_batch_norm).collect();
+        let (conv1, bn1) = match self.bn1 {
+            Some(n) => (fold_batch_norm(&self.conv1, &n), None),
+            None => (self.conv1, None),
+        };
+        Self {
+            conv1,
+            bn1,
+            maxpool: self.maxpool,
+            layer1: fold_all(self.layer1),
+            layer2: fold_all(self.layer2),
+            layer3: fold_all(self.layer3),
+            layer4: fold_all(self.layer4),
+        }
     }
 }

@@ -39,4 +39,8 @@ pub enum UnetError {
         /// What is wrong.
         reason: String,
     },
+    /// A model whose BatchNorms are folded into its convolutions (inference only) was given
+    /// to a writer: its tensors no longer have smp's keys.
+    #[error("this model has its BatchNorms folded for inference; save or export the unfolded model")]
+    Folded,
 }

@@ -1,5 +1,6 @@
 //! Building blocks shared by the encoder and the decoder.
 
+use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Initializer, PaddingConfig2d};
 use burn::prelude::*;
@@ -29,6 +30,49 @@ impl SeqLayer {
 /// Applies every layer of a sequential in order.
 pub fn forward_seq(layers: &[SeqLayer], x: Tensor<4>) -> Tensor<4> {
     layers.iter().fold(x, |x, l| l.forward(x))
+}
+
+/// Applies a BatchNorm, or nothing where it has been folded into the convolution before it.
+pub fn forward_norm(norm: &Option<BatchNorm>, x: Tensor<4>) -> Tensor<4> {
+    match norm {
+        Some(n) => n.forward(x),
+        None => x,
+    }
+}
+
+/// An eval-mode BatchNorm after a convolution, folded into it: with
+/// `s = gamma / sqrt(running_var + epsilon)` per output channel, `W' = s W` and
+/// `b' = s (b - running_mean) + beta`, so that `conv'(x) = BN(conv(x))` with one pass fewer
+/// over the activations. Only for inference: the result has no batch statistics to train.
+pub fn fold_batch_norm(conv: &Conv2d, norm: &BatchNorm) -> Conv2d {
+    let [channels_out, _, _, _] = conv.weight.dims();
+    let scale = norm.gamma.val() / (norm.running_var.value() + norm.epsilon).sqrt();
+    let weight = conv.weight.val() * scale.clone().reshape([channels_out, 1, 1, 1]);
+    let bias = match &conv.bias {
+        Some(b) => b.val(),
+        None => Tensor::zeros([channels_out], &weight.device()),
+    };
+    let bias = (bias - norm.running_mean.value()) * scale + norm.beta.val();
+    Conv2d {
+        weight: Param::from_tensor(weight),
+        bias: Some(Param::from_tensor(bias)),
+        ..conv.clone()
+    }
+}
+
+/// Folds every `[Conv, Norm]` pair of a sequential into one biased convolution.
+pub fn fold_seq(layers: &[SeqLayer]) -> Vec<SeqLayer> {
+    let mut out: Vec<SeqLayer> = Vec::with_capacity(layers.len());
+    for layer in layers {
+        match (out.last(), layer) {
+            (Some(SeqLayer::Conv(c)), SeqLayer::Norm(n)) => {
+                let folded = fold_batch_norm(c, n);
+                *out.last_mut().expect("a convolution") = SeqLayer::Conv(folded);
+            }
+            (_, l) => out.push(l.clone()),
+        }
+    }
+    out
 }
 
 /// A square convolution without bias (every convolution followed by a BatchNorm).

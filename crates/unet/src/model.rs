@@ -94,6 +94,24 @@ impl Unet {
         sigmoid(self.forward_logits(x))
     }
 
+    /// The same eval-mode network with every BatchNorm folded into the convolution before it
+    /// (`W' = s W`, `b' = s (b - mean) + beta`, `s = gamma / sqrt(var + eps)`): one pass
+    /// fewer over the activations per BatchNorm. For inference only: a folded model has no
+    /// batch statistics, cannot be trained, and is refused by the checkpoint and smp writers
+    /// (its keys are no longer smp's).
+    pub fn fold_batch_norm(self) -> Self {
+        Self {
+            encoder: self.encoder.fold_batch_norm(),
+            decoder: self.decoder.fold_batch_norm(),
+            segmentation_head: self.segmentation_head,
+        }
+    }
+
+    /// Whether [`Unet::fold_batch_norm`] has been applied.
+    pub fn is_folded(&self) -> bool {
+        self.encoder.bn1.is_none()
+    }
+
     /// [`Unet::forward`] after checking the input shape.
     pub fn try_forward(&self, x: Tensor<4>) -> Result<Tensor<4>, UnetError> {
         self.check_input(x.dims())?;

@@ -26,6 +26,9 @@ pub type F32Tensors = BTreeMap<String, (Vec<usize>, Vec<f32>)>;
 /// Name, shape and little-endian f32 bytes of every parameter and buffer of `model`, with
 /// smp's names.
 pub fn state_dict(model: &Unet) -> Result<Vec<NamedBytes>, UnetError> {
+    if model.is_folded() {
+        return Err(UnetError::Folded);
+    }
     model
         .collect(None, Some(Box::new(BurnToPyTorchAdapter)), true)
         .into_iter()

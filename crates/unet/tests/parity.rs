@@ -84,6 +84,27 @@ fn eval_logits_and_output_match_pytorch() {
     assert!(eo <= 1e-4, "output differs by {eo}");
 }
 
+/// Folding the BatchNorms into the convolutions leaves the eval-mode network the same
+/// function (and still PyTorch's), and a folded model cannot be written as smp weights.
+#[test]
+fn folded_batch_norm_is_the_same_eval_network() {
+    let device = Device::flex();
+    let model = loaded(&device);
+    let io = io();
+    let x = tensor4(&io, "input", &device);
+    let plain = values(model.forward_logits(x.clone()));
+    let folded = model.fold_batch_norm();
+    assert!(folded.is_folded());
+    let fast = values(folded.forward_logits(x));
+    // float32 rounding of the folded weights, through 36 layers (measured 6.8e-5).
+    let diff = max_abs(&plain, &fast);
+    assert!(diff <= 1e-4, "folded logits differ by {diff}");
+    let torch = max_abs(&fast, &io["logits"].1);
+    assert!(torch <= 1e-4, "folded logits differ from PyTorch's by {torch}");
+    let err = smp_bytes(&folded, 0, BTreeMap::new()).unwrap_err();
+    assert!(err.to_string().contains("folded"), "{err}");
+}
+
 /// A train-mode forward and backward on the reference weights and batch; returns the loss
 /// and the relative L2 error of each of the seven reference gradients.
 fn train_step_errors() -> (f32, f32, Vec<(&'static str, f32)>) {
@@ -123,7 +144,16 @@ fn train_step_errors() -> (f32, f32, Vec<(&'static str, f32)>) {
         ),
         (
             "encoder.layer4.2.bn2.weight",
-            values(e.layer4[2].bn2.gamma.val().grad(&grads).unwrap()),
+            values(
+                e.layer4[2]
+                    .bn2
+                    .as_ref()
+                    .unwrap()
+                    .gamma
+                    .val()
+                    .grad(&grads)
+                    .unwrap(),
+            ),
         ),
         (
             "encoder.layer1.0.conv1.weight",
