@@ -57,7 +57,8 @@ pub struct Args {
     #[arg(long)]
     compare_torch: bool,
     /// unet: time inference of the plain model instead of the one with its BatchNorms folded
-    /// into the convolutions (which is what `eval`, `predict` and `infer` run).
+    /// into the convolutions (`Unet::fold_batch_norm`), which `eval`, `predict` and `infer`
+    /// run.
     #[arg(long)]
     unfolded: bool,
     /// unet: time training steps with burn's Adam instead of gridnav's fused Adam (which is

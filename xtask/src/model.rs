@@ -98,6 +98,7 @@ pub fn export(args: ExportArgs) -> Result<()> {
 pub fn infer(args: InferArgs) -> Result<()> {
     let device = args.backend.device().map_err(anyhow::Error::msg)?;
     let (model, _) = checkpoint::load(&args.checkpoint, &device)?;
+    let model = model.fold_batch_norm();
     let tensors = weights::read_f32_tensors(&args.input)?;
     let Some((shape, values)) = tensors.get("input") else {
         bail!("{}: no f32 tensor named `input`", args.input.display());

@@ -286,8 +286,10 @@ fn cached_distance_maps_act_like_fresh_ones() {
 
 /// theta = -1 and theta = 1 finish every one of 200 sweep maps. theta = 0, the paper's
 /// "indecisive" setting, wanders until path history pushes it out of pockets of unvisited
-/// cells; on seeds 0..200 one episode (seed 5) is still wandering at max_steps = 4000, and
-/// that is reported as a truncation, never hidden.
+/// cells; on seeds 0..200 one episode (seed 5) needs 4,173 steps (measured with max_steps
+/// raised: `cargo xtask run --policy weighted --theta 0 --seed 5 --scenario` a sweep file
+/// with `max_steps = 100000`), so under SPEC 4's max_steps = 4000 it is truncated, and that
+/// is reported, never hidden. The assertion allows it and at most one more.
 #[test]
 fn sweep_episodes_end_within_max_steps_and_above_the_oracle() {
     let mut runner = Runner::new(Scenario::sweep()).unwrap();

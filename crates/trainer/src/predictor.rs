@@ -16,9 +16,12 @@ pub struct UnetPredictor {
 }
 
 impl UnetPredictor {
-    /// Loads a checkpoint folder onto `device` (a plain device: eval-mode BatchNorm).
+    /// Loads a checkpoint folder onto `device` (a plain device: eval-mode BatchNorm), with
+    /// the BatchNorms folded into the convolutions (`Unet::fold_batch_norm`: the same
+    /// function, measured 6% faster per sample at batch 4 and no slower at 32).
     pub fn load(dir: &Path, device: &Device) -> Result<(Self, Manifest), gridnav_unet::UnetError> {
         let (model, manifest) = checkpoint::load(dir, device)?;
+        let model = model.fold_batch_norm();
         let scaling = (manifest.input_scaling.path, manifest.input_scaling.targets);
         Ok((
             Self {

@@ -13,7 +13,9 @@
 //! or ours, differs from the exact one by about 1e-7 relative, which is enough to land on the
 //! other side of such kinks: PyTorch's float32 reference gradients are 0.02% (last decoder
 //! block) to 0.8% (encoder) away from the exact float64 gradient computed here, so no float32
-//! implementation can match them to 1e-3 for the deep layers.
+//! implementation can match them to 1e-3 for the deep layers. PyTorch itself confirms it:
+//! `scripts/grad_check_torch.py` recomputes smp's gradients in float64, and the reference is
+//! as far from those as from ours, to three or four digits.
 
 use burn::module::{ModuleMapper, Param, ParamId};
 use burn::prelude::*;
