@@ -7,19 +7,9 @@ use gridnav_unet::layers::SeqLayer;
 use gridnav_unet::weights::{load_smp, read_f32_tensors, smp_bytes};
 use gridnav_unet::{Unet, UnetConfig, masked_rmse};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
-fn reference(file: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference/smp-unet-resnet34")
-        .join(file);
-    assert!(
-        p.exists(),
-        "reference data missing: {} (the project expects ../shared beside it)",
-        p.display()
-    );
-    p
-}
+mod common;
+use common::reference;
 
 type Tensors = BTreeMap<String, (Vec<usize>, Vec<f32>)>;
 
