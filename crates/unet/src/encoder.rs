@@ -1,8 +1,7 @@
 //! The ResNet-34 encoder (torchvision's `resnet34` as smp uses it, without the classifier).
 
 use crate::layers::{
-    SeqLayer, batch_norm, conv, conv_forward, fold_batch_norm, fold_seq, forward_norm, forward_seq,
-    resnet_init,
+    SeqLayer, batch_norm, conv, conv_forward, fold_optional, fold_seq, forward_norm, forward_seq, resnet_init,
 };
 use burn::nn::BatchNorm;
 use burn::nn::PaddingConfig2d;
@@ -63,19 +62,13 @@ impl BasicBlock {
     }
 
     /// The block with every BatchNorm folded into its convolution (see
-    /// [`fold_batch_norm`]); the same eval-mode function, for inference only.
+    /// [`crate::layers::fold_batch_norm`]); the same eval-mode function, for inference only.
     pub fn fold_batch_norm(self) -> Self {
-        let fold = |conv: Conv2d, norm: Option<BatchNorm>| match norm {
-            Some(n) => (fold_batch_norm(&conv, &n), None),
-            None => (conv, None),
-        };
-        let (conv1, bn1) = fold(self.conv1, self.bn1);
-        let (conv2, bn2) = fold(self.conv2, self.bn2);
         Self {
-            conv1,
-            bn1,
-            conv2,
-            bn2,
+            conv1: fold_optional(self.conv1, self.bn1),
+            bn1: None,
+            conv2: fold_optional(self.conv2, self.bn2),
+            bn2: None,
             downsample: self.downsample.as_deref().map(fold_seq),
         }
     }
@@ -151,13 +144,9 @@ impl ResNet34Encoder {
     pub fn fold_batch_norm(self) -> Self {
         let fold_all =
             |blocks: Vec<BasicBlock>| blocks.into_iter().map(BasicBlock::fold_batch_norm).collect();
-        let (conv1, bn1) = match self.bn1 {
-            Some(n) => (fold_batch_norm(&self.conv1, &n), None),
-            None => (self.conv1, None),
-        };
         Self {
-            conv1,
-            bn1,
+            conv1: fold_optional(self.conv1, self.bn1),
+            bn1: None,
             maxpool: self.maxpool,
             layer1: fold_all(self.layer1),
             layer2: fold_all(self.layer2),

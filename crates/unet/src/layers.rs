@@ -118,6 +118,14 @@ pub fn fold_batch_norm(conv: &Conv2d, norm: &BatchNorm) -> Conv2d {
     }
 }
 
+/// A convolution with the BatchNorm after it folded in, where there is one.
+pub fn fold_optional(conv: Conv2d, norm: Option<BatchNorm>) -> Conv2d {
+    match norm {
+        Some(n) => fold_batch_norm(&conv, &n),
+        None => conv,
+    }
+}
+
 /// Folds every `[Conv, Norm]` pair of a sequential into one biased convolution.
 pub fn fold_seq(layers: &[SeqLayer]) -> Vec<SeqLayer> {
     let mut out: Vec<SeqLayer> = Vec::with_capacity(layers.len());
