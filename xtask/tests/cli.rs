@@ -220,10 +220,8 @@ fn reference(file: &str) -> String {
     p.to_string_lossy().into_owned()
 }
 
-#[test]
-fn import_export_and_infer_move_weights_both_ways() {
-    let dir = scratch("weights");
-    let ck = dir.join("ck");
+/// `cargo xtask import` of the reference smp weights into the checkpoint folder `ck`.
+fn import_reference_weights(ck: &std::path::Path) {
     let out = xtask(&[
         "import",
         "--smp",
@@ -232,6 +230,13 @@ fn import_export_and_infer_move_weights_both_ways() {
         ck.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn import_export_and_infer_move_weights_both_ways() {
+    let dir = scratch("weights");
+    let ck = dir.join("ck");
+    import_reference_weights(&ck);
     assert!(ck.join("model.bpk").exists() && ck.join("manifest.json").exists());
     let exported = dir.join("smp.safetensors");
     let out = xtask(&[
@@ -378,14 +383,7 @@ fn eval_json_lists_every_policy_with_per_episode_steps() {
 fn eval_runs_a_checkpoint_as_the_nn_policy() {
     let dir = scratch("eval-nn");
     let ck = dir.join("ck");
-    let out = xtask(&[
-        "import",
-        "--smp",
-        &reference("weights.safetensors"),
-        "--out",
-        ck.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    import_reference_weights(&ck);
     // Short episodes keep an untrained model's wandering cheap.
     let scenario = dir.join("short.toml");
     std::fs::write(&scenario, "max_steps = 15\n").unwrap();
