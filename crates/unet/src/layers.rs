@@ -4,7 +4,8 @@ use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Initializer, PaddingConfig2d};
 use burn::prelude::*;
-use burn::tensor::ops::PadMode;
+
+use crate::gemm_conv;
 
 /// One member of a PyTorch `nn.Sequential` that holds parameters. smp keeps some layers in
 /// sequentials (`downsample.0` is a convolution, `downsample.1` its BatchNorm); a `Vec` of
@@ -28,61 +29,27 @@ impl SeqLayer {
     }
 }
 
-/// Below this batch size, inference convolutions run as [`conv_inference`]; from it on,
-/// burn-flex's own kernel is as fast or faster. Measured with `cargo xtask bench unet
-/// --infer-batches 1,2,4,8,16,32` (ms per sample, this GEMM path / flex's): 33-45 / 116-125
-/// at batch 1, 38-40 / 66-69 at 2, 27-29 / 45-48 at 4, 27-28 / 33-35 at 8, 29-30 / 29-30
-/// at 16, 30 / 26-27 at 32.
-pub const GEMM_CONV_MAX_BATCH: usize = 16;
-
-/// A convolution, as the layer computes it when training and, on a device without autodiff
-/// and for batches under [`GEMM_CONV_MAX_BATCH`], as [`conv_inference`].
+/// A convolution, as the layer computes it: [`gemm_conv::conv2d`] where it applies (flex,
+/// `f32`, square stride and padding), the layer's own forward elsewhere.
 pub fn conv_forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
-    if x.device().is_autodiff() || x.dims()[0] >= GEMM_CONV_MAX_BATCH {
-        conv.forward(x)
-    } else {
-        conv_inference(conv, x)
-    }
-}
-
-/// An eval-mode convolution as one im2col copy and one batched GEMM:
-/// `Y_b = W [C_out, C_in k k] x cols_b [C_in k k, H' W']` (+ bias). The weight needs no
-/// re-layout (its `[C_out, C_in, k, k]` storage already is the GEMM's left operand), where
-/// burn-flex's own convolution transposes every weight and converts every input to NHWC on
-/// one thread at each call. Shapes: `[B, C_in, H, W]` to `[B, C_out, H', W']`. Falls back to
-/// the layer's own forward for dilation, groups or asymmetric padding (unused here).
-pub fn conv_inference(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
-    let [channels_out, channels_in, kh, kw] = conv.weight.dims();
-    let [sh, sw] = conv.stride;
     let pad = match conv.padding {
-        PaddingConfig2d::Explicit(t, l, b, r) if t == l && l == b && b == r => t,
-        PaddingConfig2d::Valid => 0,
-        _ => return conv.forward(x),
+        PaddingConfig2d::Explicit(t, l, b, r) if t == l && l == b && b == r => Some(t),
+        PaddingConfig2d::Valid => Some(0),
+        _ => None,
     };
-    if conv.dilation != [1, 1] || conv.groups != 1 {
-        return conv.forward(x);
+    let [sh, sw] = conv.stride;
+    let weight = conv.weight.val();
+    match pad {
+        Some(pad)
+            if sh == sw
+                && conv.dilation == [1, 1]
+                && conv.groups == 1
+                && gemm_conv::supports(&x, &weight, sh, pad) =>
+        {
+            gemm_conv::conv2d(x, weight, conv.bias.as_ref().map(|b| b.val()), sh, pad)
+        }
+        _ => conv.forward(x),
     }
-    let [batch, _, _, _] = x.dims();
-    let x = if pad > 0 {
-        x.pad((pad, pad, pad, pad), PadMode::Constant(0.0))
-    } else {
-        x
-    };
-    // [B, C, H', W', kh, kw] as a strided view, then the one copy: [B, C kh kw, H' W'].
-    let windows: Tensor<6> = x.unfold::<5, _>(2, kh, sh).unfold(3, kw, sw);
-    let [_, _, ho, wo, _, _] = windows.dims();
-    let cols = windows
-        .permute([0, 1, 4, 5, 2, 3])
-        .reshape([batch, channels_in * kh * kw, ho * wo]);
-    let weight = conv
-        .weight
-        .val()
-        .reshape([1, channels_out, channels_in * kh * kw]);
-    let mut y = weight.matmul(cols);
-    if let Some(bias) = &conv.bias {
-        y = y + bias.val().reshape([1, channels_out, 1]);
-    }
-    y.reshape([batch, channels_out, ho, wo])
 }
 
 /// Applies every layer of a sequential in order.
@@ -185,12 +152,12 @@ mod tests {
     use super::*;
     use burn::tensor::TensorData;
 
-    /// The GEMM inference path computes the same convolution as burn's, for every kind the
-    /// model has: 3x3 stride 1 and 2, the 7x7 stride-2 stem, 1x1 stride-2 shortcuts, with
-    /// and without bias.
+    /// The layers' convolution (this crate's GEMM kernel) computes what burn's does, values
+    /// and gradients of input, weight and bias, for every kind the model has: 3x3 stride 1
+    /// and 2, the 7x7 stride-2 stem, 1x1 stride-2 shortcuts, with and without bias.
     #[test]
-    fn gemm_inference_equals_burns_convolution() {
-        let device = Device::flex();
+    fn layer_convolution_equals_burns_in_values_and_gradients() {
+        let device = Device::flex().autodiff();
         for (c_in, c_out, k, stride, bias) in [
             (5, 7, 3, 1, false),
             (4, 6, 3, 2, true),
@@ -204,18 +171,39 @@ mod tests {
                 .init(&device);
             let n = 3 * c_in * 12 * 12;
             let x: Vec<f32> = (0..n).map(|i| ((i * 7919) % 97) as f32 / 48.0 - 1.0).collect();
-            let x = Tensor::<4>::from_data(TensorData::new(x, [3, c_in, 12, 12]), &device);
-            let want = conv.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
-            let got = conv_inference(&conv, x);
-            assert_eq!(got.dims()[1], c_out);
-            let got = got.into_data().try_to_vec::<f32>().unwrap();
-            assert_eq!(got.len(), want.len(), "k {k} stride {stride}");
-            let err = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
-            assert!(err <= 1e-5, "k {k} stride {stride}: differs by {err}");
+            let x = Tensor::<4>::from_data(TensorData::new(x, [3, c_in, 12, 12]), &device).require_grad();
+            assert!(gemm_conv::supports(&x, &conv.weight.val(), stride, k / 2));
+            let ours = conv_forward(&conv, x.clone());
+            let burns = conv.forward(x.clone());
+            assert_eq!(ours.dims(), burns.dims());
+            let v = burns.clone().detach().sin();
+            let grads_ours = (ours.clone() * v.clone()).sum().backward();
+            let grads_burn = (burns.clone() * v).sum().backward();
+            let close = |a: Tensor<4>, b: Tensor<4>, what: &str| {
+                let err = (a - b).abs().max().into_scalar::<f32>();
+                assert!(err <= 1e-4, "k {k} stride {stride}: {what} differs by {err}");
+            };
+            close(ours, burns, "output");
+            close(
+                x.grad(&grads_ours).unwrap(),
+                x.grad(&grads_burn).unwrap(),
+                "input gradient",
+            );
+            close(
+                conv.weight.grad(&grads_ours).unwrap(),
+                conv.weight.grad(&grads_burn).unwrap(),
+                "weight gradient",
+            );
+            if let Some(b) = &conv.bias {
+                let err = (b.grad(&grads_ours).unwrap() - b.grad(&grads_burn).unwrap())
+                    .abs()
+                    .max()
+                    .into_scalar::<f32>();
+                assert!(
+                    err <= 1e-4,
+                    "k {k} stride {stride}: bias gradient differs by {err}"
+                );
+            }
         }
     }
 }

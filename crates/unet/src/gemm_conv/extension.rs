@@ -1,0 +1,119 @@
+//! The convolution of [`super::kernel`] as a burn backend extension: a forward for burn-flex
+//! and a forward with a hand-written backward step for burn's autodiff over flex.
+
+use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::FlexTensor;
+use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
+use burn::tensor::TensorData;
+
+use super::kernel::{self, ConvGeometry, Wanted};
+
+/// A backend that runs this crate's im2col + GEMM convolution.
+#[backend_extension(Flex, Autodiff)]
+pub trait GemmConvBackend: Backend {
+    /// `y = conv(x, weight) + bias` with the same stride and zero padding on both axes.
+    /// Shapes: `x` `[B, C_in, H, W]`, `weight` `[C_out, C_in, k, k]`, `bias` `[C_out]`, the
+    /// result `[B, C_out, H', W']`. The caller checks the shapes with
+    /// [`ConvGeometry::from_shapes`] and the dtype (`f32`).
+    fn gemm_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self>;
+}
+
+impl GemmConvBackend for Flex {
+    fn gemm_conv2d(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        let (x, weight, bias) = (x.to_contiguous(), weight.to_contiguous(), bias.to_contiguous());
+        let g = geometry(&x, &weight, stride, padding);
+        let y = kernel::forward(f32s(&x), f32s(&weight), Some(f32s(&bias)), &g);
+        flex_tensor(y, g.out_shape().to_vec())
+    }
+}
+
+impl<C: CheckpointStrategy> GemmConvBackend for Autodiff<Flex, C> {
+    fn gemm_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        match ConvBackward
+            .prepare::<C>([x.node(), weight.node(), bias.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let xs = x.primitive().to_contiguous();
+                let ws = weight.primitive().to_contiguous();
+                let g = geometry(&xs, &ws, stride, padding);
+                let y = Flex::gemm_conv2d(xs.clone(), ws.clone(), bias.into_primitive(), stride, padding);
+                prep.finish((xs, ws, g), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(Flex::gemm_conv2d(
+                x.into_primitive(),
+                weight.into_primitive(),
+                bias.into_primitive(),
+                stride,
+                padding,
+            )),
+        }
+    }
+}
+
+/// The backward step of [`GemmConvBackend::gemm_conv2d`]: parents input, weight, bias.
+#[derive(Debug)]
+struct ConvBackward;
+
+impl Backward<Flex, 3> for ConvBackward {
+    /// The input and weight of the forward pass (contiguous), and the geometry.
+    type State = (FlexTensor, FlexTensor, ConvGeometry);
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let dy = grads.consume::<Flex>(&ops.node).to_contiguous();
+        let (x, w, g) = ops.state;
+        let wanted = Wanted {
+            input: node_x.is_some(),
+            weight: node_w.is_some(),
+            bias: node_b.is_some(),
+        };
+        let d = kernel::backward(f32s(&x), f32s(&w), f32s(&dy), &g, wanted);
+        if let (Some(node), Some(dx)) = (node_x, d.input) {
+            let shape = vec![g.batch, g.channels_in, g.height, g.width];
+            grads.register::<Flex>(node.id, flex_tensor(dx, shape));
+        }
+        if let (Some(node), Some(dw)) = (node_w, d.weight) {
+            let shape = vec![g.channels_out, g.channels_in, g.kernel, g.kernel];
+            grads.register::<Flex>(node.id, flex_tensor(dw, shape));
+        }
+        if let (Some(node), Some(db)) = (node_b, d.bias) {
+            grads.register::<Flex>(node.id, flex_tensor(db, vec![g.channels_out]));
+        }
+    }
+}
+
+fn geometry(x: &FlexTensor, weight: &FlexTensor, stride: usize, padding: usize) -> ConvGeometry {
+    let (xs, ws): (&[usize], &[usize]) = (x.layout().shape(), weight.layout().shape());
+    ConvGeometry::from_shapes(xs, ws, stride, padding)
+        .unwrap_or_else(|| panic!("gemm_conv2d: no convolution of {xs:?} by {ws:?}"))
+}
+
+fn f32s(t: &FlexTensor) -> &[f32] {
+    t.as_slice::<f32>().expect("gemm_conv2d: a contiguous f32 tensor")
+}
+
+fn flex_tensor(values: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
+    FlexTensor::from_data(TensorData::new(values, shape))
+}

@@ -1,0 +1,50 @@
+//! This crate's own convolution for burn-flex, training and inference: im2col and one
+//! well-shaped GEMM per chunk of samples ([`kernel`]), with the backward pass written by hand
+//! ([`extension`]). burn-flex 0.22's convolution runs one small GEMM per sample and output
+//! tile, converts every input to NHWC and transposes every weight on one thread per call, and
+//! differentiates through a transposed convolution; on the U-Net's shapes this is about
+//! twice as fast (BENCHMARKS.md, "GEMM convolution").
+
+pub mod extension;
+pub mod kernel;
+pub mod matmul;
+pub mod winograd;
+
+use burn::backend::{Dispatch, DispatchDevice};
+use burn::prelude::*;
+use burn::tensor::DType;
+
+pub use extension::GemmConvBackend;
+pub use kernel::ConvGeometry;
+
+/// Whether [`conv2d`] computes this convolution: an `f32` input on a flex device (with or
+/// without autodiff) and shapes [`ConvGeometry::from_shapes`] accepts.
+pub fn supports(x: &Tensor<4>, weight: &Tensor<4>, stride: usize, padding: usize) -> bool {
+    let flex = matches!(
+        x.device().without_autodiff().as_dispatch(),
+        DispatchDevice::Flex(_)
+    );
+    flex && x.dtype() == DType::F32
+        && weight.dtype() == DType::F32
+        && ConvGeometry::from_shapes(&x.dims(), &weight.dims(), stride, padding).is_some()
+}
+
+/// `conv(x, weight) + bias` with the same stride and zero padding on both axes, differentiable
+/// on an autodiff device. Shapes: `x` `[B, C_in, H, W]`, `weight` `[C_out, C_in, k, k]`,
+/// `bias` `[C_out]`; the result `[B, C_out, H', W']`. Call only where [`supports`] holds.
+pub fn conv2d(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Option<Tensor<1>>,
+    stride: usize,
+    padding: usize,
+) -> Tensor<4> {
+    let bias = bias.unwrap_or_else(|| Tensor::zeros([weight.dims()[0]], &x.device()));
+    Tensor::from_dispatch(<Dispatch as GemmConvBackend>::gemm_conv2d(
+        x.into_dispatch(),
+        weight.into_dispatch(),
+        bias.into_dispatch(),
+        stride,
+        padding,
+    ))
+}
