@@ -22,7 +22,7 @@ RULES = [  # (substring of a frame, operation), tried frame by frame from the le
     ("transform_filters", "conv: Winograd filter transform"),
     ("transform_input", "conv: Winograd input transform"),
     ("transform_output", "conv: Winograd output transform"),
-    ("input_gradient", "conv: Winograd filter rotation"),
+    ("input_gradient", "conv: Winograd input gradient, other"),
     ("im2col", "conv: im2col"),
     ("col2im", "conv: col2im"),
     ("gemm_conv6kernel7forward", "conv: output scatter"),

@@ -16,11 +16,10 @@
 //! and runs far from the machine's peak. The im2col and output buffers are reused from call
 //! to call on each thread.
 
-use std::cell::Cell;
-
 use rayon::prelude::*;
 
 use super::matmul::{Accumulate, MatMut, MatRef, matmul};
+use super::scratch::{COLUMNS, PRODUCT, Scratch};
 use super::winograd;
 
 /// The most `f32`s one chunk's im2col matrix may hold (4 MiB), unless [`MIN_COLUMNS`] needs
@@ -161,45 +160,6 @@ pub struct ConvGradients {
     pub bias: Option<Vec<f32>>,
 }
 
-thread_local! {
-    /// The im2col matrix (and, in the backward pass, the column gradient).
-    static COLUMNS: Cell<Vec<f32>> = const { Cell::new(Vec::new()) };
-    /// The product `Y'` (or `dY'`) before it is scattered into NCHW.
-    static PRODUCT: Cell<Vec<f32>> = const { Cell::new(Vec::new()) };
-}
-
-/// A scratch buffer taken from this thread's slot for the duration of one call and put back
-/// afterwards; a nested call on the same thread (rayon work stealing) finds the slot empty
-/// and allocates its own.
-struct Scratch {
-    slot: &'static std::thread::LocalKey<Cell<Vec<f32>>>,
-    buf: Vec<f32>,
-}
-
-impl Scratch {
-    fn take(slot: &'static std::thread::LocalKey<Cell<Vec<f32>>>) -> Self {
-        Self {
-            slot,
-            buf: slot.with(Cell::take),
-        }
-    }
-
-    /// The first `len` elements, grown if needed (their values are whatever was there).
-    fn get(&mut self, len: usize) -> &mut [f32] {
-        if self.buf.len() < len {
-            self.buf.resize(len, 0.0);
-        }
-        &mut self.buf[..len]
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let buf = std::mem::take(&mut self.buf);
-        self.slot.with(|slot| slot.set(buf));
-    }
-}
-
 /// The convolution `y = W * x (+ b)`. Slices: `x` `[batch, channels_in, height, width]`,
 /// `weight` `[channels_out, channels_in, kernel, kernel]`, `bias` `[channels_out]`; the
 /// result is `[batch, channels_out, H', W']`.
@@ -271,6 +231,18 @@ pub(crate) fn im2col_input_gradient(x: &[f32], weight: &[f32], dy: &[f32], g: &C
     grads.input.expect("the input gradient")
 }
 
+/// The weight gradient of [`forward`] through im2col whatever the geometry.
+#[cfg(test)]
+pub(crate) fn im2col_weight_gradient(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
+    let wanted = Wanted {
+        input: false,
+        weight: true,
+        bias: false,
+    };
+    let grads = backward_with(x, weight, dy, g, wanted, false);
+    grads.weight.expect("the weight gradient")
+}
+
 fn backward_with(
     x: &[f32],
     weight: &[f32],
@@ -281,12 +253,13 @@ fn backward_with(
 ) -> ConvGradients {
     let p = g.out_plane();
     let (co, patch) = (g.channels_out, g.patch_len());
-    // The input gradient of a 3 x 3 stride-1 convolution is a Winograd convolution of dy.
-    let winograd_input = wanted.input && winograd;
+    // A 3 x 3 stride-1 convolution's input gradient is a Winograd convolution of dy, and its
+    // weight gradient a sum of products in the Winograd domain; its bias gradient the
+    // channel sums of dy. Everything else goes through im2col.
     let mut grads = ConvGradients {
-        input: (wanted.input && !winograd_input).then(|| vec![0.0; x.len()]),
-        weight: wanted.weight.then(|| vec![0.0; weight.len()]),
-        bias: wanted.bias.then(|| vec![0.0; co]),
+        input: (wanted.input && !winograd).then(|| vec![0.0; x.len()]),
+        weight: (wanted.weight && !winograd).then(|| vec![0.0; weight.len()]),
+        bias: (wanted.bias && !winograd).then(|| vec![0.0; co]),
     };
     if grads.input.is_some() || grads.weight.is_some() || grads.bias.is_some() {
         let mut columns = Scratch::take(&COLUMNS);
@@ -333,10 +306,26 @@ fn backward_with(
             }
         }
     }
-    if winograd_input {
-        grads.input = Some(winograd::input_gradient(dy, weight, g));
+    if winograd {
+        grads.input = wanted.input.then(|| winograd::input_gradient(dy, weight, g));
+        grads.weight = wanted.weight.then(|| winograd::weight_gradient(x, dy, g));
+        grads.bias = wanted.bias.then(|| channel_sums(dy, co, p));
     }
     grads
+}
+
+/// `Σ_b Σ_p dy[b, c, p]` for every channel `c` of `dy` (`[B, channels, plane]`).
+fn channel_sums(dy: &[f32], channels: usize, plane: usize) -> Vec<f32> {
+    let mut sums = vec![0.0f32; channels];
+    sums.par_iter_mut().enumerate().for_each(|(c, sum)| {
+        *sum = dy
+            .chunks_exact(plane)
+            .skip(c)
+            .step_by(channels)
+            .map(|row| row.iter().sum::<f32>())
+            .sum();
+    });
+    sums
 }
 
 fn check_lengths(g: &ConvGeometry, x: &[f32], weight: &[f32], bias: Option<&[f32]>) {

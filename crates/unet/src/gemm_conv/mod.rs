@@ -8,6 +8,7 @@
 pub mod extension;
 pub mod kernel;
 pub mod matmul;
+mod scratch;
 pub mod winograd;
 
 use burn::backend::{Dispatch, DispatchDevice};

@@ -14,6 +14,7 @@ use rayon::prelude::*;
 
 use super::kernel::ConvGeometry;
 use super::matmul::{Accumulate, MatMut, MatRef, matmul_serial};
+use super::scratch::{COLUMNS, PRODUCT, Scratch};
 
 /// Products per tile: the 4 x 4 transformed patch.
 const TAPS: usize = 16;
@@ -76,6 +77,121 @@ enum Orientation {
     Rotated,
 }
 
+/// The weight gradient `dW [C_out, C_in, 3, 3]` of the convolution of `g` at input `x` given
+/// `dy`, in the Winograd domain: with `V` the transformed input tiles and `dM = A dY Aᵀ` the
+/// output gradient's tiles pulled back through the output transform, `dU_t = dM_t x V_tᵀ`
+/// (16 GEMMs summed over tiles) and `dW = Gᵀ dU G`: the adjoint of `Y = Aᵀ [(G g Gᵀ) ⊙ V] A`.
+pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
+    assert!(computes(g), "Winograd F(2x2, 3x3) of {g:?}");
+    let (ci, co) = (g.channels_in, g.channels_out);
+    let (h, w) = (g.height, g.width);
+    assert_eq!(x.len(), g.batch * ci * h * w, "input length");
+    assert_eq!(dy.len(), g.batch * co * h * w, "output gradient length");
+    let tiles = h.div_ceil(2) * w.div_ceil(2);
+    let by_budget = TILE_BUDGET / (TAPS * ci.max(co) * tiles).max(1);
+    let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
+    let mut du = vec![0.0f32; TAPS * co * ci];
+    let mut v_buf = Scratch::take(&COLUMNS);
+    let mut m_buf = Scratch::take(&PRODUCT);
+    for first in (0..g.batch).step_by(chunk) {
+        let count = chunk.min(g.batch - first);
+        let n = count * tiles;
+        let v = v_buf.get(ci * TAPS * n);
+        transform_input(x, g, first, count, v);
+        let v = &*v;
+        let dm = m_buf.get(co * TAPS * n);
+        pull_back_output_gradient(dy, g, first, count, dm);
+        let dm = &*dm;
+        let accumulate = if first == 0 {
+            Accumulate::No
+        } else {
+            Accumulate::Yes
+        };
+        // dU_t [C_out, C_in] (+)= dM_t [C_out, n] x V_tᵀ [n, C_in], the 16 in parallel.
+        du.par_chunks_mut(co * ci).enumerate().for_each(|(t, dut)| {
+            matmul_serial(
+                MatMut::row_major(dut, co, ci),
+                accumulate,
+                MatRef::strided(&dm[t * n..], co, n, TAPS * n, 1),
+                MatRef::strided(&v[t * n..], n, ci, 1, TAPS * n),
+            );
+        });
+    }
+    // dW = Gᵀ dU G: rows dU0 + (dU1 + dU2) / 2, (dU1 - dU2) / 2, (dU1 + dU2) / 2 + dU3.
+    let mut dw = vec![0.0f32; co * ci * 9];
+    dw.par_chunks_mut(ci * 9).enumerate().for_each(|(o, dst)| {
+        for i in 0..ci {
+            let at = |t: usize| du[(t * co + o) * ci + i];
+            let pull = |u0: f32, u1: f32, u2: f32, u3: f32| {
+                [u0 + 0.5 * (u1 + u2), 0.5 * (u1 - u2), 0.5 * (u1 + u2) + u3]
+            };
+            // Gᵀ dU, column by column q: cols[q] holds rows 0..3 of column q.
+            let cols: [[f32; 3]; 4] = std::array::from_fn(|q| pull(at(q), at(4 + q), at(8 + q), at(12 + q)));
+            // (Gᵀ dU) G, row by row.
+            let out = &mut dst[i * 9..][..9];
+            for (a, taps) in out.chunks_exact_mut(3).enumerate() {
+                taps.copy_from_slice(&pull(cols[0][a], cols[1][a], cols[2][a], cols[3][a]));
+            }
+        }
+    });
+    dw
+}
+
+/// `dM = A dY Aᵀ` for every 2 x 2 tile of the output gradient of samples `first..first +
+/// count` (the adjoint of the output transform), laid out `[C_out][16][count tiles]`: with
+/// `A dY` = rows y0, y0 + y1, y0 - y1, -y1, and the same on the columns.
+fn pull_back_output_gradient(dy: &[f32], g: &ConvGeometry, first: usize, count: usize, dm: &mut [f32]) {
+    let (co, h, w) = (g.channels_out, g.height, g.width);
+    let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
+    let tiles = th * tw;
+    let n = count * tiles;
+    dm.par_chunks_mut(TAPS * n).enumerate().for_each_init(
+        || vec![0.0f32; 12 * tw],
+        |buf, (c, dc)| {
+            let (split, rows) = buf.split_at_mut(4 * tw);
+            for s in 0..count {
+                let src = &dy[((first + s) * co + c) * h * w..][..h * w];
+                for ty in 0..th {
+                    // split: [row r][even, odd columns][tw] of the output rows 2 ty + r.
+                    split.fill(0.0);
+                    for r in 0..2 {
+                        let oy = 2 * ty + r;
+                        if oy >= h {
+                            continue;
+                        }
+                        let (even, odd) = split[2 * r * tw..][..2 * tw].split_at_mut(tw);
+                        for (k, &val) in src[oy * w..][..w].iter().enumerate() {
+                            if k % 2 == 0 {
+                                even[k / 2] = val;
+                            } else {
+                                odd[k / 2] = val;
+                            }
+                        }
+                    }
+                    // A dY: rows y0, y0 + y1, y0 - y1, -y1 (each an even and an odd half).
+                    let (y0, y1) = split.split_at(2 * tw);
+                    let (r0, rest) = rows.split_at_mut(2 * tw);
+                    let (r1, r2) = rest.split_at_mut(2 * tw);
+                    for j in 0..2 * tw {
+                        r0[j] = y0[j] + y1[j];
+                        r1[j] = y0[j] - y1[j];
+                        r2[j] = -y1[j];
+                    }
+                    let base = s * tiles + ty * tw;
+                    for (r, row) in [y0, &*r0, &*r1, &*r2].into_iter().enumerate() {
+                        let (even, odd) = row.split_at(tw);
+                        let at = |q: usize| (4 * r + q) * n + base;
+                        dc[at(0)..][..tw].copy_from_slice(even);
+                        combine(&mut dc[at(1)..][..tw], even, odd, |a, b| a + b);
+                        combine(&mut dc[at(2)..][..tw], even, odd, |a, b| a - b);
+                        combine(&mut dc[at(3)..][..tw], odd, odd, |a, _| -a);
+                    }
+                }
+            }
+        },
+    );
+}
+
 /// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`) in the given orientation,
 /// laid out `[outputs][16][inputs]` (the GEMM for tap `t` reads row `t` of each output
 /// channel's block).
@@ -126,14 +242,15 @@ fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec
     let by_budget = TILE_BUDGET / (TAPS * ci * tiles).max(1);
     let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
     let mut y = vec![0.0; g.batch * co * h * w];
-    let mut v = Vec::new();
-    let mut m = Vec::new();
+    let mut v_buf = Scratch::take(&COLUMNS);
+    let mut m_buf = Scratch::take(&PRODUCT);
     for first in (0..g.batch).step_by(chunk) {
         let count = chunk.min(g.batch - first);
         let n = count * tiles;
-        v.resize(ci * TAPS * n, 0.0);
-        m.resize(TAPS * co * n, 0.0);
-        transform_input(x, g, first, count, &mut v);
+        let v = v_buf.get(ci * TAPS * n);
+        transform_input(x, g, first, count, v);
+        let v = &*v;
+        let m = m_buf.get(TAPS * co * n);
         // M_t [C_out, n] = U_t [C_out, C_in] x V_t [C_in, n], the 16 products in parallel.
         m.par_chunks_mut(co * n).enumerate().for_each(|(t, mt)| {
             matmul_serial(
@@ -145,72 +262,73 @@ fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec
         });
         let plane = h * w;
         let out = &mut y[first * co * plane..(first + count) * co * plane];
-        transform_output(&m, g, count, bias, out);
+        transform_output(m, g, count, bias, out);
     }
     y
 }
 
 /// `V = Bᵀ d B` for every 4 x 4 patch of samples `first..first + count` (patches start at
 /// every even row and column, minus the padding), laid out `[C_in][16][count tiles]`.
-/// Vectorised along the rows: `Bᵀ d` is four line-wide combinations of the four input rows a
-/// row of tiles reads, and each of the 16 outputs is then one contiguous run of tiles.
+///
+/// Vectorised along each row of tiles: the four input rows it reads are split into even and
+/// odd (padded) columns, `Bᵀ d` is four line-wide combinations of them, and each of the 16
+/// outputs is then one unit-stride combination of those lines, written as a contiguous run.
 fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &mut [f32]) {
     let (ci, h, w) = (g.channels_in, g.height, g.width);
     let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
     let tiles = th * tw;
     let n = count * tiles;
-    // A padded line: entry j holds input column j - 1, zero outside the image.
-    let wp = 2 * tw + 2;
+    // Padded column j holds input column j - 1; tile t reads padded columns 2t .. 2t + 3,
+    // that is even[t], odd[t], even[t + 1], odd[t + 1] with even[k] = padded[2k].
+    let half = tw + 1;
     v.par_chunks_mut(TAPS * n).enumerate().for_each_init(
-        || vec![0.0f32; 8 * wp],
+        || vec![0.0f32; 16 * half],
         |buf, (c, vc)| {
-            let (lines, e) = buf.split_at_mut(4 * wp);
+            let (lines, e) = buf.split_at_mut(8 * half);
             for s in 0..count {
                 let src = &x[((first + s) * ci + c) * h * w..][..h * w];
                 for ty in 0..th {
-                    for (r, line) in lines.chunks_exact_mut(wp).enumerate() {
-                        match (2 * ty + r).checked_sub(1).filter(|&iy| iy < h) {
-                            Some(iy) => {
-                                line[0] = 0.0;
-                                line[1..=w].copy_from_slice(&src[iy * w..][..w]);
-                                line[w + 1..].fill(0.0);
+                    // lines: [row r][even, odd][half] for the input rows 2 ty - 1 + r.
+                    for (r, pair) in lines.chunks_exact_mut(2 * half).enumerate() {
+                        let (even, odd) = pair.split_at_mut(half);
+                        even.fill(0.0);
+                        odd.fill(0.0);
+                        if let Some(iy) = (2 * ty + r).checked_sub(1).filter(|&iy| iy < h) {
+                            let row = &src[iy * w..][..w];
+                            // Input column ix sits at padded ix + 1: odd ix -> even[(ix + 1) / 2].
+                            for (k, &val) in row.iter().enumerate() {
+                                if k % 2 == 0 {
+                                    odd[k / 2] = val;
+                                } else {
+                                    even[k.div_ceil(2)] = val;
+                                }
                             }
-                            None => line.fill(0.0),
                         }
                     }
-                    // Bᵀ d: rows d0 - d2, d1 + d2, d2 - d1, d1 - d3.
-                    let (l0, rest) = lines.split_at(wp);
-                    let (l1, rest) = rest.split_at(wp);
-                    let (l2, l3) = rest.split_at(wp);
-                    let (e0, rest) = e.split_at_mut(wp);
-                    let (e1, rest) = rest.split_at_mut(wp);
-                    let (e2, e3) = rest.split_at_mut(wp);
-                    for j in 0..wp {
+                    // Bᵀ d: rows d0 - d2, d1 + d2, d2 - d1, d1 - d3, on the even and odd halves.
+                    let (l0, rest) = lines.split_at(2 * half);
+                    let (l1, rest) = rest.split_at(2 * half);
+                    let (l2, l3) = rest.split_at(2 * half);
+                    let (e0, rest) = e.split_at_mut(2 * half);
+                    let (e1, rest) = rest.split_at_mut(2 * half);
+                    let (e2, e3) = rest.split_at_mut(2 * half);
+                    for j in 0..2 * half {
                         e0[j] = l0[j] - l2[j];
                         e1[j] = l1[j] + l2[j];
                         e2[j] = l2[j] - l1[j];
                         e3[j] = l1[j] - l3[j];
                     }
-                    // (Bᵀ d) B: the same on the four columns 2 tx .. 2 tx + 3 of each tile.
+                    // (Bᵀ d) B on each row: even[t] - even[t + 1], odd[t] + even[t + 1],
+                    // even[t + 1] - odd[t], odd[t] - odd[t + 1].
                     let base = s * tiles + ty * tw;
                     for (r, er) in [&*e0, &*e1, &*e2, &*e3].into_iter().enumerate() {
+                        let (even, odd) = er.split_at(half);
+                        let (ev0, ev1, od0, od1) = (&even[..tw], &even[1..], &odd[..tw], &odd[1..]);
                         let row = |q: usize| (4 * r + q) * n + base;
-                        let out = &mut vc[row(0)..][..tw];
-                        out.iter_mut()
-                            .enumerate()
-                            .for_each(|(t, o)| *o = er[2 * t] - er[2 * t + 2]);
-                        let out = &mut vc[row(1)..][..tw];
-                        out.iter_mut()
-                            .enumerate()
-                            .for_each(|(t, o)| *o = er[2 * t + 1] + er[2 * t + 2]);
-                        let out = &mut vc[row(2)..][..tw];
-                        out.iter_mut()
-                            .enumerate()
-                            .for_each(|(t, o)| *o = er[2 * t + 2] - er[2 * t + 1]);
-                        let out = &mut vc[row(3)..][..tw];
-                        out.iter_mut()
-                            .enumerate()
-                            .for_each(|(t, o)| *o = er[2 * t + 1] - er[2 * t + 3]);
+                        combine(&mut vc[row(0)..][..tw], ev0, ev1, |a, b| a - b);
+                        combine(&mut vc[row(1)..][..tw], od0, ev1, |a, b| a + b);
+                        combine(&mut vc[row(2)..][..tw], ev1, od0, |a, b| a - b);
+                        combine(&mut vc[row(3)..][..tw], od0, od1, |a, b| a - b);
                     }
                 }
             }
@@ -218,45 +336,73 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
     );
 }
 
+/// `out[i] = f(a[i], b[i])`, in a form the compiler vectorises.
+#[inline(always)]
+fn combine(out: &mut [f32], a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32) {
+    for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
+        *o = f(a, b);
+    }
+}
+
 /// `Y = Aᵀ M A` (+ bias) for every tile, into `out` (`[count, C_out, H, W]`), vectorised
-/// along each row of tiles as [`transform_input`] is.
+/// over all the tiles of an image at once: `Aᵀ M` is 8 unit-stride combinations of the 16
+/// product rows, `(Aᵀ M) A` 4 more, interleaved into the image at the end.
 fn transform_output(m: &[f32], g: &ConvGeometry, count: usize, bias: Option<&[f32]>, out: &mut [f32]) {
     let (co, h, w) = (g.channels_out, g.height, g.width);
     let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
     let tiles = th * tw;
     let n = count * tiles;
     out.par_chunks_mut(h * w).enumerate().for_each_init(
-        || vec![0.0f32; 8 * tw],
+        || vec![0.0f32; 12 * tiles],
         |buf, (i, plane)| {
             let (s, c) = (i / co, i % co);
             let b = bias.map_or(0.0, |b| b[c]);
-            for ty in 0..th {
-                let base = s * tiles + ty * tw;
-                let row = |t: usize| &m[(t * co + c) * n + base..][..tw];
-                // Aᵀ M: rows m0 + m1 + m2 and m1 - m2 - m3, for each of the 4 columns q.
-                let (a0, a1) = buf.split_at_mut(4 * tw);
-                for q in 0..4 {
-                    let (m0, m1, m2, m3) = (row(q), row(4 + q), row(8 + q), row(12 + q));
-                    let top = &mut a0[q * tw..][..tw];
-                    let bottom = &mut a1[q * tw..][..tw];
-                    for t in 0..tw {
-                        top[t] = m0[t] + m1[t] + m2[t];
-                        bottom[t] = m1[t] - m2[t] - m3[t];
-                    }
+            let row = |t: usize| &m[(t * co + c) * n + s * tiles..][..tiles];
+            let (a, y) = buf.split_at_mut(8 * tiles);
+            // Aᵀ M: rows m0 + m1 + m2 (top) and m1 - m2 - m3 (bottom), per column q.
+            for q in 0..4 {
+                let (m0, m1, m2, m3) = (row(q), row(4 + q), row(8 + q), row(12 + q));
+                let (top, bottom) = a.split_at_mut(4 * tiles);
+                let top = &mut top[q * tiles..][..tiles];
+                for (((o, &x0), &x1), &x2) in top.iter_mut().zip(m0).zip(m1).zip(m2) {
+                    *o = x0 + x1 + x2;
                 }
-                // (Aᵀ M) A: columns a0 + a1 + a2 and a1 - a2 - a3.
-                for (r, a) in [&*a0, &*a1].into_iter().enumerate() {
-                    let oy = 2 * ty + r;
-                    if oy >= h {
-                        continue;
-                    }
-                    let (q0, q1, q2, q3) = (&a[..tw], &a[tw..2 * tw], &a[2 * tw..3 * tw], &a[3 * tw..]);
-                    let line = &mut plane[oy * w..(oy + 1) * w];
-                    for (t, pair) in line.chunks_mut(2).enumerate() {
-                        pair[0] = q0[t] + q1[t] + q2[t] + b;
-                        if let Some(second) = pair.get_mut(1) {
-                            *second = q1[t] - q2[t] - q3[t] + b;
-                        }
+                let bottom = &mut bottom[q * tiles..][..tiles];
+                for (((o, &x1), &x2), &x3) in bottom.iter_mut().zip(m1).zip(m2).zip(m3) {
+                    *o = x1 - x2 - x3;
+                }
+            }
+            // (Aᵀ M) A: columns a0 + a1 + a2 (left) and a1 - a2 - a3 (right), plus the bias.
+            for r in 0..2 {
+                let half = &a[4 * r * tiles..][..4 * tiles];
+                let (q0, q1, q2, q3) = (
+                    &half[..tiles],
+                    &half[tiles..2 * tiles],
+                    &half[2 * tiles..3 * tiles],
+                    &half[3 * tiles..],
+                );
+                let (left, right) = y[2 * r * tiles..][..2 * tiles].split_at_mut(tiles);
+                for ((((lo, ro), &x0), &x1), (&x2, &x3)) in left
+                    .iter_mut()
+                    .zip(right.iter_mut())
+                    .zip(q0)
+                    .zip(q1)
+                    .zip(q2.iter().zip(q3))
+                {
+                    *lo = x0 + x1 + x2 + b;
+                    *ro = x1 - x2 - x3 + b;
+                }
+            }
+            // Interleave: y[(2 r + q) tiles + t] is pixel (2 ty + r, 2 tx + q) of tile t.
+            for oy in 0..h {
+                let (ty, r) = (oy / 2, oy % 2);
+                let line = &mut plane[oy * w..(oy + 1) * w];
+                let left = &y[(2 * r) * tiles + ty * tw..][..tw];
+                let right = &y[(2 * r + 1) * tiles + ty * tw..][..tw];
+                for (pair, (&even, &odd)) in line.chunks_mut(2).zip(left.iter().zip(right)) {
+                    pair[0] = even;
+                    if let Some(second) = pair.get_mut(1) {
+                        *second = odd;
                     }
                 }
             }
@@ -310,6 +456,31 @@ mod tests {
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0f32, f32::max);
             assert!(err < 1e-4, "{g:?}: differs by {err}");
+        }
+    }
+
+    /// The weight gradient in the Winograd domain equals im2col's (`dY' colsᵀ`), over a batch
+    /// split into chunks and odd sizes.
+    #[test]
+    fn winograd_weight_gradient_equals_im2col() {
+        for g in [
+            geometry(2, 5, 8, 8, 4),
+            geometry(3, 4, 7, 9, 6),
+            geometry(4, 16, 2, 2, 8),
+            geometry(9, 64, 16, 16, 3),
+        ] {
+            let x = values(g.batch * g.channels_in * g.height * g.width, 7);
+            let wt = values(g.channels_out * g.channels_in * 9, 8);
+            let dy = values(g.batch * g.channels_out * g.height * g.width, 9);
+            let got = weight_gradient(&x, &dy, &g);
+            let want = kernel::im2col_weight_gradient(&x, &wt, &dy, &g);
+            let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+            let err = got
+                .iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(err < 1e-5 * scale, "{g:?}: differs by {err} (largest {scale})");
         }
     }
 
