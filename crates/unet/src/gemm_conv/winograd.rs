@@ -97,7 +97,7 @@ pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
         let count = chunk.min(g.batch - first);
         let n = count * tiles;
         let v = v_buf.get(ci * TAPS * n);
-        transform_input(x, g, first, count, v);
+        transform_input(x, g, first, count, v, Threads::All);
         let v = &*v;
         let dm = m_buf.get(co * TAPS * n);
         pull_back_output_gradient(dy, g, first, count, dm);
@@ -239,32 +239,71 @@ fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(u.len(), co * TAPS * ci, "transformed filter length");
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let by_budget = TILE_BUDGET / (TAPS * ci * tiles).max(1);
-    let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
-    let mut y = vec![0.0; g.batch * co * h * w];
-    let mut v_buf = Scratch::take(&COLUMNS);
-    let mut m_buf = Scratch::take(&PRODUCT);
-    for first in (0..g.batch).step_by(chunk) {
-        let count = chunk.min(g.batch - first);
-        let n = count * tiles;
-        let v = v_buf.get(ci * TAPS * n);
-        transform_input(x, g, first, count, v);
-        let v = &*v;
-        let m = m_buf.get(TAPS * co * n);
-        // M_t [C_out, n] = U_t [C_out, C_in] x V_t [C_in, n], the 16 products in parallel.
-        m.par_chunks_mut(co * n).enumerate().for_each(|(t, mt)| {
-            matmul_serial(
-                MatMut::row_major(mt, co, n),
-                Accumulate::No,
-                MatRef::strided(&u[t * ci..], co, ci, TAPS * ci, 1),
-                MatRef::strided(&v[t * n..], ci, n, TAPS * n, 1),
-            );
-        });
-        let plane = h * w;
-        let out = &mut y[first * co * plane..(first + count) * co * plane];
-        transform_output(m, g, count, bias, out);
+    let plane = h * w;
+    let mut y = vec![0.0; g.batch * co * plane];
+    let threads = rayon::current_num_threads();
+    if g.batch >= 2 * threads {
+        // Each thread takes whole samples through input transform, the 16 GEMMs and output
+        // transform, so that its transformed tiles and products stay in its own caches.
+        let per_task = MIN_TILES.div_ceil(tiles).clamp(1, g.batch / threads);
+        y.par_chunks_mut(per_task * co * plane)
+            .enumerate()
+            .for_each(|(k, out)| {
+                let count = out.len() / (co * plane);
+                convolve_chunk(x, u, bias, g, k * per_task, count, out, Threads::One);
+            });
+    } else {
+        let by_budget = TILE_BUDGET / (TAPS * ci * tiles).max(1);
+        let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
+        for (k, out) in y.chunks_mut(chunk * co * plane).enumerate() {
+            let count = out.len() / (co * plane);
+            convolve_chunk(x, u, bias, g, k * chunk, count, out, Threads::All);
+        }
     }
     y
+}
+
+/// Whether a step spreads its work over every rayon thread or runs on the caller's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Threads {
+    All,
+    One,
+}
+
+/// Samples `first..first + count` of [`convolve`], into `out` (`[count, C_out, H, W]`).
+#[allow(clippy::too_many_arguments)]
+fn convolve_chunk(
+    x: &[f32],
+    u: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    first: usize,
+    count: usize,
+    out: &mut [f32],
+    threads: Threads,
+) {
+    let (ci, co) = (g.channels_in, g.channels_out);
+    let n = count * g.height.div_ceil(2) * g.width.div_ceil(2);
+    let mut v_buf = Scratch::take(&COLUMNS);
+    let mut m_buf = Scratch::take(&PRODUCT);
+    let v = v_buf.get(ci * TAPS * n);
+    transform_input(x, g, first, count, v, threads);
+    let v = &*v;
+    let m = m_buf.get(TAPS * co * n);
+    // M_t [C_out, n] = U_t [C_out, C_in] x V_t [C_in, n].
+    let product = |(t, mt): (usize, &mut [f32])| {
+        matmul_serial(
+            MatMut::row_major(mt, co, n),
+            Accumulate::No,
+            MatRef::strided(&u[t * ci..], co, ci, TAPS * ci, 1),
+            MatRef::strided(&v[t * n..], ci, n, TAPS * n, 1),
+        );
+    };
+    match threads {
+        Threads::All => m.par_chunks_mut(co * n).enumerate().for_each(product),
+        Threads::One => m.chunks_mut(co * n).enumerate().for_each(product),
+    }
+    transform_output(m, g, count, bias, out, threads);
 }
 
 /// `V = Bᵀ d B` for every 4 x 4 patch of samples `first..first + count` (patches start at
@@ -273,67 +312,36 @@ fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec
 /// Vectorised along each row of tiles: the four input rows it reads are split into even and
 /// odd (padded) columns, `Bᵀ d` is four line-wide combinations of them, and each of the 16
 /// outputs is then one unit-stride combination of those lines, written as a contiguous run.
-fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &mut [f32]) {
-    let (ci, h, w) = (g.channels_in, g.height, g.width);
-    let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
-    let tiles = th * tw;
+fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &mut [f32], threads: Threads) {
+    let tiles = g.height.div_ceil(2) * g.width.div_ceil(2);
     let n = count * tiles;
     // Padded column j holds input column j - 1; tile t reads padded columns 2t .. 2t + 3,
     // that is even[t], odd[t], even[t + 1], odd[t + 1] with even[k] = padded[2k].
-    let half = tw + 1;
-    v.par_chunks_mut(TAPS * n).enumerate().for_each_init(
-        || vec![0.0f32; 16 * half],
-        |buf, (c, vc)| {
-            let (lines, e) = buf.split_at_mut(8 * half);
-            for s in 0..count {
-                let src = &x[((first + s) * ci + c) * h * w..][..h * w];
-                for ty in 0..th {
-                    // lines: [row r][even, odd][half] for the input rows 2 ty - 1 + r.
-                    for (r, pair) in lines.chunks_exact_mut(2 * half).enumerate() {
-                        let (even, odd) = pair.split_at_mut(half);
-                        even.fill(0.0);
-                        odd.fill(0.0);
-                        if let Some(iy) = (2 * ty + r).checked_sub(1).filter(|&iy| iy < h) {
-                            let row = &src[iy * w..][..w];
-                            // Input column ix sits at padded ix + 1: odd ix -> even[(ix + 1) / 2].
-                            for (k, &val) in row.iter().enumerate() {
-                                if k % 2 == 0 {
-                                    odd[k / 2] = val;
-                                } else {
-                                    even[k.div_ceil(2)] = val;
-                                }
-                            }
-                        }
-                    }
-                    // Bᵀ d: rows d0 - d2, d1 + d2, d2 - d1, d1 - d3, on the even and odd halves.
-                    let (l0, rest) = lines.split_at(2 * half);
-                    let (l1, rest) = rest.split_at(2 * half);
-                    let (l2, l3) = rest.split_at(2 * half);
-                    let (e0, rest) = e.split_at_mut(2 * half);
-                    let (e1, rest) = rest.split_at_mut(2 * half);
-                    let (e2, e3) = rest.split_at_mut(2 * half);
-                    for j in 0..2 * half {
-                        e0[j] = l0[j] - l2[j];
-                        e1[j] = l1[j] + l2[j];
-                        e2[j] = l2[j] - l1[j];
-                        e3[j] = l1[j] - l3[j];
-                    }
-                    // (Bᵀ d) B on each row: even[t] - even[t + 1], odd[t] + even[t + 1],
-                    // even[t + 1] - odd[t], odd[t] - odd[t + 1].
-                    let base = s * tiles + ty * tw;
-                    for (r, er) in [&*e0, &*e1, &*e2, &*e3].into_iter().enumerate() {
-                        let (even, odd) = er.split_at(half);
-                        let (ev0, ev1, od0, od1) = (&even[..tw], &even[1..], &odd[..tw], &odd[1..]);
-                        let row = |q: usize| (4 * r + q) * n + base;
-                        combine(&mut vc[row(0)..][..tw], ev0, ev1, |a, b| a - b);
-                        combine(&mut vc[row(1)..][..tw], od0, ev1, |a, b| a + b);
-                        combine(&mut vc[row(2)..][..tw], ev1, od0, |a, b| a - b);
-                        combine(&mut vc[row(3)..][..tw], od0, od1, |a, b| a - b);
-                    }
-                }
-            }
-        },
-    );
+    let half = g.width.div_ceil(2) + 1;
+    let simd = pulp::Arch::new();
+    let run = |buf: &mut Vec<f32>, (c, vc): (usize, &mut [f32])| {
+        simd.dispatch(InputChannel {
+            x,
+            g,
+            first,
+            count,
+            buf,
+            c,
+            vc,
+        })
+    };
+    match threads {
+        Threads::All => v
+            .par_chunks_mut(TAPS * n)
+            .enumerate()
+            .for_each_init(|| vec![0.0f32; 16 * half], run),
+        Threads::One => {
+            let mut buf = vec![0.0f32; 16 * half];
+            v.chunks_mut(TAPS * n)
+                .enumerate()
+                .for_each(|item| run(&mut buf, item));
+        }
+    }
 }
 
 /// `out[i] = f(a[i], b[i])`, in a form the compiler vectorises.
@@ -347,67 +355,205 @@ fn combine(out: &mut [f32], a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32) {
 /// `Y = Aᵀ M A` (+ bias) for every tile, into `out` (`[count, C_out, H, W]`), vectorised
 /// over all the tiles of an image at once: `Aᵀ M` is 8 unit-stride combinations of the 16
 /// product rows, `(Aᵀ M) A` 4 more, interleaved into the image at the end.
-fn transform_output(m: &[f32], g: &ConvGeometry, count: usize, bias: Option<&[f32]>, out: &mut [f32]) {
-    let (co, h, w) = (g.channels_out, g.height, g.width);
-    let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
-    let tiles = th * tw;
-    let n = count * tiles;
-    out.par_chunks_mut(h * w).enumerate().for_each_init(
-        || vec![0.0f32; 12 * tiles],
-        |buf, (i, plane)| {
-            let (s, c) = (i / co, i % co);
-            let b = bias.map_or(0.0, |b| b[c]);
-            let row = |t: usize| &m[(t * co + c) * n + s * tiles..][..tiles];
-            let (a, y) = buf.split_at_mut(8 * tiles);
-            // Aᵀ M: rows m0 + m1 + m2 (top) and m1 - m2 - m3 (bottom), per column q.
-            for q in 0..4 {
-                let (m0, m1, m2, m3) = (row(q), row(4 + q), row(8 + q), row(12 + q));
-                let (top, bottom) = a.split_at_mut(4 * tiles);
-                let top = &mut top[q * tiles..][..tiles];
-                for (((o, &x0), &x1), &x2) in top.iter_mut().zip(m0).zip(m1).zip(m2) {
-                    *o = x0 + x1 + x2;
-                }
-                let bottom = &mut bottom[q * tiles..][..tiles];
-                for (((o, &x1), &x2), &x3) in bottom.iter_mut().zip(m1).zip(m2).zip(m3) {
-                    *o = x1 - x2 - x3;
-                }
-            }
-            // (Aᵀ M) A: columns a0 + a1 + a2 (left) and a1 - a2 - a3 (right), plus the bias.
-            for r in 0..2 {
-                let half = &a[4 * r * tiles..][..4 * tiles];
-                let (q0, q1, q2, q3) = (
-                    &half[..tiles],
-                    &half[tiles..2 * tiles],
-                    &half[2 * tiles..3 * tiles],
-                    &half[3 * tiles..],
-                );
-                let (left, right) = y[2 * r * tiles..][..2 * tiles].split_at_mut(tiles);
-                for ((((lo, ro), &x0), &x1), (&x2, &x3)) in left
-                    .iter_mut()
-                    .zip(right.iter_mut())
-                    .zip(q0)
-                    .zip(q1)
-                    .zip(q2.iter().zip(q3))
-                {
-                    *lo = x0 + x1 + x2 + b;
-                    *ro = x1 - x2 - x3 + b;
-                }
-            }
-            // Interleave: y[(2 r + q) tiles + t] is pixel (2 ty + r, 2 tx + q) of tile t.
-            for oy in 0..h {
-                let (ty, r) = (oy / 2, oy % 2);
-                let line = &mut plane[oy * w..(oy + 1) * w];
-                let left = &y[(2 * r) * tiles + ty * tw..][..tw];
-                let right = &y[(2 * r + 1) * tiles + ty * tw..][..tw];
-                for (pair, (&even, &odd)) in line.chunks_mut(2).zip(left.iter().zip(right)) {
-                    pair[0] = even;
-                    if let Some(second) = pair.get_mut(1) {
-                        *second = odd;
+fn transform_output(
+    m: &[f32],
+    g: &ConvGeometry,
+    count: usize,
+    bias: Option<&[f32]>,
+    out: &mut [f32],
+    threads: Threads,
+) {
+    let (h, w) = (g.height, g.width);
+    let tiles = h.div_ceil(2) * w.div_ceil(2);
+    let simd = pulp::Arch::new();
+    let run = |buf: &mut Vec<f32>, (i, plane): (usize, &mut [f32])| {
+        simd.dispatch(OutputPlane {
+            m,
+            g,
+            count,
+            bias,
+            buf,
+            i,
+            plane,
+        })
+    };
+    match threads {
+        Threads::All => out
+            .par_chunks_mut(h * w)
+            .enumerate()
+            .for_each_init(|| vec![0.0f32; 12 * tiles], run),
+        Threads::One => {
+            let mut buf = vec![0.0f32; 12 * tiles];
+            out.chunks_mut(h * w)
+                .enumerate()
+                .for_each(|item| run(&mut buf, item));
+        }
+    }
+}
+
+/// One input channel of [`transform_input`], as pulp runs it: inlined into a function
+/// compiled for AVX2 and FMA where the CPU has them (the mechanism the `gemm` crate uses).
+struct InputChannel<'a> {
+    x: &'a [f32],
+    g: &'a ConvGeometry,
+    first: usize,
+    count: usize,
+    buf: &'a mut Vec<f32>,
+    c: usize,
+    vc: &'a mut [f32],
+}
+
+impl pulp::WithSimd for InputChannel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let InputChannel {
+            x,
+            g,
+            first,
+            count,
+            buf,
+            c,
+            vc,
+        } = self;
+        let (ci, h, w) = (g.channels_in, g.height, g.width);
+        let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
+        let tiles = th * tw;
+        let n = count * tiles;
+        let half = tw + 1;
+        let (lines, e) = buf.split_at_mut(8 * half);
+        for s in 0..count {
+            let src = &x[((first + s) * ci + c) * h * w..][..h * w];
+            for ty in 0..th {
+                // lines: [row r][even, odd][half] for the input rows 2 ty - 1 + r.
+                for (r, pair) in lines.chunks_exact_mut(2 * half).enumerate() {
+                    let (even, odd) = pair.split_at_mut(half);
+                    even.fill(0.0);
+                    odd.fill(0.0);
+                    if let Some(iy) = (2 * ty + r).checked_sub(1).filter(|&iy| iy < h) {
+                        let row = &src[iy * w..][..w];
+                        // Input column ix sits at padded ix + 1: odd ix -> even[(ix + 1) / 2].
+                        for (k, &val) in row.iter().enumerate() {
+                            if k % 2 == 0 {
+                                odd[k / 2] = val;
+                            } else {
+                                even[k.div_ceil(2)] = val;
+                            }
+                        }
                     }
                 }
+                // Bᵀ d: rows d0 - d2, d1 + d2, d2 - d1, d1 - d3, on the even and odd halves.
+                let (l0, rest) = lines.split_at(2 * half);
+                let (l1, rest) = rest.split_at(2 * half);
+                let (l2, l3) = rest.split_at(2 * half);
+                let (e0, rest) = e.split_at_mut(2 * half);
+                let (e1, rest) = rest.split_at_mut(2 * half);
+                let (e2, e3) = rest.split_at_mut(2 * half);
+                for j in 0..2 * half {
+                    e0[j] = l0[j] - l2[j];
+                    e1[j] = l1[j] + l2[j];
+                    e2[j] = l2[j] - l1[j];
+                    e3[j] = l1[j] - l3[j];
+                }
+                // (Bᵀ d) B on each row: even[t] - even[t + 1], odd[t] + even[t + 1],
+                // even[t + 1] - odd[t], odd[t] - odd[t + 1].
+                let base = s * tiles + ty * tw;
+                for (r, er) in [&*e0, &*e1, &*e2, &*e3].into_iter().enumerate() {
+                    let (even, odd) = er.split_at(half);
+                    let (ev0, ev1, od0, od1) = (&even[..tw], &even[1..], &odd[..tw], &odd[1..]);
+                    let row = |q: usize| (4 * r + q) * n + base;
+                    combine(&mut vc[row(0)..][..tw], ev0, ev1, |a, b| a - b);
+                    combine(&mut vc[row(1)..][..tw], od0, ev1, |a, b| a + b);
+                    combine(&mut vc[row(2)..][..tw], ev1, od0, |a, b| a - b);
+                    combine(&mut vc[row(3)..][..tw], od0, od1, |a, b| a - b);
+                }
             }
-        },
-    );
+        }
+    }
+}
+
+/// One output plane of [`transform_output`], run as [`InputChannel`] is.
+struct OutputPlane<'a> {
+    m: &'a [f32],
+    g: &'a ConvGeometry,
+    count: usize,
+    bias: Option<&'a [f32]>,
+    buf: &'a mut Vec<f32>,
+    i: usize,
+    plane: &'a mut [f32],
+}
+
+impl pulp::WithSimd for OutputPlane<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let OutputPlane {
+            m,
+            g,
+            count,
+            bias,
+            buf,
+            i,
+            plane,
+        } = self;
+        let (co, h, w) = (g.channels_out, g.height, g.width);
+        let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
+        let tiles = th * tw;
+        let n = count * tiles;
+        let (s, c) = (i / co, i % co);
+        let b = bias.map_or(0.0, |b| b[c]);
+        let row = |t: usize| &m[(t * co + c) * n + s * tiles..][..tiles];
+        let (a, y) = buf.split_at_mut(8 * tiles);
+        // Aᵀ M: rows m0 + m1 + m2 (top) and m1 - m2 - m3 (bottom), per column q.
+        for q in 0..4 {
+            let (m0, m1, m2, m3) = (row(q), row(4 + q), row(8 + q), row(12 + q));
+            let (top, bottom) = a.split_at_mut(4 * tiles);
+            let top = &mut top[q * tiles..][..tiles];
+            for (((o, &x0), &x1), &x2) in top.iter_mut().zip(m0).zip(m1).zip(m2) {
+                *o = x0 + x1 + x2;
+            }
+            let bottom = &mut bottom[q * tiles..][..tiles];
+            for (((o, &x1), &x2), &x3) in bottom.iter_mut().zip(m1).zip(m2).zip(m3) {
+                *o = x1 - x2 - x3;
+            }
+        }
+        // (Aᵀ M) A: columns a0 + a1 + a2 (left) and a1 - a2 - a3 (right), plus the bias.
+        for r in 0..2 {
+            let half = &a[4 * r * tiles..][..4 * tiles];
+            let (q0, q1, q2, q3) = (
+                &half[..tiles],
+                &half[tiles..2 * tiles],
+                &half[2 * tiles..3 * tiles],
+                &half[3 * tiles..],
+            );
+            let (left, right) = y[2 * r * tiles..][..2 * tiles].split_at_mut(tiles);
+            for ((((lo, ro), &x0), &x1), (&x2, &x3)) in left
+                .iter_mut()
+                .zip(right.iter_mut())
+                .zip(q0)
+                .zip(q1)
+                .zip(q2.iter().zip(q3))
+            {
+                *lo = x0 + x1 + x2 + b;
+                *ro = x1 - x2 - x3 + b;
+            }
+        }
+        // Interleave: y[(2 r + q) tiles + t] is pixel (2 ty + r, 2 tx + q) of tile t.
+        for oy in 0..h {
+            let (ty, r) = (oy / 2, oy % 2);
+            let line = &mut plane[oy * w..(oy + 1) * w];
+            let left = &y[(2 * r) * tiles + ty * tw..][..tw];
+            let right = &y[(2 * r + 1) * tiles + ty * tw..][..tw];
+            for (pair, (&even, &odd)) in line.chunks_mut(2).zip(left.iter().zip(right)) {
+                pair[0] = even;
+                if let Some(second) = pair.get_mut(1) {
+                    *second = odd;
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
