@@ -318,9 +318,8 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
     // Padded column j holds input column j - 1; tile t reads padded columns 2t .. 2t + 3,
     // that is even[t], odd[t], even[t + 1], odd[t + 1] with even[k] = padded[2k].
     let half = g.width.div_ceil(2) + 1;
-    let simd = pulp::Arch::new();
     let run = |buf: &mut Vec<f32>, (c, vc): (usize, &mut [f32])| {
-        simd.dispatch(InputChannel {
+        InputChannel {
             x,
             g,
             first,
@@ -328,7 +327,8 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
             buf,
             c,
             vc,
-        })
+        }
+        .run()
     };
     match threads {
         Threads::All => v
@@ -365,9 +365,8 @@ fn transform_output(
 ) {
     let (h, w) = (g.height, g.width);
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let simd = pulp::Arch::new();
     let run = |buf: &mut Vec<f32>, (i, plane): (usize, &mut [f32])| {
-        simd.dispatch(OutputPlane {
+        OutputPlane {
             m,
             g,
             count,
@@ -375,7 +374,8 @@ fn transform_output(
             buf,
             i,
             plane,
-        })
+        }
+        .run()
     };
     match threads {
         Threads::All => out
@@ -391,8 +391,7 @@ fn transform_output(
     }
 }
 
-/// One input channel of [`transform_input`], as pulp runs it: inlined into a function
-/// compiled for AVX2 and FMA where the CPU has them (the mechanism the `gemm` crate uses).
+/// One input channel of [`transform_input`]: its arguments and scratch.
 struct InputChannel<'a> {
     x: &'a [f32],
     g: &'a ConvGeometry,
@@ -403,11 +402,8 @@ struct InputChannel<'a> {
     vc: &'a mut [f32],
 }
 
-impl pulp::WithSimd for InputChannel<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+impl InputChannel<'_> {
+    fn run(self) {
         let InputChannel {
             x,
             g,
@@ -473,7 +469,7 @@ impl pulp::WithSimd for InputChannel<'_> {
     }
 }
 
-/// One output plane of [`transform_output`], run as [`InputChannel`] is.
+/// One output plane of [`transform_output`]: its arguments and scratch.
 struct OutputPlane<'a> {
     m: &'a [f32],
     g: &'a ConvGeometry,
@@ -484,11 +480,8 @@ struct OutputPlane<'a> {
     plane: &'a mut [f32],
 }
 
-impl pulp::WithSimd for OutputPlane<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+impl OutputPlane<'_> {
+    fn run(self) {
         let OutputPlane {
             m,
             g,
