@@ -22,6 +22,8 @@ RULES = [  # (substring of a frame, operation), tried frame by frame from the le
     ("transform_filters", "conv: Winograd filter transform"),
     ("transform_input", "conv: Winograd input transform"),
     ("transform_output", "conv: Winograd output transform"),
+    ("pull_back_output_gradient", "conv: Winograd output-gradient transform"),
+    ("weight_gradient", "conv: Winograd weight gradient, other"),
     ("input_gradient", "conv: Winograd input gradient, other"),
     ("im2col", "conv: im2col"),
     ("col2im", "conv: col2im"),

@@ -160,12 +160,13 @@ fn pull_back_output_gradient(dy: &[f32], g: &ConvGeometry, first: usize, count: 
                             continue;
                         }
                         let (even, odd) = split[2 * r * tw..][..2 * tw].split_at_mut(tw);
-                        for (k, &val) in src[oy * w..][..w].iter().enumerate() {
-                            if k % 2 == 0 {
-                                even[k / 2] = val;
-                            } else {
-                                odd[k / 2] = val;
-                            }
+                        let pairs = src[oy * w..][..w].chunks_exact(2);
+                        if let &[last] = pairs.remainder() {
+                            even[w / 2] = last;
+                        }
+                        for ((e, o), pair) in even.iter_mut().zip(odd.iter_mut()).zip(pairs) {
+                            *e = pair[0];
+                            *o = pair[1];
                         }
                     }
                     // A dY: rows y0, y0 + y1, y0 - y1, -y1 (each an even and an odd half).
@@ -429,13 +430,15 @@ impl InputChannel<'_> {
                     odd.fill(0.0);
                     if let Some(iy) = (2 * ty + r).checked_sub(1).filter(|&iy| iy < h) {
                         let row = &src[iy * w..][..w];
-                        // Input column ix sits at padded ix + 1: odd ix -> even[(ix + 1) / 2].
-                        for (k, &val) in row.iter().enumerate() {
-                            if k % 2 == 0 {
-                                odd[k / 2] = val;
-                            } else {
-                                even[k.div_ceil(2)] = val;
-                            }
+                        // Input column ix sits at padded ix + 1: even ix -> odd[ix / 2], odd
+                        // ix -> even[(ix + 1) / 2].
+                        let pairs = row.chunks_exact(2);
+                        if let &[last] = pairs.remainder() {
+                            odd[w / 2] = last;
+                        }
+                        for ((o, e), pair) in odd.iter_mut().zip(&mut even[1..]).zip(pairs) {
+                            *o = pair[0];
+                            *e = pair[1];
                         }
                     }
                 }
