@@ -68,7 +68,7 @@ def main(path):
         for line in fh:
             if not line.strip():
                 continue
-            if not line.startswith("\t") and not line.startswith(" "):
+            if not line.startswith("\t"):  # a sample's header: its thread id
                 if tid is not None:
                     samples.append((tid, frames))
                 tid, frames = line.split()[0], []

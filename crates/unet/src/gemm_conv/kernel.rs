@@ -218,29 +218,16 @@ pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted:
     backward_with(x, weight, dy, g, wanted, winograd::applies(g))
 }
 
-/// The input gradient of [`forward`] through col2im whatever the geometry (tests compare
-/// the Winograd path with it).
+/// The input and weight gradients of [`forward`] through im2col and col2im whatever the
+/// geometry (tests compare the Winograd paths with them).
 #[cfg(test)]
-pub(crate) fn im2col_input_gradient(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
+pub(crate) fn im2col_backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry) -> ConvGradients {
     let wanted = Wanted {
         input: true,
-        weight: false,
-        bias: false,
-    };
-    let grads = backward_with(x, weight, dy, g, wanted, false);
-    grads.input.expect("the input gradient")
-}
-
-/// The weight gradient of [`forward`] through im2col whatever the geometry.
-#[cfg(test)]
-pub(crate) fn im2col_weight_gradient(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
-    let wanted = Wanted {
-        input: false,
         weight: true,
         bias: false,
     };
-    let grads = backward_with(x, weight, dy, g, wanted, false);
-    grads.weight.expect("the weight gradient")
+    backward_with(x, weight, dy, g, wanted, false)
 }
 
 fn backward_with(

@@ -1,9 +1,15 @@
-//! This crate's own convolution for burn-flex, training and inference: im2col and one
-//! well-shaped GEMM per chunk of samples ([`kernel`]), with the backward pass written by hand
-//! ([`extension`]). burn-flex 0.22's convolution runs one small GEMM per sample and output
-//! tile, converts every input to NHWC and transposes every weight on one thread per call, and
-//! differentiates through a transposed convolution; on the U-Net's shapes this is about
-//! twice as fast (BENCHMARKS.md, "GEMM convolution").
+//! This crate's own convolution for burn-flex, training and inference. The 3x3 stride-1
+//! layers (most of the U-Net's arithmetic) run Winograd's F(2x2, 3x3) ([`winograd`]):
+//! forward, input gradient and weight gradient, 2.25x fewer multiplications. The others
+//! (the 7x7 stem, the stride-2 and 1x1 layers, layers with too few tiles) run im2col and one
+//! well-shaped GEMM per chunk of samples ([`kernel`]). The backward pass is written by hand
+//! ([`extension`], a burn backend extension for `Flex` and `Autodiff<Flex>`).
+//!
+//! burn-flex 0.22's own convolution runs one small GEMM per sample and output tile, converts
+//! every input to NHWC and transposes every weight on one thread per call, and
+//! differentiates through a transposed convolution; on the U-Net's shapes this module
+//! trains about twice as fast and infers about 2.1x as fast (BENCHMARKS.md, "What each
+//! change did").
 
 pub mod extension;
 pub mod kernel;

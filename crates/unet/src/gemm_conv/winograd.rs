@@ -314,111 +314,14 @@ fn convolve_chunk(
 /// odd (padded) columns, `Bᵀ d` is four line-wide combinations of them, and each of the 16
 /// outputs is then one unit-stride combination of those lines, written as a contiguous run.
 fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &mut [f32], threads: Threads) {
-    let tiles = g.height.div_ceil(2) * g.width.div_ceil(2);
+    let (ci, h, w) = (g.channels_in, g.height, g.width);
+    let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
+    let tiles = th * tw;
     let n = count * tiles;
     // Padded column j holds input column j - 1; tile t reads padded columns 2t .. 2t + 3,
     // that is even[t], odd[t], even[t + 1], odd[t + 1] with even[k] = padded[2k].
-    let half = g.width.div_ceil(2) + 1;
+    let half = tw + 1;
     let run = |buf: &mut Vec<f32>, (c, vc): (usize, &mut [f32])| {
-        InputChannel {
-            x,
-            g,
-            first,
-            count,
-            buf,
-            c,
-            vc,
-        }
-        .run()
-    };
-    match threads {
-        Threads::All => v
-            .par_chunks_mut(TAPS * n)
-            .enumerate()
-            .for_each_init(|| vec![0.0f32; 16 * half], run),
-        Threads::One => {
-            let mut buf = vec![0.0f32; 16 * half];
-            v.chunks_mut(TAPS * n)
-                .enumerate()
-                .for_each(|item| run(&mut buf, item));
-        }
-    }
-}
-
-/// `out[i] = f(a[i], b[i])`, in a form the compiler vectorises.
-#[inline(always)]
-fn combine(out: &mut [f32], a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32) {
-    for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
-        *o = f(a, b);
-    }
-}
-
-/// `Y = Aᵀ M A` (+ bias) for every tile, into `out` (`[count, C_out, H, W]`), vectorised
-/// over all the tiles of an image at once: `Aᵀ M` is 8 unit-stride combinations of the 16
-/// product rows, `(Aᵀ M) A` 4 more, interleaved into the image at the end.
-fn transform_output(
-    m: &[f32],
-    g: &ConvGeometry,
-    count: usize,
-    bias: Option<&[f32]>,
-    out: &mut [f32],
-    threads: Threads,
-) {
-    let (h, w) = (g.height, g.width);
-    let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let run = |buf: &mut Vec<f32>, (i, plane): (usize, &mut [f32])| {
-        OutputPlane {
-            m,
-            g,
-            count,
-            bias,
-            buf,
-            i,
-            plane,
-        }
-        .run()
-    };
-    match threads {
-        Threads::All => out
-            .par_chunks_mut(h * w)
-            .enumerate()
-            .for_each_init(|| vec![0.0f32; 12 * tiles], run),
-        Threads::One => {
-            let mut buf = vec![0.0f32; 12 * tiles];
-            out.chunks_mut(h * w)
-                .enumerate()
-                .for_each(|item| run(&mut buf, item));
-        }
-    }
-}
-
-/// One input channel of [`transform_input`]: its arguments and scratch.
-struct InputChannel<'a> {
-    x: &'a [f32],
-    g: &'a ConvGeometry,
-    first: usize,
-    count: usize,
-    buf: &'a mut Vec<f32>,
-    c: usize,
-    vc: &'a mut [f32],
-}
-
-impl InputChannel<'_> {
-    fn run(self) {
-        let InputChannel {
-            x,
-            g,
-            first,
-            count,
-            buf,
-            c,
-            vc,
-        } = self;
-        let (ci, h, w) = (g.channels_in, g.height, g.width);
-        let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
-        let tiles = th * tw;
-        let n = count * tiles;
-        let half = tw + 1;
         let (lines, e) = buf.split_at_mut(8 * half);
         for s in 0..count {
             let src = &x[((first + s) * ci + c) * h * w..][..h * w];
@@ -469,35 +372,45 @@ impl InputChannel<'_> {
                 }
             }
         }
+    };
+    match threads {
+        Threads::All => v
+            .par_chunks_mut(TAPS * n)
+            .enumerate()
+            .for_each_init(|| vec![0.0f32; 16 * half], run),
+        Threads::One => {
+            let mut buf = vec![0.0f32; 16 * half];
+            v.chunks_mut(TAPS * n)
+                .enumerate()
+                .for_each(|item| run(&mut buf, item));
+        }
     }
 }
 
-/// One output plane of [`transform_output`]: its arguments and scratch.
-struct OutputPlane<'a> {
-    m: &'a [f32],
-    g: &'a ConvGeometry,
-    count: usize,
-    bias: Option<&'a [f32]>,
-    buf: &'a mut Vec<f32>,
-    i: usize,
-    plane: &'a mut [f32],
+/// `out[i] = f(a[i], b[i])`, in a form the compiler vectorises.
+#[inline(always)]
+fn combine(out: &mut [f32], a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f32) {
+    for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
+        *o = f(a, b);
+    }
 }
 
-impl OutputPlane<'_> {
-    fn run(self) {
-        let OutputPlane {
-            m,
-            g,
-            count,
-            bias,
-            buf,
-            i,
-            plane,
-        } = self;
-        let (co, h, w) = (g.channels_out, g.height, g.width);
-        let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
-        let tiles = th * tw;
-        let n = count * tiles;
+/// `Y = Aᵀ M A` (+ bias) for every tile, into `out` (`[count, C_out, H, W]`), vectorised
+/// over all the tiles of an image at once: `Aᵀ M` is 8 unit-stride combinations of the 16
+/// product rows, `(Aᵀ M) A` 4 more, interleaved into the image at the end.
+fn transform_output(
+    m: &[f32],
+    g: &ConvGeometry,
+    count: usize,
+    bias: Option<&[f32]>,
+    out: &mut [f32],
+    threads: Threads,
+) {
+    let (co, h, w) = (g.channels_out, g.height, g.width);
+    let (th, tw) = (h.div_ceil(2), w.div_ceil(2));
+    let tiles = th * tw;
+    let n = count * tiles;
+    let run = |buf: &mut Vec<f32>, (i, plane): (usize, &mut [f32])| {
         let (s, c) = (i / co, i % co);
         let b = bias.map_or(0.0, |b| b[c]);
         let row = |t: usize| &m[(t * co + c) * n + s * tiles..][..tiles];
@@ -548,6 +461,18 @@ impl OutputPlane<'_> {
                     *second = odd;
                 }
             }
+        }
+    };
+    match threads {
+        Threads::All => out
+            .par_chunks_mut(h * w)
+            .enumerate()
+            .for_each_init(|| vec![0.0f32; 12 * tiles], run),
+        Threads::One => {
+            let mut buf = vec![0.0f32; 12 * tiles];
+            out.chunks_mut(h * w)
+                .enumerate()
+                .for_each(|item| run(&mut buf, item));
         }
     }
 }
@@ -615,7 +540,7 @@ mod tests {
             let wt = values(g.channels_out * g.channels_in * 9, 8);
             let dy = values(g.batch * g.channels_out * g.height * g.width, 9);
             let got = weight_gradient(&x, &dy, &g);
-            let want = kernel::im2col_weight_gradient(&x, &wt, &dy, &g);
+            let want = kernel::im2col_backward(&x, &wt, &dy, &g).weight.unwrap();
             let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
             let err = got
                 .iter()
@@ -638,7 +563,7 @@ mod tests {
             let wt = values(g.channels_out * g.channels_in * 9, 5);
             let dy = values(g.batch * g.channels_out * g.height * g.width, 6);
             let got = input_gradient(&dy, &wt, &g);
-            let want = kernel::im2col_input_gradient(&x, &wt, &dy, &g);
+            let want = kernel::im2col_backward(&x, &wt, &dy, &g).input.unwrap();
             let err = got
                 .iter()
                 .zip(&want)
