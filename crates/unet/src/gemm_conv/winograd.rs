@@ -8,7 +8,13 @@
 //! tiles]`, with 16 multiplications per tile and channel pair instead of the 36 of direct
 //! convolution (2.25x fewer), and a transformed input 4x the input's size instead of
 //! im2col's 9x. The input gradient of such a convolution is itself one (of `dY` by the
-//! filters transposed and rotated by 180 degrees), so it runs here too.
+//! filters transposed and rotated by 180 degrees), so it runs here too, and the weight
+//! gradient is the adjoint of the tile transforms: `dU_t = dM_t x V_tᵀ` with `dM = A dY Aᵀ`,
+//! then `dW = Gᵀ dU G`.
+//!
+//! With at least two samples per thread, each thread takes whole samples through the input
+//! transform, its 16 GEMMs and the output transform, so that its tiles and products stay in
+//! its own caches; smaller batches split each step across the threads instead.
 
 use rayon::prelude::*;
 
