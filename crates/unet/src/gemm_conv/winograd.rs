@@ -277,6 +277,29 @@ enum Threads {
     One,
 }
 
+impl Threads {
+    /// `f(scratch, (i, chunk))` for every `len`-long chunk of `data`, with a scratch buffer of
+    /// `scratch` floats per thread, reused across that thread's chunks (zero only when new:
+    /// `f` writes what it reads).
+    fn for_each_chunk<F>(self, data: &mut [f32], len: usize, scratch: usize, f: F)
+    where
+        F: Fn(&mut Vec<f32>, (usize, &mut [f32])) + Send + Sync,
+    {
+        match self {
+            Threads::All => data
+                .par_chunks_mut(len)
+                .enumerate()
+                .for_each_init(|| vec![0.0f32; scratch], f),
+            Threads::One => {
+                let mut buf = vec![0.0f32; scratch];
+                data.chunks_mut(len)
+                    .enumerate()
+                    .for_each(|item| f(&mut buf, item));
+            }
+        }
+    }
+}
+
 /// Samples `first..first + count` of [`convolve`], into `out` (`[count, C_out, H, W]`).
 #[allow(clippy::too_many_arguments)]
 fn convolve_chunk(
@@ -298,18 +321,14 @@ fn convolve_chunk(
     let v = &*v;
     let m = m_buf.get(TAPS * co * n);
     // M_t [C_out, n] = U_t [C_out, C_in] x V_t [C_in, n].
-    let product = |(t, mt): (usize, &mut [f32])| {
+    threads.for_each_chunk(m, co * n, 0, |_, (t, mt)| {
         matmul_serial(
             MatMut::row_major(mt, co, n),
             Accumulate::No,
             MatRef::strided(&u[t * ci..], co, ci, TAPS * ci, 1),
             MatRef::strided(&v[t * n..], ci, n, TAPS * n, 1),
         );
-    };
-    match threads {
-        Threads::All => m.par_chunks_mut(co * n).enumerate().for_each(product),
-        Threads::One => m.chunks_mut(co * n).enumerate().for_each(product),
-    }
+    });
     transform_output(m, g, count, bias, out, threads);
 }
 
@@ -379,18 +398,7 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
             }
         }
     };
-    match threads {
-        Threads::All => v
-            .par_chunks_mut(TAPS * n)
-            .enumerate()
-            .for_each_init(|| vec![0.0f32; 16 * half], run),
-        Threads::One => {
-            let mut buf = vec![0.0f32; 16 * half];
-            v.chunks_mut(TAPS * n)
-                .enumerate()
-                .for_each(|item| run(&mut buf, item));
-        }
-    }
+    threads.for_each_chunk(v, TAPS * n, 16 * half, run);
 }
 
 /// `out[i] = f(a[i], b[i])`, in a form the compiler vectorises.
@@ -469,18 +477,7 @@ fn transform_output(
             }
         }
     };
-    match threads {
-        Threads::All => out
-            .par_chunks_mut(h * w)
-            .enumerate()
-            .for_each_init(|| vec![0.0f32; 12 * tiles], run),
-        Threads::One => {
-            let mut buf = vec![0.0f32; 12 * tiles];
-            out.chunks_mut(h * w)
-                .enumerate()
-                .for_each(|item| run(&mut buf, item));
-        }
-    }
+    threads.for_each_chunk(out, h * w, 12 * tiles, run);
 }
 
 #[cfg(test)]
