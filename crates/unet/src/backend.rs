@@ -34,6 +34,8 @@ impl Backend {
     }
 
     /// The inference device of this backend; an error if the backend was not compiled in.
+    // `Device::ndarray` is deprecated upstream; the backend stays an opt-in second CPU backend.
+    #[cfg_attr(feature = "ndarray", allow(deprecated))]
     pub fn device(self) -> Result<Device, String> {
         match self {
             Backend::Flex => Ok(Device::flex()),

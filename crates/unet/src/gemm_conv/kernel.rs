@@ -14,7 +14,8 @@
 //! One GEMM per chunk keeps the product's `n P` dimension in the thousands even in ResNet's
 //! 2 x 2 and 4 x 4 stages, where a GEMM per sample (burn-flex's scheme) has 4 or 16 columns
 //! and runs far from the machine's peak. The im2col and output buffers are reused from call
-//! to call on each thread.
+//! to call on each thread. [`forward`] and [`backward`] hand 3x3 stride-1 convolutions with
+//! enough tiles to [`super::winograd`].
 
 use rayon::prelude::*;
 
