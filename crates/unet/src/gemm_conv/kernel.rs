@@ -400,7 +400,7 @@ fn col2im(dcols: &[f32], g: &ConvGeometry, first: usize, count: usize, dx: &mut 
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// The convolution straight from its definition, in f64.
@@ -435,7 +435,8 @@ mod tests {
         y
     }
 
-    fn values(n: usize, seed: usize) -> Vec<f32> {
+    /// `n` deterministic values in [-1, 1] from `seed`.
+    pub(crate) fn values(n: usize, seed: usize) -> Vec<f32> {
         (0..n)
             .map(|i| (((i + seed) * 7919) % 101) as f32 / 50.0 - 1.0)
             .collect()

@@ -94,8 +94,7 @@ pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(dy.len(), g.batch * co * h * w, "output gradient length");
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let by_budget = TILE_BUDGET / (TAPS * ci.max(co) * tiles).max(1);
-    let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
+    let chunk = samples_per_chunk(g, ci.max(co), tiles);
     let mut du = vec![0.0f32; TAPS * co * ci];
     let mut v_buf = Scratch::take(&COLUMNS);
     let mut m_buf = Scratch::take(&PRODUCT);
@@ -260,14 +259,21 @@ fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec
                 convolve_chunk(x, u, bias, g, k * per_task, count, out, Threads::One);
             });
     } else {
-        let by_budget = TILE_BUDGET / (TAPS * ci * tiles).max(1);
-        let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
+        let chunk = samples_per_chunk(g, ci, tiles);
         for (k, out) in y.chunks_mut(chunk * co * plane).enumerate() {
             let count = out.len() / (co * plane);
             convolve_chunk(x, u, bias, g, k * chunk, count, out, Threads::All);
         }
     }
     y
+}
+
+/// Samples per chunk for transformed data of `channels` channels and `tiles` tiles per
+/// sample: as many as [`TILE_BUDGET`] allows, but at least [`MIN_TILES`] tiles, at least one
+/// sample and at most the batch.
+fn samples_per_chunk(g: &ConvGeometry, channels: usize, tiles: usize) -> usize {
+    let by_budget = TILE_BUDGET / (TAPS * channels * tiles).max(1);
+    by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1))
 }
 
 /// Whether a step spreads its work over every rayon thread or runs on the caller's.
@@ -483,12 +489,31 @@ fn transform_output(
 #[cfg(test)]
 mod tests {
     use super::super::kernel;
+    use super::super::kernel::tests::values;
     use super::*;
 
-    fn values(n: usize, seed: usize) -> Vec<f32> {
-        (0..n)
-            .map(|i| (((i + seed) * 7919) % 101) as f32 / 50.0 - 1.0)
-            .collect()
+    /// Even and odd sizes, a 2 x 2 and a 1 x 1 image (one tile, mostly padding), and a batch
+    /// split into chunks and over threads.
+    fn geometries() -> [ConvGeometry; 5] {
+        [
+            geometry(2, 5, 8, 8, 4),
+            geometry(3, 4, 7, 9, 6),
+            geometry(4, 16, 2, 2, 8),
+            geometry(2, 3, 1, 1, 2),
+            geometry(9, 64, 16, 16, 3),
+        ]
+    }
+
+    /// An input, filters and an output gradient for `g`, from `seed`.
+    fn data(g: &ConvGeometry, seed: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let x = values(g.batch * g.channels_in * g.height * g.width, seed);
+        let wt = values(g.channels_out * g.channels_in * 9, seed + 1);
+        let dy = values(g.batch * g.channels_out * g.height * g.width, seed + 2);
+        (x, wt, dy)
+    }
+
+    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+        a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max)
     }
 
     fn geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
@@ -504,52 +529,26 @@ mod tests {
         }
     }
 
-    /// Winograd's result equals the im2col + GEMM convolution's, on even and odd sizes,
-    /// a 1 x 1 and a 2 x 2 image (one tile, mostly padding) and a batch split into chunks.
+    /// Winograd's result equals the im2col + GEMM convolution's.
     #[test]
     fn winograd_equals_im2col() {
-        for g in [
-            geometry(2, 5, 8, 8, 4),
-            geometry(3, 4, 7, 9, 6),
-            geometry(4, 16, 2, 2, 8),
-            geometry(2, 3, 1, 1, 2),
-            geometry(9, 64, 16, 16, 3),
-        ] {
-            let x = values(g.batch * g.channels_in * g.height * g.width, 1);
-            let wt = values(g.channels_out * g.channels_in * 9, 2);
+        for g in geometries() {
+            let (x, wt, _) = data(&g, 1);
             let b = values(g.channels_out, 3);
             let want = kernel::im2col_forward(&x, &wt, Some(&b), &g);
-            let got = forward(&x, &wt, Some(&b), &g);
-            let err = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let err = max_abs_diff(&forward(&x, &wt, Some(&b), &g), &want);
             assert!(err < 1e-4, "{g:?}: differs by {err}");
         }
     }
 
-    /// The weight gradient in the Winograd domain equals im2col's (`dY' colsᵀ`), over a batch
-    /// split into chunks and odd sizes.
+    /// The weight gradient in the Winograd domain equals im2col's (`dY' colsᵀ`).
     #[test]
     fn winograd_weight_gradient_equals_im2col() {
-        for g in [
-            geometry(2, 5, 8, 8, 4),
-            geometry(3, 4, 7, 9, 6),
-            geometry(4, 16, 2, 2, 8),
-            geometry(9, 64, 16, 16, 3),
-        ] {
-            let x = values(g.batch * g.channels_in * g.height * g.width, 7);
-            let wt = values(g.channels_out * g.channels_in * 9, 8);
-            let dy = values(g.batch * g.channels_out * g.height * g.width, 9);
-            let got = weight_gradient(&x, &dy, &g);
+        for g in geometries() {
+            let (x, wt, dy) = data(&g, 7);
             let want = kernel::im2col_backward(&x, &wt, &dy, &g).weight.unwrap();
             let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
-            let err = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let err = max_abs_diff(&weight_gradient(&x, &dy, &g), &want);
             assert!(err < 1e-5 * scale, "{g:?}: differs by {err} (largest {scale})");
         }
     }
@@ -557,21 +556,10 @@ mod tests {
     /// The input gradient through the rotated filters equals im2col's (col2im of `Wᵀ dY`).
     #[test]
     fn winograd_input_gradient_equals_im2col() {
-        for g in [
-            geometry(2, 5, 8, 8, 4),
-            geometry(3, 4, 7, 9, 6),
-            geometry(4, 16, 2, 2, 8),
-        ] {
-            let x = values(g.batch * g.channels_in * g.height * g.width, 4);
-            let wt = values(g.channels_out * g.channels_in * 9, 5);
-            let dy = values(g.batch * g.channels_out * g.height * g.width, 6);
-            let got = input_gradient(&dy, &wt, &g);
+        for g in geometries() {
+            let (x, wt, dy) = data(&g, 4);
             let want = kernel::im2col_backward(&x, &wt, &dy, &g).input.unwrap();
-            let err = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let err = max_abs_diff(&input_gradient(&dy, &wt, &g), &want);
             assert!(err < 1e-4, "{g:?}: differs by {err}");
         }
     }
