@@ -83,7 +83,9 @@ def main():
 
         infer[str(b)] = timed(step, b)
     version = torch.__version__.split("+")[0]
-    print(json.dumps({"backend": f"torch {version}", "threads": torch.get_num_threads(),
+    # The instruction set ATen's CPU kernels dispatch to (oneDNN and MKL follow the same CPU).
+    capability = torch.backends.cpu.get_cpu_capability()
+    print(json.dumps({"backend": f"torch {version} ({capability})", "threads": torch.get_num_threads(),
                       "train": train, "infer": infer}))
 
 

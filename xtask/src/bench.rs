@@ -250,6 +250,12 @@ fn bench_policy(args: &Args) -> Result<()> {
 struct UnetBench {
     backend: String,
     threads: usize,
+    /// The CPU's model name (absent in PyTorch's line: the same machine).
+    #[serde(default)]
+    cpu: String,
+    /// The instruction set gridnav's GEMMs dispatch to (absent in PyTorch's line).
+    #[serde(default)]
+    simd: String,
     train: std::collections::BTreeMap<usize, f64>,
     infer: std::collections::BTreeMap<usize, f64>,
 }
@@ -308,6 +314,7 @@ fn bench_unet(args: &Args) -> Result<()> {
         "bench unet: {} backend, {} threads, median of {steps} steps after a warm-up, ms per sample",
         ours.backend, ours.threads
     );
+    println!("CPU: {}, GEMM kernels: {}", ours.cpu, ours.simd);
     let row = |what: &str, b: usize, ms: f64, theirs: Option<f64>| match theirs {
         Some(t) => println!(
             "{what} batch {b:>3}: {ms:>8.1} ms/sample   PyTorch {t:>7.1}   ratio {:>5.2}",
@@ -436,6 +443,8 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
     Ok(UnetBench {
         backend: args.backend.name().into(),
         threads,
+        cpu: crate::util::cpu_model(),
+        simd: gridnav_unet::gemm_conv::simd_level().into(),
         train,
         infer,
     })

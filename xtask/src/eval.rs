@@ -6,7 +6,7 @@ use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::lockstep::run_lockstep;
-use gridnav_policies::{EpisodeRecord, NnPolicy, Summary, TeacherPredictor, policy_by_name};
+use gridnav_policies::{EpisodeRecord, NnPolicy, Summary, TeacherPredictor, ValueMapConfig, policy_by_name};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -27,7 +27,9 @@ pub struct Args {
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// Comma-separated policies: nn, nn-perfect (the value-map controller fed the teacher's
-    /// own destination map: a flawless model), weighted:THETA, greedy, oracle.
+    /// own destination map: a flawless model), weighted:THETA, greedy, oracle. `nn` and
+    /// `nn-perfect` take a controller after `@` (e.g. `nn-perfect@paper/gamma=0.5`); without
+    /// one they use --controller.
     #[arg(long, default_value = DEFAULT_POLICIES)]
     policies: String,
     /// The suite file.
@@ -39,6 +41,45 @@ pub struct Args {
     /// Print the JSON summary on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// The value-map controller of `nn` and `nn-perfect` (Algorithm 1): `paper` (SPEC 9)
+    /// followed by `/key=value` overrides of gamma, mu, tolerance, reduction
+    /// (recency|off), sampling (proportional|nearest), waypoint (THRESHOLD|off), steering
+    /// (value|prediction), revisits (K|off).
+    #[arg(long, default_value_t = ValueMapConfig::default())]
+    controller: ValueMapConfig,
+}
+
+/// A policy of the `--policies` list.
+enum Entry {
+    /// The NN policy with the trained U-Net and a controller.
+    Nn(ValueMapConfig),
+    /// The NN policy with the perfect predictor and a controller.
+    NnPerfect(ValueMapConfig),
+    /// The oracle.
+    Oracle,
+    /// A hand-written policy by name.
+    Other,
+}
+
+/// What a `--policies` name stands for; `default` is the controller of a bare `nn` or
+/// `nn-perfect`.
+fn entry(name: &str, default: ValueMapConfig) -> Result<Entry> {
+    let (base, controller) = match name.split_once('@') {
+        Some((base, spec)) => (
+            base,
+            spec.parse::<ValueMapConfig>()
+                .map_err(|e| anyhow::anyhow!("policy `{name}`: {e}"))?,
+        ),
+        None => (name, default),
+    };
+    Ok(match base {
+        "nn" => Entry::Nn(controller),
+        "nn-perfect" => Entry::NnPerfect(controller),
+        _ if name.contains('@') => bail!("policy `{name}`: only nn and nn-perfect take a controller"),
+        "oracle" => Entry::Oracle,
+        _ if policy_by_name(name).is_some() => Entry::Other,
+        _ => bail!("unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle"),
+    })
 }
 
 #[derive(Serialize)]
@@ -79,13 +120,11 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--policies is empty");
     }
     for n in &names {
-        let known = matches!(n.as_str(), "nn" | "nn-perfect" | "oracle") || policy_by_name(n).is_some();
-        if !known {
-            bail!("unknown policy `{n}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle");
-        }
+        entry(n, args.controller)?;
     }
+    let is_nn = |n: &String| matches!(entry(n, args.controller), Ok(Entry::Nn(_)));
     let mut checkpoint = None;
-    if names.iter().any(|n| n == "nn") {
+    if names.iter().any(is_nn) {
         match args.checkpoint.clone().or_else(shipped_checkpoint) {
             Some(dir) => checkpoint = Some(dir),
             None => {
@@ -93,7 +132,7 @@ pub fn run(args: Args) -> Result<()> {
                     "note: no trained U-Net checkpoint in checkpoints/ yet; train one with `cargo xtask train` \
                      (then pass --checkpoint RUN/checkpoint): evaluating the other policies"
                 );
-                names.retain(|n| n != "nn");
+                names.retain(|n| !is_nn(n));
             }
         }
     }
@@ -102,39 +141,36 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let start = std::time::Instant::now();
-    let others: Vec<String> = names.iter().filter(|n| *n != "nn").cloned().collect();
+    let others: Vec<String> = names.iter().filter(|n| !is_nn(n)).cloned().collect();
     let mut other_records = episodes::run_grid(
         "eval",
         &suite.scenario,
         others.len(),
         &others,
         &seeds,
-        |c| match others[c].as_str() {
-            "oracle" => Driver::Oracle,
-            "nn-perfect" => Driver::Policy(Box::new(NnPolicy::new(TeacherPredictor::new(1.0)))),
-            n => Driver::Policy(policy_by_name(n).expect("checked above")),
+        |c| match entry(&others[c], args.controller).expect("checked above") {
+            Entry::Oracle => Driver::Oracle,
+            Entry::NnPerfect(controller) => Driver::Policy(Box::new(NnPolicy::with_config(
+                TeacherPredictor::new(1.0),
+                controller,
+            ))),
+            _ => Driver::Policy(policy_by_name(&others[c]).expect("checked above")),
         },
     )?
     .into_iter();
-    let nn_records = match &checkpoint {
-        Some(dir) => Some(eval_nn(dir, &suite.scenario, &seeds)?),
-        None => None,
-    };
-    let mut nn_records = nn_records.into_iter();
-    let records: Vec<Vec<EpisodeRecord>> = names
-        .iter()
-        .map(|n| {
-            if n == "nn" {
-                nn_records.next().expect("nn evaluated")
-            } else {
-                other_records.next().expect("one column per policy")
-            }
-        })
-        .collect();
+    let mut records = Vec::with_capacity(names.len());
+    for n in &names {
+        records.push(match (entry(n, args.controller)?, &checkpoint) {
+            (Entry::Nn(controller), Some(dir)) => eval_nn(dir, controller, &suite.scenario, &seeds)?,
+            _ => other_records.next().expect("one column per policy"),
+        });
+    }
     let wall = start.elapsed().as_secs_f64();
-    let reference = ["nn", "nn-perfect"]
-        .iter()
-        .find_map(|r| names.iter().position(|n| n == r));
+    let reference = names.iter().position(is_nn).or_else(|| {
+        names
+            .iter()
+            .position(|n| matches!(entry(n, args.controller), Ok(Entry::NnPerfect(_))))
+    });
     let rows: Vec<PolicyRow> = names
         .iter()
         .zip(&records)
@@ -208,10 +244,15 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// The NN policy with a trained checkpoint, all episodes in lockstep (one batch per step).
-fn eval_nn(dir: &Path, scenario: &gridnav_env::Scenario, seeds: &[u64]) -> Result<Vec<EpisodeRecord>> {
+fn eval_nn(
+    dir: &Path,
+    controller: ValueMapConfig,
+    scenario: &gridnav_env::Scenario,
+    seeds: &[u64],
+) -> Result<Vec<EpisodeRecord>> {
     let (mut predictor, manifest) = UnetPredictor::load(dir, &Device::flex())?;
     eprintln!(
-        "nn: {} ({}, {} training steps)",
+        "nn@{controller}: {} ({}, {} training steps)",
         dir.display(),
         manifest.provenance.source,
         manifest.provenance.steps
@@ -226,7 +267,7 @@ fn eval_nn(dir: &Path, scenario: &gridnav_env::Scenario, seeds: &[u64]) -> Resul
         .progress_chars("=> "),
     );
     let mut step = 0usize;
-    let records = run_lockstep(scenario, seeds, &mut predictor, |live| {
+    let records = run_lockstep(scenario, seeds, &mut predictor, controller, |live| {
         step += 1;
         bar.set_position((seeds.len() - live) as u64);
         bar.set_message(format!("step {step}, {live} running"));

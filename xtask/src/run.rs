@@ -6,7 +6,8 @@ use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::{Env, Pos};
 use gridnav_policies::{
-    EpisodeRecord, MentalMap, NnPolicy, Policy, Runner, TeacherPredictor, UNOBSERVED, policy_by_name,
+    EpisodeRecord, MentalMap, NnPolicy, Policy, Runner, TeacherPredictor, UNOBSERVED, ValueMapConfig,
+    policy_by_name,
 };
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
@@ -47,6 +48,10 @@ pub struct Args {
     /// The U-Net checkpoint folder of `--policy nn`.
     #[arg(long)]
     checkpoint: Option<PathBuf>,
+    /// The value-map controller of `nn` and `nn-perfect`: `paper` (SPEC 9) followed by
+    /// `/key=value` overrides (see `eval --help`).
+    #[arg(long, default_value_t = ValueMapConfig::default())]
+    controller: ValueMapConfig,
     /// Write a PNG of the path over the true map.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -104,9 +109,11 @@ pub fn run(args: Args) -> Result<()> {
                     bail!("--policy nn needs --checkpoint DIR (a training run's checkpoint folder)");
                 };
                 let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
-                Box::new(NnPolicy::new(predictor))
+                Box::new(NnPolicy::with_config(predictor, args.controller))
             }
-            PolicyKind::NnPerfect => Box::new(NnPolicy::new(TeacherPredictor::new(1.0))),
+            PolicyKind::NnPerfect => {
+                Box::new(NnPolicy::with_config(TeacherPredictor::new(1.0), args.controller))
+            }
             _ => policy_by_name(&name).expect("a known policy name"),
         })
     };

@@ -40,6 +40,11 @@ pub struct TrainArgs {
     /// Continue the run saved in this folder (same config; `--steps` may extend it).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// Start a new run from this U-Net checkpoint's weights (e.g. `checkpoints/unet`) with a
+    /// fresh optimizer and this run's own schedule; give it another --seed than the run that
+    /// made it, so it meets new episodes.
+    #[arg(long, conflicts_with = "resume")]
+    init: Option<PathBuf>,
     /// CPU backend: flex, or ndarray (in a build with `--features gridnav-unet/ndarray`).
     #[arg(long, default_value = "flex", value_parser = gridnav_unet::Backend::parse)]
     backend: gridnav_unet::Backend,
@@ -84,6 +89,11 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             config.generator.seed = s;
             config.init_seed = s;
         }
+        if let Some(init) = &args.init {
+            gridnav_unet::checkpoint::read_manifest(init)
+                .with_context(|| format!("--init {} is not a U-Net checkpoint", init.display()))?;
+            config.init = Some(init.clone());
+        }
     } else if args.batch.is_some() || args.lr.is_some() || args.workers.is_some() || args.seed.is_some() {
         bail!("--resume continues the saved configuration; only --steps may change");
     }
@@ -111,22 +121,26 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         if resume { ", resumed" } else { "" }
     );
     let mut last_val = None;
+    let mut last_average = None;
     let outcome = train(&config, &dir, resume, args.backend, &stop, |p| {
         if p.val_loss.is_some() {
             last_val = p.val_loss;
+            last_average = p.val_loss_average;
         }
         bar.set_position(p.step);
         bar.set_message(format!(
-            "loss {:.4} val {} · {:.1} samples/s · data wait {:.0}%",
+            "loss {:.4} val {} (average {}) · {:.1} samples/s · data wait {:.0}%",
             p.train_loss,
             last_val.map_or("-".into(), |v| format!("{v:.4}")),
+            last_average.map_or("-".into(), |v| format!("{v:.4}")),
             p.samples_per_second,
             100.0 * p.data_wait_fraction
         ));
     })?;
     bar.finish_and_clear();
     println!(
-        "{} at step {} ({} samples), validation loss {}; checkpoint in {}",
+        "{} at step {} ({} samples), validation loss {} (weight average {}); checkpoint in {}, \
+         the weight average in {}",
         if outcome.interrupted {
             "stopped"
         } else {
@@ -135,7 +149,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         outcome.state.step,
         outcome.state.samples,
         outcome.state.val_loss.map_or("-".into(), |v| format!("{v:.4}")),
-        dir.join(files::CHECKPOINT).display()
+        outcome
+            .state
+            .val_loss_average
+            .map_or("-".into(), |v| format!("{v:.4}")),
+        dir.join(files::CHECKPOINT).display(),
+        dir.join(files::CHECKPOINT).join(files::AVERAGE).display()
     );
     Ok(())
 }
@@ -197,8 +216,12 @@ pub struct PlotLossArgs {
     out: PathBuf,
 }
 
-/// Reads `step, train_loss, val_loss` from a metrics file.
-fn read_metrics(path: &Path) -> Result<Vec<(f64, f64, Option<f64>)>> {
+/// One row of a metrics file: step, train loss, validation loss, validation loss of the
+/// weight average.
+type MetricsRow = (f64, f64, Option<f64>, Option<f64>);
+
+/// Reads `step, train_loss, val_loss, ..., val_loss_average` from a metrics file.
+fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut rows = Vec::new();
     for (k, line) in text.lines().enumerate().skip(1) {
@@ -208,7 +231,12 @@ fn read_metrics(path: &Path) -> Result<Vec<(f64, f64, Option<f64>)>> {
         else {
             bail!("{}: line {} is not `step,train_loss,...`", path.display(), k + 1);
         };
-        rows.push((step, loss, f.get(2).and_then(|s| parse(s))));
+        rows.push((
+            step,
+            loss,
+            f.get(2).and_then(|s| parse(s)),
+            f.get(6).and_then(|s| parse(s)),
+        ));
     }
     if rows.is_empty() {
         bail!("{}: no metrics yet", path.display());
@@ -223,7 +251,7 @@ pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
     let xmax = rows.iter().map(|r| r.0).fold(1.0, f64::max);
     let ymax = rows
         .iter()
-        .map(|r| r.1.max(r.2.unwrap_or(0.0)))
+        .map(|r| r.1.max(r.2.unwrap_or(0.0)).max(r.3.unwrap_or(0.0)))
         .fold(0.0, f64::max)
         * 1.1;
     util::with_atomic_path(&args.out, |tmp| {
@@ -265,6 +293,17 @@ pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
             .map_err(draw::de)?
             .label("validation (detection-val)")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange.stroke_width(3)));
+        let green = RGBColor(0, 150, 70);
+        if rows.iter().any(|r| r.3.is_some()) {
+            chart
+                .draw_series(LineSeries::new(
+                    rows.iter().filter_map(|r| r.3.map(|v| (r.0, v))),
+                    green.stroke_width(3),
+                ))
+                .map_err(draw::de)?
+                .label("validation, weight average")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], green.stroke_width(3)));
+        }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.9))

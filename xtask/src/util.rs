@@ -92,3 +92,17 @@ pub fn require_extension(path: &Path, exts: &[&str]) -> Result<()> {
     }
     Ok(())
 }
+
+/// The CPU's model name as the OS reports it (`model name` in /proc/cpuinfo), for naming the
+/// machine beside a speed figure; "unknown CPU" where it cannot be read.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, name)| name.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}

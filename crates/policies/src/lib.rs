@@ -31,7 +31,9 @@ pub use policy::{Greedy, Policy, Weighted, Weights, best_neighbour, destination_
 pub use runner::{EpisodeRecord, RunError, Runner};
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
-pub use value_map::{NnPolicy, Predictor, TeacherPredictor, ValueMap, ValueMapConfig};
+pub use value_map::{
+    NnPolicy, Predictor, Reduction, Sampling, Steering, TeacherPredictor, ValueMap, ValueMapConfig,
+};
 
 /// A policy by its command-line name: `greedy`, or `weighted:THETA` (e.g. `weighted:-0.5`).
 pub fn policy_by_name(name: &str) -> Option<Box<dyn Policy + Send>> {

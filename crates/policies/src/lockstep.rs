@@ -16,14 +16,15 @@ struct Live {
     done: bool,
 }
 
-/// Runs the NN policy (`predictor` + value map) on every seed at once. The records equal
-/// those of [`crate::Runner::run`] with [`crate::NnPolicy`] on the same predictor, episode by
-/// episode; `on_step(live)` is called after every batched step with the number of episodes
-/// still running after it.
+/// Runs the NN policy (`predictor` + value map with `controller`) on every seed at once. The
+/// records equal those of [`crate::Runner::run`] with [`crate::NnPolicy`] on the same
+/// predictor and controller, episode by episode; `on_step(live)` is called after every batched
+/// step with the number of episodes still running after it.
 pub fn run_lockstep(
     scenario: &Scenario,
     seeds: &[u64],
     predictor: &mut dyn Predictor,
+    controller: ValueMapConfig,
     mut on_step: impl FnMut(usize),
 ) -> Result<Vec<EpisodeRecord>, RunError> {
     let (rows, cols) = (scenario.rows, scenario.cols);
@@ -44,7 +45,7 @@ pub fn run_lockstep(
             cleared: Vec::new(),
             oracle_steps: oracle,
         };
-        let mut values = ValueMap::new(ValueMapConfig::default());
+        let mut values = ValueMap::new(controller);
         values.reset(n);
         live.push(Live {
             env,

@@ -23,24 +23,217 @@ pub trait Predictor {
     }
 }
 
-/// Parameters of Algorithm 1.
+/// What Eq. 10's `lambda` does to the values of the cells the agent saw recently.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reduction {
+    /// The paper's: `lambda = 1` where `M_T > 0`, else `1 - M_R`.
+    Recency,
+    /// `lambda = 1` everywhere (Eq. 10 switched off).
+    Off,
+}
+
+/// How the destination `c_d` is drawn from the candidates (Algorithm 1, line 5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampling {
+    /// The paper's Eqs. 8-9: `p(c)` proportional to `P(c) / (d(c) + 1)`.
+    Proportional,
+    /// The candidate nearest to the agent (BFS distance; ties to the first in row-major
+    /// order): what the teacher's own gradient descent heads for.
+    Nearest,
+}
+
+/// How the move is chosen (Algorithm 1, line 11).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Steering {
+    /// The paper's: to the traversable neighbour with the largest value `V`.
+    Value,
+    /// To the traversable neighbour with the largest prediction `P` (the value map is still
+    /// kept, for [`ValueMapConfig::revisits`]): the teacher's own rule (it descends `D`, and
+    /// `D' = 1 / (D + 1)`), so with a perfect predictor this is the teacher.
+    Prediction,
+}
+
+/// Parameters of Algorithm 1: the paper's (SPEC 9) with [`ValueMapConfig::paper`], and the
+/// knobs the paper left fixed, for ablations.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValueMapConfig {
-    /// `gamma` of Eq. 11: the per-step discount of the persistent values.
+    /// `gamma` of Eq. 11: the per-step discount of the persistent values (0: no memory of
+    /// earlier destinations).
     pub gamma: f32,
     /// `mu` of Eq. 12: the discount per cell of propagation.
     pub mu: f32,
     /// Cells within this of the prediction's maximum are candidate destinations.
     pub tolerance: f32,
+    /// Eq. 10.
+    pub reduction: Reduction,
+    /// Drawing the destination among the candidates.
+    pub sampling: Sampling,
+    /// Waypoint mode: keep the last destination, while it is not reached and still
+    /// traversable, until the prediction's maximum exceeds its prediction by more than this.
+    /// `None`: a new destination every step (the paper).
+    pub waypoint: Option<f32>,
+    /// Choosing the move.
+    pub steering: Steering,
+    /// With [`Steering::Prediction`]: steer by the value map instead on a cell the agent has
+    /// entered at least this many times (`M_P`), where following the prediction goes round in
+    /// circles. `None`: never.
+    pub revisits: Option<u32>,
 }
 
-impl Default for ValueMapConfig {
-    fn default() -> Self {
+impl ValueMapConfig {
+    /// SPEC 9 exactly: `gamma` 0.99, `mu` 0.95, tolerance 1e-6, Eq. 10 on recency,
+    /// Eqs. 8-9 sampling, a new destination every step, steering by `V`.
+    pub fn paper() -> Self {
         Self {
             gamma: 0.99,
             mu: 0.95,
             tolerance: 1e-6,
+            reduction: Reduction::Recency,
+            sampling: Sampling::Proportional,
+            waypoint: None,
+            steering: Steering::Value,
+            revisits: None,
         }
+    }
+}
+
+impl Default for ValueMapConfig {
+    /// The paper's controller.
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl std::fmt::Display for ValueMapConfig {
+    /// `paper`, or `paper/` followed by the settings that differ from it, `key=value`
+    /// separated by `/` (what [`std::str::FromStr`] reads back).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p = Self::paper();
+        write!(f, "paper")?;
+        if self.gamma != p.gamma {
+            write!(f, "/gamma={}", self.gamma)?;
+        }
+        if self.mu != p.mu {
+            write!(f, "/mu={}", self.mu)?;
+        }
+        if self.tolerance != p.tolerance {
+            write!(f, "/tolerance={}", self.tolerance)?;
+        }
+        if self.reduction != p.reduction {
+            write!(f, "/reduction=off")?;
+        }
+        if self.sampling != p.sampling {
+            write!(f, "/sampling=nearest")?;
+        }
+        if let Some(w) = self.waypoint {
+            write!(f, "/waypoint={w}")?;
+        }
+        if self.steering != p.steering {
+            write!(f, "/steering=prediction")?;
+        }
+        if let Some(k) = self.revisits {
+            write!(f, "/revisits={k}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::str::FromStr for ValueMapConfig {
+    type Err = String;
+
+    /// `paper`, optionally followed by `/key=value` overrides: `gamma`, `mu`, `tolerance`
+    /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
+    /// `waypoint=THRESHOLD|off`, `steering=value|prediction`, `revisits=K|off`.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let mut parts = text.split('/');
+        let mut c = match parts.next().map(str::trim) {
+            Some("paper") => Self::paper(),
+            other => {
+                return Err(format!(
+                    "controller `{}`: expected `paper` followed by `/key=value` settings",
+                    other.unwrap_or("")
+                ));
+            }
+        };
+        for part in parts {
+            let (key, value) = part
+                .split_once('=')
+                .ok_or_else(|| format!("controller setting `{part}`: expected key=value"))?;
+            let number = |what: &str| -> Result<f32, String> {
+                value
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v >= 0.0)
+                    .ok_or_else(|| format!("controller `{what}` = `{value}`: expected a number >= 0"))
+            };
+            match key.trim() {
+                "gamma" => c.gamma = number("gamma")?,
+                "mu" => c.mu = number("mu")?,
+                "tolerance" => c.tolerance = number("tolerance")?,
+                "reduction" => {
+                    c.reduction = match value {
+                        "recency" => Reduction::Recency,
+                        "off" => Reduction::Off,
+                        _ => {
+                            return Err(format!(
+                                "controller `reduction` = `{value}`: expected recency or off"
+                            ));
+                        }
+                    }
+                }
+                "sampling" => {
+                    c.sampling = match value {
+                        "proportional" => Sampling::Proportional,
+                        "nearest" => Sampling::Nearest,
+                        _ => {
+                            return Err(format!(
+                                "controller `sampling` = `{value}`: expected proportional or nearest"
+                            ));
+                        }
+                    }
+                }
+                "revisits" => {
+                    c.revisits = if value == "off" {
+                        None
+                    } else {
+                        Some(value.parse::<u32>().ok().filter(|&k| k >= 1).ok_or_else(|| {
+                            format!("controller `revisits` = `{value}`: expected a whole number >= 1 or off")
+                        })?)
+                    }
+                }
+                "waypoint" => {
+                    c.waypoint = if value == "off" {
+                        None
+                    } else {
+                        Some(number("waypoint")?)
+                    }
+                }
+                "steering" => {
+                    c.steering = match value {
+                        "value" => Steering::Value,
+                        "prediction" => Steering::Prediction,
+                        _ => {
+                            return Err(format!(
+                                "controller `steering` = `{value}`: expected value or prediction"
+                            ));
+                        }
+                    }
+                }
+                other => {
+                    return Err(format!(
+                        "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
+                         sampling, waypoint, steering or revisits"
+                    ));
+                }
+            }
+        }
+        if c.gamma > 1.0 || c.mu > 1.0 {
+            return Err(format!(
+                "controller gamma {} and mu {} must be at most 1",
+                c.gamma, c.mu
+            ));
+        }
+        Ok(c)
     }
 }
 
@@ -84,68 +277,126 @@ impl ValueMap {
 
     /// One step of Algorithm 1: candidates (line 4), sampling by Eqs. 8-9 (line 5), `D_P`
     /// (line 6), Eqs. 10-11 (lines 7-8), the exact propagation of Eq. 12 (lines 9-10), and the
-    /// move to the traversable neighbour with the largest value (line 11).
+    /// move to the traversable neighbour with the largest value (line 11); each step as the
+    /// [`ValueMapConfig`] says.
     pub fn update(&mut self, map: &MentalMap, prediction: &[f32], rng: &mut EpisodeRng) -> Action {
         let n = map.len();
         assert_eq!(prediction.len(), n, "one prediction value per cell");
         if self.values.len() != n {
             self.reset(n);
         }
+        let config = self.config;
         let o = map.occupancy();
         // Line 4: the cells with the highest prediction (traversable ones only).
         let max = (0..n)
             .filter(|&i| o[i] > 0.0)
             .map(|i| prediction[i])
             .fold(f32::NEG_INFINITY, f32::max);
-        // Line 5, Eqs. 8-9: p(c) proportional to P(c) / (d(c) + 1), d the BFS distance
-        // from the agent.
         self.from_agent.from_cell(map, map.agent_index());
+        // Waypoint mode: the last destination stands while it is worth nearly the maximum.
+        let kept = config.waypoint.and_then(|threshold| {
+            self.destination.filter(|&d| {
+                d != map.agent_index()
+                    && map.traversable(d)
+                    && self.from_agent.get(d) != UNREACHABLE
+                    && max - prediction[d] <= threshold
+            })
+        });
+        let destination = match kept {
+            Some(d) => d,
+            None => self.draw_destination(map, prediction, max, rng),
+        };
+        self.destination = Some(destination);
+        // Line 6: D_P, distances from the destination.
+        self.from_destination.from_cell(map, destination);
+        // Lines 7-8.
+        temporary_values(
+            map,
+            &mut self.values,
+            &self.from_destination,
+            config.gamma,
+            config.reduction,
+        );
+        // Lines 9-10, Eq. 12 solved exactly.
+        propagate(map, &mut self.values, config.mu, &mut self.heap);
+        // Line 11.
+        let by_value = match config.steering {
+            Steering::Value => true,
+            Steering::Prediction => config
+                .revisits
+                .is_some_and(|k| map.path()[map.agent_index()] >= k as f32),
+        };
+        if by_value {
+            let v = &self.values;
+            best_neighbour(map, |i| -v[i])
+        } else {
+            best_neighbour(map, |i| -prediction[i])
+        }
+    }
+
+    /// Line 5: the destination among the candidates (traversable cells within the tolerance
+    /// of the maximum `max`, reachable from the agent), by the configured [`Sampling`]; the
+    /// agent's own cell when there is none. Needs `from_agent` computed.
+    fn draw_destination(
+        &mut self,
+        map: &MentalMap,
+        prediction: &[f32],
+        max: f32,
+        rng: &mut EpisodeRng,
+    ) -> usize {
+        let o = map.occupancy();
         self.candidates.clear();
         let mut total = 0.0f64;
-        for i in 0..n {
+        for i in 0..map.len() {
             if o[i] > 0.0 && prediction[i] >= max - self.config.tolerance {
                 let d = self.from_agent.get(i);
                 if d != UNREACHABLE {
+                    // Eqs. 8-9: p(c) proportional to P(c) / (d(c) + 1), d the BFS distance
+                    // from the agent.
                     let w = prediction[i].max(0.0) as f64 / (d as f64 + 1.0);
                     total += w;
                     self.candidates.push((i, w));
                 }
             }
         }
-        let destination = if self.candidates.is_empty() {
-            map.agent_index()
-        } else if total <= 0.0 {
+        if self.candidates.is_empty() {
+            return map.agent_index();
+        }
+        if self.config.sampling == Sampling::Nearest {
+            let from_agent = &self.from_agent;
+            return self
+                .candidates
+                .iter()
+                .min_by_key(|&&(i, _)| (from_agent.get(i), i))
+                .expect("not empty")
+                .0;
+        }
+        if total <= 0.0 {
             // A flat zero prediction: every candidate is equally likely.
-            self.candidates[rng.random_range(0..self.candidates.len())].0
-        } else {
-            let mut u = rng.random::<f64>() * total;
-            let mut pick = self.candidates[self.candidates.len() - 1].0;
-            for &(i, w) in &self.candidates {
-                if u < w {
-                    pick = i;
-                    break;
-                }
-                u -= w;
+            return self.candidates[rng.random_range(0..self.candidates.len())].0;
+        }
+        let mut u = rng.random::<f64>() * total;
+        for &(i, w) in &self.candidates {
+            if u < w {
+                return i;
             }
-            pick
-        };
-        self.destination = Some(destination);
-        // Line 6: D_P, distances from the destination.
-        self.from_destination.from_cell(map, destination);
-        // Lines 7-8.
-        temporary_values(map, &mut self.values, &self.from_destination, self.config.gamma);
-        // Lines 9-10, Eq. 12 solved exactly.
-        propagate(map, &mut self.values, self.config.mu, &mut self.heap);
-        // Line 11.
-        let v = &self.values;
-        best_neighbour(map, |i| -v[i])
+            u -= w;
+        }
+        self.candidates[self.candidates.len() - 1].0
     }
 }
 
 /// Eqs. 10-11 in place: `V'(c) = lambda(c) (gamma V(c) + 1 / (D_P(c) + 1))` with
-/// `lambda(c) = 1` where `M_T > 0`, else `1 - M_R(c)` (Eq. 10); 0 on known walls and where
-/// `D_P` is infinite the distance term is 0.
-pub fn temporary_values(map: &MentalMap, values: &mut [f32], from_destination: &DistanceMap, gamma: f32) {
+/// `lambda(c) = 1` where `M_T > 0`, else `1 - M_R(c)` (Eq. 10, [`Reduction::Recency`]; 1
+/// everywhere with [`Reduction::Off`]); 0 on known walls and where `D_P` is infinite the
+/// distance term is 0.
+pub fn temporary_values(
+    map: &MentalMap,
+    values: &mut [f32],
+    from_destination: &DistanceMap,
+    gamma: f32,
+    reduction: Reduction,
+) {
     let (o, t, r) = (map.occupancy(), map.targets(), map.recency());
     for (i, v) in values.iter_mut().enumerate() {
         if o[i] <= 0.0 {
@@ -153,7 +404,11 @@ pub fn temporary_values(map: &MentalMap, values: &mut [f32], from_destination: &
             continue;
         }
         // Eq. 10
-        let lambda = if t[i] > 0.0 { 1.0 } else { 1.0 - r[i] };
+        let lambda = if reduction == Reduction::Off || t[i] > 0.0 {
+            1.0
+        } else {
+            1.0 - r[i]
+        };
         let d = from_destination.get(i);
         let near = if d == UNREACHABLE {
             0.0
@@ -218,11 +473,16 @@ pub struct NnPolicy<P: Predictor> {
 }
 
 impl<P: Predictor> NnPolicy<P> {
-    /// The policy for a predictor, with the SPEC's `gamma` and `mu`.
+    /// The policy for a predictor, with the default controller.
     pub fn new(predictor: P) -> Self {
+        Self::with_config(predictor, ValueMapConfig::default())
+    }
+
+    /// The policy for a predictor and a controller.
+    pub fn with_config(predictor: P, config: ValueMapConfig) -> Self {
         Self {
             predictor,
-            value_map: ValueMap::new(ValueMapConfig::default()),
+            value_map: ValueMap::new(config),
             rng: episode_rng(0, Stream::Policy),
             input: Vec::new(),
             prediction: Vec::new(),

@@ -7,7 +7,7 @@ mod common;
 
 use common::env_on;
 use gridnav_env::{Scenario, Stream, episode_rng};
-use gridnav_policies::value_map::{propagate, temporary_values};
+use gridnav_policies::value_map::{Reduction, propagate, temporary_values};
 use gridnav_policies::{
     DistanceMap, MentalMap, NnPolicy, Runner, TeacherPredictor, ValueMap, ValueMapConfig, Weighted,
 };
@@ -107,7 +107,7 @@ fn equations_10_and_11_on_hand_built_layers() {
     d.from_cell(&m, dest);
     let mut v: Vec<f32> = (0..256).map(|i| (i % 7) as f32 * 0.1).collect();
     let before = v.clone();
-    temporary_values(&m, &mut v, &d, 0.99);
+    temporary_values(&m, &mut v, &d, 0.99, Reduction::Recency);
     for i in 0..256 {
         if m.occupancy()[i] == 0.0 {
             assert_eq!(v[i], 0.0);
@@ -213,12 +213,113 @@ fn lockstep_equals_one_episode_at_a_time() {
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2006).collect();
     let mut predictor = TeacherPredictor::new(1.0);
-    let batched =
-        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, |_| {}).unwrap();
+    let batched = gridnav_policies::lockstep::run_lockstep(
+        &scenario,
+        &seeds,
+        &mut predictor,
+        ValueMapConfig::default(),
+        |_| {},
+    )
+    .unwrap();
     let mut runner = Runner::new(scenario).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner
             .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), seed)
+            .unwrap();
+        assert_eq!(*rec, single, "seed {seed}");
+    }
+}
+
+/// Every controller setting survives a round trip through its text form, and the paper's is
+/// the default.
+#[test]
+fn controller_specs_round_trip() {
+    use gridnav_policies::{Reduction, Sampling, Steering};
+    assert_eq!(ValueMapConfig::default(), ValueMapConfig::paper());
+    assert_eq!(ValueMapConfig::paper().to_string(), "paper");
+    let all = ValueMapConfig {
+        gamma: 0.5,
+        mu: 0.9,
+        tolerance: 0.01,
+        reduction: Reduction::Off,
+        sampling: Sampling::Nearest,
+        waypoint: Some(0.05),
+        steering: Steering::Prediction,
+        revisits: Some(4),
+    };
+    let text = all.to_string();
+    assert_eq!(text.parse::<ValueMapConfig>().unwrap(), all, "{text}");
+    for bad in [
+        "",
+        "tuned",
+        "paper/gamma",
+        "paper/gamma=x",
+        "paper/mu=2",
+        "paper/revisits=0",
+        "paper/colour=red",
+    ] {
+        let e = bad.parse::<ValueMapConfig>().unwrap_err();
+        assert!(!e.is_empty(), "{bad}");
+    }
+}
+
+/// Steering by the prediction with the teacher's own D' is the teacher: the same episode,
+/// step for step, as weighted theta = 1.
+#[test]
+fn steering_by_a_perfect_prediction_is_the_teacher() {
+    let controller: ValueMapConfig = "paper/steering=prediction".parse().unwrap();
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    for seed in 2000..2010 {
+        let nn = runner
+            .run(
+                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), controller),
+                seed,
+            )
+            .unwrap();
+        let teacher = runner.run(&mut Weighted::new(1.0), seed).unwrap();
+        assert_eq!(nn.path, teacher.path, "seed {seed}");
+    }
+}
+
+/// The value-map fallback on revisited cells takes over only where the agent has been
+/// before: with a threshold of 1 (every cell the agent stands on has been entered once) the
+/// hybrid is the value-steered controller, the same episode as `steering=value`.
+#[test]
+fn a_revisit_threshold_of_one_always_steers_by_value() {
+    let hybrid: ValueMapConfig = "paper/steering=prediction/revisits=1".parse().unwrap();
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    for seed in 2000..2005 {
+        let a = runner
+            .run(
+                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), hybrid),
+                seed,
+            )
+            .unwrap();
+        let b = runner
+            .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), seed)
+            .unwrap();
+        assert_eq!(a, b, "seed {seed}");
+    }
+}
+
+/// Lockstep evaluation passes its controller on: the same records as one episode at a time
+/// with that controller.
+#[test]
+fn lockstep_uses_its_controller() {
+    let controller: ValueMapConfig = "paper/waypoint=0.01/sampling=nearest".parse().unwrap();
+    let scenario = Scenario::detection();
+    let seeds: Vec<u64> = (2000..2004).collect();
+    let mut predictor = TeacherPredictor::new(1.0);
+    let batched =
+        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
+            .unwrap();
+    let mut runner = Runner::new(scenario).unwrap();
+    for (rec, &seed) in batched.iter().zip(&seeds) {
+        let single = runner
+            .run(
+                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), controller),
+                seed,
+            )
             .unwrap();
         assert_eq!(*rec, single, "seed {seed}");
     }

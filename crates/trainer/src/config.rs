@@ -2,6 +2,7 @@
 
 use gridnav_generator::GeneratorConfig;
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 
 /// How the learning rate changes over the run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -67,8 +68,16 @@ pub struct TrainConfig {
     pub validation_seeds: Vec<u64>,
     /// The label stream.
     pub generator: GeneratorConfig,
-    /// Seed of the model's initial weights.
+    /// Seed of the model's initial weights (unused with `init`).
     pub init_seed: u64,
+    /// Start from this U-Net checkpoint's weights instead of fresh ones (a fresh optimizer
+    /// and this run's own schedule): how a run goes on from a shipped model when the run
+    /// folder that made it is gone.
+    pub init: Option<PathBuf>,
+    /// Decay of the exponential moving average of the weights kept beside the trained ones
+    /// (see [`crate::average`]): each step keeps this fraction of the average, so it spans
+    /// about `1 / (1 - ema_decay)` steps. 0 makes the average the last weights.
+    pub ema_decay: f64,
 }
 
 impl Default for TrainConfig {
@@ -89,6 +98,8 @@ impl Default for TrainConfig {
             validation_seeds: (9000..9100).collect(),
             generator: GeneratorConfig::default(),
             init_seed: 0,
+            init: None,
+            ema_decay: 0.999,
         }
     }
 }
@@ -119,6 +130,9 @@ impl TrainConfig {
             return Err(format!(
                 "`schedule.final_fraction` = {final_fraction} must be in [0, 1]"
             ));
+        }
+        if !(0.0..1.0).contains(&self.ema_decay) {
+            return Err(format!("`ema_decay` = {} must be in [0, 1)", self.ema_decay));
         }
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());

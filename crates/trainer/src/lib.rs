@@ -6,14 +6,17 @@
 //! ([`UnetPredictor`]).
 
 pub mod adam;
+pub mod average;
 pub mod batch;
 pub mod config;
 pub mod predictor;
 pub mod train;
 
 pub use adam::FusedAdam;
+pub use average::WeightAverage;
 pub use config::{LrSchedule, TrainConfig};
 pub use predictor::UnetPredictor;
 pub use train::{
-    Outcome, Progress, TrainError, TrainState, read_config, train, validation_loss, validation_set,
+    Outcome, Progress, TrainError, TrainState, checkpoint_samples, read_config, train, validation_loss,
+    validation_set,
 };

@@ -9,6 +9,7 @@
 //! atomic checkpoint.
 
 use crate::adam::FusedAdam;
+use crate::average::WeightAverage;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use gridnav_generator::{Generator, GeneratorError, LabelSource, Sample};
@@ -35,6 +36,9 @@ pub mod files {
     pub const OPTIMIZER: &str = "optimizer.bpk";
     /// Step and stream position inside the checkpoint.
     pub const STATE: &str = "state.json";
+    /// The weight average inside the checkpoint: a U-Net checkpoint folder of its own, the
+    /// model to validate, select and ship.
+    pub const AVERAGE: &str = "average";
 }
 
 /// Errors of a training run.
@@ -85,6 +89,23 @@ pub struct TrainState {
     pub samples: u64,
     /// Last validation loss.
     pub val_loss: Option<f64>,
+    /// Last validation loss of the weight average.
+    #[serde(default)]
+    pub val_loss_average: Option<f64>,
+    /// Updates of the weight average so far.
+    #[serde(default)]
+    pub average_updates: u64,
+    /// Training samples behind the `init` checkpoint the run started from (0 for fresh
+    /// weights): `samples + init_samples` is what the model has seen in all.
+    #[serde(default)]
+    pub init_samples: u64,
+}
+
+impl TrainState {
+    /// Samples behind the current weights, those of the `init` checkpoint included.
+    pub fn samples_total(&self) -> u64 {
+        self.samples + self.init_samples
+    }
 }
 
 /// A metrics line.
@@ -98,6 +119,8 @@ pub struct Progress {
     pub train_loss: f64,
     /// Validation loss, when computed at this step.
     pub val_loss: Option<f64>,
+    /// Validation loss of the weight average, when computed at this step.
+    pub val_loss_average: Option<f64>,
     /// Training samples per second since the last line.
     pub samples_per_second: f64,
     /// Fraction of the time since the last line spent waiting for data.
@@ -181,21 +204,43 @@ fn save_checkpoint(
     dir: &Path,
     config: &TrainConfig,
     model: &Unet,
+    average: &Unet,
     optim_bytes: &[u8],
     state: &TrainState,
 ) -> Result<(), TrainError> {
     let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
     let _ = std::fs::remove_dir_all(&fresh);
-    let provenance = Provenance {
-        source: format!("train {}", dir.display()),
+    let provenance = |what: &str, val_loss: Option<f64>| Provenance {
+        source: format!("train {}{what}", dir.display()),
         steps: state.step,
-        details: serde_json::to_value(config).expect("serialisable"),
+        details: serde_json::json!({
+            "config": config,
+            "samples": state.samples,
+            "samples_total": state.samples_total(),
+            "val_loss": val_loss,
+        }),
     };
     let scaling = InputScaling {
         path: config.generator.path_scale,
         targets: config.generator.target_scale,
     };
-    checkpoint::save(model, &UnetConfig::new(), scaling, provenance, &fresh)?;
+    checkpoint::save(
+        model,
+        &UnetConfig::new(),
+        scaling,
+        provenance("", state.val_loss),
+        &fresh,
+    )?;
+    checkpoint::save(
+        average,
+        &UnetConfig::new(),
+        scaling,
+        provenance(
+            &format!(" (weight average, decay {})", config.ema_decay),
+            state.val_loss_average,
+        ),
+        &fresh.join(files::AVERAGE),
+    )?;
     checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
     write_json(&fresh.join(files::STATE), state)?;
     let current = dir.join(files::CHECKPOINT);
@@ -211,7 +256,7 @@ fn save_checkpoint(
 
 /// burn draws initial weights from the device's RNG, which is shared by the whole process:
 /// seeding it and building the model must not interleave with another thread doing the same.
-static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// A fresh model whose initial weights depend only on `seed` (within this process, as long
 /// as nothing else draws from the device RNG at the same time; see [`INIT_LOCK`]).
@@ -219,6 +264,12 @@ pub fn seeded_init(device: &Device, seed: u64) -> Unet {
     let _guard = INIT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
     device.seed(seed);
     UnetConfig::new().init(device)
+}
+
+/// The samples behind a checkpoint, as its manifest records them (`samples_total` of a
+/// checkpoint written by [`train`]; 0 for imported or fresh weights).
+pub fn checkpoint_samples(manifest: &checkpoint::Manifest) -> u64 {
+    manifest.provenance.details["samples_total"].as_u64().unwrap_or(0)
 }
 
 /// Reads a run's configuration.
@@ -245,7 +296,7 @@ pub fn train(
     let device = plain.clone().autodiff();
     let (rows, cols) = (config.generator.scenario.rows, config.generator.scenario.cols);
     let mut optim = FusedAdam::default().init();
-    let (mut model, mut state) = if resume {
+    let (mut model, mut state, mut average) = if resume {
         let ck = dir.join(files::CHECKPOINT);
         let (model, _) = checkpoint::load(&ck, &device)?;
         let opt_path = ck.join(files::OPTIMIZER);
@@ -256,9 +307,28 @@ pub fn train(
         let state_path = ck.join(files::STATE);
         let text = std::fs::read_to_string(&state_path).map_err(|e| io_err(&state_path, e))?;
         let state: TrainState = serde_json::from_str(&text).map_err(|e| io_err(&state_path, e))?;
-        (model, state)
+        let average_dir = ck.join(files::AVERAGE);
+        let average = if average_dir.exists() {
+            let (average, _) = checkpoint::load(&average_dir, &plain)?;
+            WeightAverage::resume(&average, config.ema_decay, state.average_updates)
+        } else {
+            WeightAverage::resume(&model, config.ema_decay, state.average_updates)
+        };
+        (model, state, average)
     } else {
-        (seeded_init(&device, config.init_seed), TrainState::default())
+        let (model, init_samples) = match &config.init {
+            Some(path) => {
+                let (model, manifest) = checkpoint::load(path, &device)?;
+                (model, checkpoint_samples(&manifest))
+            }
+            None => (seeded_init(&device, config.init_seed), 0),
+        };
+        let average = WeightAverage::new(&model, config.ema_decay);
+        let state = TrainState {
+            init_samples,
+            ..TrainState::default()
+        };
+        (model, state, average)
     };
     write_json(&dir.join(files::CONFIG), config)?;
     let metrics_path: PathBuf = dir.join(files::METRICS);
@@ -270,7 +340,7 @@ pub fn train(
     if metrics.metadata().map(|m| m.len() == 0).unwrap_or(true) {
         writeln!(
             metrics,
-            "step,train_loss,val_loss,samples_per_second,data_wait_fraction,lr"
+            "step,train_loss,val_loss,samples_per_second,data_wait_fraction,lr,val_loss_average"
         )
         .map_err(|e| io_err(&metrics_path, e))?;
     }
@@ -305,8 +375,14 @@ pub fn train(
         }
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
+        average.update(&model);
         state.step += 1;
+        state.average_updates = average.updates();
         let validate = state.step.is_multiple_of(config.validate_every) || state.step == config.steps;
+        let stop_now = stop.load(Ordering::Relaxed);
+        let save =
+            state.step.is_multiple_of(config.checkpoint_every) || state.step == config.steps || stop_now;
+        let averaged = (validate || save).then(|| average.model(&plain));
         if validate {
             state.val_loss = Some(validation_loss(
                 &model,
@@ -316,8 +392,16 @@ pub fn train(
                 cols,
                 &plain,
             ));
+            let averaged = averaged.as_ref().expect("built for validation");
+            state.val_loss_average = Some(validation_loss(
+                averaged,
+                &validation,
+                config.batch,
+                rows,
+                cols,
+                &plain,
+            ));
         }
-        let stop_now = stop.load(Ordering::Relaxed);
         if state.step.is_multiple_of(config.log_every) || validate || state.step == config.steps || stop_now {
             let elapsed = window_start.elapsed().as_secs_f64().max(1e-9);
             let waited: Duration = generator.waited() - window_wait;
@@ -326,19 +410,21 @@ pub fn train(
                 total: config.steps,
                 train_loss: loss_value,
                 val_loss: if validate { state.val_loss } else { None },
+                val_loss_average: if validate { state.val_loss_average } else { None },
                 samples_per_second: window_samples as f64 / elapsed,
                 data_wait_fraction: (waited.as_secs_f64() / elapsed).min(1.0),
                 lr,
             };
             writeln!(
                 metrics,
-                "{},{:.6},{},{:.3},{:.4},{:.3e}",
+                "{},{:.6},{},{:.3},{:.4},{:.3e},{}",
                 p.step,
                 p.train_loss,
                 p.val_loss.map_or(String::new(), |v| format!("{v:.6}")),
                 p.samples_per_second,
                 p.data_wait_fraction,
-                p.lr
+                p.lr,
+                p.val_loss_average.map_or(String::new(), |v| format!("{v:.6}")),
             )
             .map_err(|e| io_err(&metrics_path, e))?;
             metrics.flush().map_err(|e| io_err(&metrics_path, e))?;
@@ -347,11 +433,12 @@ pub fn train(
             window_wait = generator.waited();
             window_samples = 0;
         }
-        if state.step.is_multiple_of(config.checkpoint_every) || state.step == config.steps || stop_now {
+        if save {
             let bytes = optim
                 .into_bytes()
                 .map_err(|e| io_err(dir, format!("cannot encode the optimizer state: {e:?}")))?;
-            save_checkpoint(dir, config, &model, &bytes, &state)?;
+            let averaged = averaged.as_ref().expect("built for the checkpoint");
+            save_checkpoint(dir, config, &model, averaged, &bytes, &state)?;
             kept = state.step;
         }
         if stop_now {

@@ -120,6 +120,18 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     );
     assert_eq!(resumed.state, out.state);
     assert_eq!(mb.provenance.steps, 2);
+    // The weight average goes on where it stopped, too.
+    let average = |dir: &std::path::Path| {
+        let (m, _) =
+            gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT).join(files::AVERAGE), &device)
+                .unwrap();
+        state_dict(&m).unwrap()
+    };
+    assert!(
+        average(&straight) == average(&split),
+        "the weight averages differ after resume"
+    );
+    assert_eq!(resumed.state.average_updates, 2);
     let metrics = std::fs::read_to_string(split.join(files::METRICS)).unwrap();
     assert_eq!(
         metrics.lines().count(),
@@ -167,4 +179,64 @@ fn bad_training_configs_name_the_field() {
     assert!((s.rate(1.0, 0, 100) - 0.1).abs() < 1e-12);
     assert!((s.rate(1.0, 9, 100) - 1.0).abs() < 1e-12);
     assert!((s.rate(1.0, 100, 100) - 0.1).abs() < 1e-9);
+}
+
+/// `init` starts a new run from a checkpoint's weights: its first step begins from them (the
+/// same loss as the run that wrote them would see on the same batch), and the samples behind
+/// them are carried into the new run's count.
+#[test]
+fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let first = scratch("init-first");
+    train(
+        &small_config(2),
+        &first,
+        false,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    let ck = first.join(files::CHECKPOINT);
+    let manifest = gridnav_unet::checkpoint::read_manifest(&ck).unwrap();
+    assert_eq!(gridnav_trainer::checkpoint_samples(&manifest), 2);
+
+    // Two runs on the same stream, one from fresh weights and one from the checkpoint: they
+    // see the same first batch, so their first losses differ only by the starting weights.
+    let from_init = TrainConfig {
+        init: Some(ck.clone()),
+        ..small_config(1)
+    };
+    let mut losses = Vec::new();
+    for (name, config) in [("init-fresh", small_config(1)), ("init-second", from_init)] {
+        let dir = scratch(name);
+        let out = train(&config, &dir, false, gridnav_unet::Backend::Flex, &stop, |p| {
+            losses.push(p.train_loss)
+        })
+        .unwrap();
+        let expected_total = if config.init.is_some() { 3 } else { 1 };
+        assert_eq!(out.state.samples_total(), expected_total, "{name}");
+        let (_, m) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &Device::flex()).unwrap();
+        assert_eq!(gridnav_trainer::checkpoint_samples(&m), expected_total, "{name}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    // The run from init saw, on its first batch, exactly the loss of the checkpoint's
+    // weights on that batch.
+    let device = Device::flex().autodiff();
+    let (model, _) = gridnav_unet::checkpoint::load(&ck, &device).unwrap();
+    let config = small_config(1);
+    let mut stream = gridnav_generator::Generator::start(&config.generator).unwrap();
+    let sample = stream.next_sample().unwrap();
+    let b = Batch::from_samples(std::slice::from_ref(&sample), 64, 64, &device);
+    let expected = masked_rmse(model.forward(b.input), b.target, b.mask)
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap()[0] as f64;
+    assert!((losses[1] - expected).abs() < 1e-6, "{} vs {expected}", losses[1]);
+    assert!(
+        (losses[0] - expected).abs() > 1e-6,
+        "fresh weights gave the same loss"
+    );
+    std::fs::remove_dir_all(&first).unwrap();
 }

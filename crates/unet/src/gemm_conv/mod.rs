@@ -24,6 +24,27 @@ use burn::tensor::DType;
 pub use extension::GemmConvBackend;
 pub use kernel::ConvGeometry;
 
+/// The widest instruction set the convolution GEMMs (the `gemm` crate, built with its
+/// `x86-v4` kernels) dispatch to on this machine, decided at run time: `"AVX-512"` where the
+/// CPU has AVX-512F, `"AVX2+FMA"` where it has FMA, else `"scalar"`; on other architectures
+/// the architecture's name.
+pub fn simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            "AVX-512"
+        } else if std::arch::is_x86_feature_detected!("fma") {
+            "AVX2+FMA"
+        } else {
+            "scalar"
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::env::consts::ARCH
+    }
+}
+
 /// Whether [`conv2d`] computes this convolution: an `f32` input on a flex device (with or
 /// without autodiff) and shapes [`ConvGeometry::from_shapes`] accepts.
 pub fn supports(x: &Tensor<4>, weight: &Tensor<4>, stride: usize, padding: usize) -> bool {
