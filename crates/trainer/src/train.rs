@@ -266,6 +266,26 @@ pub fn seeded_init(device: &Device, seed: u64) -> Unet {
     UnetConfig::new().init(device)
 }
 
+/// Drops the metric lines past `step` (written after the checkpoint a resumed run starts
+/// from, by a process that then died), so the resumed run writes each step once.
+fn truncate_metrics(path: &Path, step: u64) -> Result<(), TrainError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(()); // no metrics yet: nothing to drop
+    };
+    let mut kept = String::with_capacity(text.len());
+    for (k, line) in text.lines().enumerate() {
+        let row_step = line.split(',').next().and_then(|f| f.parse::<u64>().ok());
+        if k == 0 || row_step.is_some_and(|s| s <= step) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    if kept.len() != text.len() {
+        checkpoint::write_atomic(path, kept.as_bytes())?;
+    }
+    Ok(())
+}
+
 /// The samples behind a checkpoint, as its manifest records them (`samples_total` of a
 /// checkpoint written by [`train`]; 0 for imported or fresh weights).
 pub fn checkpoint_samples(manifest: &checkpoint::Manifest) -> u64 {
@@ -332,6 +352,9 @@ pub fn train(
     };
     write_json(&dir.join(files::CONFIG), config)?;
     let metrics_path: PathBuf = dir.join(files::METRICS);
+    if resume {
+        truncate_metrics(&metrics_path, state.step)?;
+    }
     let mut metrics = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -375,6 +398,11 @@ pub fn train(
         }
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(lr, model, grads);
+        // burn's BatchNorm keeps its newest running statistics in a per-thread slot and
+        // publishes them only at its next training forward pass (or on a sync); whatever
+        // reads them in between (the checkpoint, the weight average, eval-mode validation)
+        // would get the step before's. `valid()` syncs every running state in place.
+        let _ = model.valid();
         average.update(&model);
         state.step += 1;
         state.average_updates = average.updates();

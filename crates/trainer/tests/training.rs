@@ -240,3 +240,90 @@ fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
     );
     std::fs::remove_dir_all(&first).unwrap();
 }
+
+/// A run that dies after a checkpoint and is resumed ends as one that never stopped: the
+/// same BatchNorm running statistics (what eval-mode inference uses; a checkpoint holds those
+/// of its own step, not of the step before) and each metrics row once.
+#[test]
+fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let config = |steps| TrainConfig {
+        batch: 2,
+        ..small_config(steps)
+    };
+    // The straight run checkpoints at steps 2 and 4; when step 3 is reported its folder holds
+    // the step-2 checkpoint and the process goes on, as a run killed during step 3 would
+    // leave it. A copy of the folder taken then is resumed to step 4.
+    let straight = scratch("bn-straight");
+    let split = scratch("bn-split");
+    let crashed = TrainConfig {
+        checkpoint_every: 2,
+        ..config(4)
+    };
+    train(
+        &crashed,
+        &straight,
+        false,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |p| {
+            if p.step == 3 {
+                copy_dir(&straight, &split);
+            }
+        },
+    )
+    .unwrap();
+    let state = std::fs::read_to_string(split.join(files::CHECKPOINT).join(files::STATE)).unwrap();
+    assert!(state.contains("\"step\": 2"), "{state}");
+    train(&crashed, &split, true, gridnav_unet::Backend::Flex, &stop, |_| {}).unwrap();
+    let device = Device::flex();
+    let stats = |dir: &std::path::Path| {
+        let (m, _) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &device).unwrap();
+        state_dict(&m)
+            .unwrap()
+            .into_iter()
+            .filter(|(name, _, _)| name.contains("running_"))
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (stats(&straight), stats(&split));
+    assert!(!a.is_empty());
+    // The metrics rows (step, train loss, validation loss): each step once, as if never
+    // stopped.
+    let rows = |dir: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(dir.join(files::METRICS))
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert_eq!(rows(&split), rows(&straight));
+    let differing: Vec<&str> = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| x != y)
+        .map(|(x, _)| x.0.as_str())
+        .collect();
+    assert!(
+        differing.is_empty(),
+        "{} of {} running statistics differ after resume, first: {:?}",
+        differing.len(),
+        a.len(),
+        &differing[..differing.len().min(3)]
+    );
+    std::fs::remove_dir_all(&straight).unwrap();
+    std::fs::remove_dir_all(&split).unwrap();
+}
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
