@@ -19,6 +19,9 @@ pub enum Driver {
 /// Loads a suite (a relative path is also looked up from the project root) and its first
 /// `episodes` seeds, saying so if the suite is shorter.
 pub fn load_suite(path: &Path, episodes: usize) -> Result<(Suite, Vec<u64>)> {
+    if episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
     let path = if path.is_relative() && !path.exists() {
         util::project_root().join(path)
     } else {

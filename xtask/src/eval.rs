@@ -43,7 +43,8 @@ pub struct Args {
     json: bool,
     /// The value-map controller of `nn` and `nn-perfect` (Algorithm 1): `paper` (SPEC 9)
     /// followed by `/key=value` overrides of gamma, mu, tolerance, reduction
-    /// (recency|off), sampling (proportional|nearest), waypoint (THRESHOLD|off), steering
+    /// (recency|off), sampling (proportional|nearest), waypoint (THRESHOLD|off), reset
+    /// (on|off: forget V when the destination changes), steering
     /// (value|prediction), revisits (K|off).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,

@@ -118,6 +118,19 @@ fn bad_input_fails_with_one_clear_line() {
     assert_clean_failure(&xtask(&["sweep", "--suite", "nowhere.json"]), "cannot read suite");
     assert_clean_failure(&xtask(&["run", "--policy", "oracle", "--gif", "x.gif"]), "oracle");
     assert_clean_failure(&xtask(&["sweep", "--theta-step", "0"]), "theta");
+    assert_clean_failure(
+        &xtask(&["eval", "--episodes", "0", "--policies", "greedy"]),
+        "--episodes",
+    );
+    assert_clean_failure(&xtask(&["sweep", "--episodes", "0"]), "--episodes");
+    assert_clean_failure(
+        &xtask(&["eval", "--policies", "nn-perfect@tuned"]),
+        "controller `tuned`",
+    );
+    assert_clean_failure(
+        &xtask(&["eval", "--policies", "greedy@paper"]),
+        "only nn and nn-perfect",
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -128,6 +141,13 @@ fn malformed_agent_is_a_usage_error() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("ROW,COL") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    let out = xtask(&["run", "--policy", "nn-perfect", "--controller", "paper/mu=3"]);
+    assert_eq!(out.status.code(), Some(2), "a usage error");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("mu 3") && !stderr.contains("panicked"),
         "{stderr}"
     );
 }

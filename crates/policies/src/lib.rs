@@ -14,6 +14,7 @@
 //! assert!(record.terminated && record.steps >= record.oracle_steps);
 //! ```
 
+pub mod controller;
 pub mod distance;
 pub mod lockstep;
 pub mod mental_map;

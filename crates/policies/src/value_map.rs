@@ -2,6 +2,7 @@
 //! map that turns a predicted destination map into a step, and the neural-network policy
 //! built on it. Nothing here knows burn: predictions come through the [`Predictor`] trait.
 
+pub use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
 use crate::mental_map::MentalMap;
 use crate::policy::{Policy, Weights, best_neighbour, combine_terms, destination_value};
@@ -20,220 +21,6 @@ pub trait Predictor {
     /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
     fn input_scaling(&self) -> (f32, f32) {
         (1.0, 1.0)
-    }
-}
-
-/// What Eq. 10's `lambda` does to the values of the cells the agent saw recently.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Reduction {
-    /// The paper's: `lambda = 1` where `M_T > 0`, else `1 - M_R`.
-    Recency,
-    /// `lambda = 1` everywhere (Eq. 10 switched off).
-    Off,
-}
-
-/// How the destination `c_d` is drawn from the candidates (Algorithm 1, line 5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Sampling {
-    /// The paper's Eqs. 8-9: `p(c)` proportional to `P(c) / (d(c) + 1)`.
-    Proportional,
-    /// The candidate nearest to the agent (BFS distance; ties to the first in row-major
-    /// order): what the teacher's own gradient descent heads for.
-    Nearest,
-}
-
-/// How the move is chosen (Algorithm 1, line 11).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Steering {
-    /// The paper's: to the traversable neighbour with the largest value `V`.
-    Value,
-    /// To the traversable neighbour with the largest prediction `P` (the value map is still
-    /// kept, for [`ValueMapConfig::revisits`]): the teacher's own rule (it descends `D`, and
-    /// `D' = 1 / (D + 1)`), so with a perfect predictor this is the teacher.
-    Prediction,
-}
-
-/// Parameters of Algorithm 1: the paper's (SPEC 9) with [`ValueMapConfig::paper`], and the
-/// knobs the paper left fixed, for ablations.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ValueMapConfig {
-    /// `gamma` of Eq. 11: the per-step discount of the persistent values (0: no memory of
-    /// earlier destinations).
-    pub gamma: f32,
-    /// `mu` of Eq. 12: the discount per cell of propagation.
-    pub mu: f32,
-    /// Cells within this of the prediction's maximum are candidate destinations.
-    pub tolerance: f32,
-    /// Eq. 10.
-    pub reduction: Reduction,
-    /// Drawing the destination among the candidates.
-    pub sampling: Sampling,
-    /// Waypoint mode: keep the last destination, while it is not reached and still
-    /// traversable, until the prediction's maximum exceeds its prediction by more than this.
-    /// `None`: a new destination every step (the paper).
-    pub waypoint: Option<f32>,
-    /// Choosing the move.
-    pub steering: Steering,
-    /// With [`Steering::Prediction`]: steer by the value map instead on a cell the agent has
-    /// entered at least this many times (`M_P`), where following the prediction goes round in
-    /// circles. `None`: never.
-    pub revisits: Option<u32>,
-}
-
-impl ValueMapConfig {
-    /// SPEC 9 exactly: `gamma` 0.99, `mu` 0.95, tolerance 1e-6, Eq. 10 on recency,
-    /// Eqs. 8-9 sampling, a new destination every step, steering by `V`.
-    pub fn paper() -> Self {
-        Self {
-            gamma: 0.99,
-            mu: 0.95,
-            tolerance: 1e-6,
-            reduction: Reduction::Recency,
-            sampling: Sampling::Proportional,
-            waypoint: None,
-            steering: Steering::Value,
-            revisits: None,
-        }
-    }
-}
-
-impl Default for ValueMapConfig {
-    /// The paper's controller.
-    fn default() -> Self {
-        Self::paper()
-    }
-}
-
-impl std::fmt::Display for ValueMapConfig {
-    /// `paper`, or `paper/` followed by the settings that differ from it, `key=value`
-    /// separated by `/` (what [`std::str::FromStr`] reads back).
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let p = Self::paper();
-        write!(f, "paper")?;
-        if self.gamma != p.gamma {
-            write!(f, "/gamma={}", self.gamma)?;
-        }
-        if self.mu != p.mu {
-            write!(f, "/mu={}", self.mu)?;
-        }
-        if self.tolerance != p.tolerance {
-            write!(f, "/tolerance={}", self.tolerance)?;
-        }
-        if self.reduction != p.reduction {
-            write!(f, "/reduction=off")?;
-        }
-        if self.sampling != p.sampling {
-            write!(f, "/sampling=nearest")?;
-        }
-        if let Some(w) = self.waypoint {
-            write!(f, "/waypoint={w}")?;
-        }
-        if self.steering != p.steering {
-            write!(f, "/steering=prediction")?;
-        }
-        if let Some(k) = self.revisits {
-            write!(f, "/revisits={k}")?;
-        }
-        Ok(())
-    }
-}
-
-impl std::str::FromStr for ValueMapConfig {
-    type Err = String;
-
-    /// `paper`, optionally followed by `/key=value` overrides: `gamma`, `mu`, `tolerance`
-    /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
-    /// `waypoint=THRESHOLD|off`, `steering=value|prediction`, `revisits=K|off`.
-    fn from_str(text: &str) -> Result<Self, String> {
-        let mut parts = text.split('/');
-        let mut c = match parts.next().map(str::trim) {
-            Some("paper") => Self::paper(),
-            other => {
-                return Err(format!(
-                    "controller `{}`: expected `paper` followed by `/key=value` settings",
-                    other.unwrap_or("")
-                ));
-            }
-        };
-        for part in parts {
-            let (key, value) = part
-                .split_once('=')
-                .ok_or_else(|| format!("controller setting `{part}`: expected key=value"))?;
-            let number = |what: &str| -> Result<f32, String> {
-                value
-                    .parse::<f32>()
-                    .ok()
-                    .filter(|v| v.is_finite() && *v >= 0.0)
-                    .ok_or_else(|| format!("controller `{what}` = `{value}`: expected a number >= 0"))
-            };
-            match key.trim() {
-                "gamma" => c.gamma = number("gamma")?,
-                "mu" => c.mu = number("mu")?,
-                "tolerance" => c.tolerance = number("tolerance")?,
-                "reduction" => {
-                    c.reduction = match value {
-                        "recency" => Reduction::Recency,
-                        "off" => Reduction::Off,
-                        _ => {
-                            return Err(format!(
-                                "controller `reduction` = `{value}`: expected recency or off"
-                            ));
-                        }
-                    }
-                }
-                "sampling" => {
-                    c.sampling = match value {
-                        "proportional" => Sampling::Proportional,
-                        "nearest" => Sampling::Nearest,
-                        _ => {
-                            return Err(format!(
-                                "controller `sampling` = `{value}`: expected proportional or nearest"
-                            ));
-                        }
-                    }
-                }
-                "revisits" => {
-                    c.revisits = if value == "off" {
-                        None
-                    } else {
-                        Some(value.parse::<u32>().ok().filter(|&k| k >= 1).ok_or_else(|| {
-                            format!("controller `revisits` = `{value}`: expected a whole number >= 1 or off")
-                        })?)
-                    }
-                }
-                "waypoint" => {
-                    c.waypoint = if value == "off" {
-                        None
-                    } else {
-                        Some(number("waypoint")?)
-                    }
-                }
-                "steering" => {
-                    c.steering = match value {
-                        "value" => Steering::Value,
-                        "prediction" => Steering::Prediction,
-                        _ => {
-                            return Err(format!(
-                                "controller `steering` = `{value}`: expected value or prediction"
-                            ));
-                        }
-                    }
-                }
-                other => {
-                    return Err(format!(
-                        "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
-                         sampling, waypoint, steering or revisits"
-                    ));
-                }
-            }
-        }
-        if c.gamma > 1.0 || c.mu > 1.0 {
-            return Err(format!(
-                "controller gamma {} and mu {} must be at most 1",
-                c.gamma, c.mu
-            ));
-        }
-        Ok(c)
     }
 }
 
@@ -306,6 +93,9 @@ impl ValueMap {
             Some(d) => d,
             None => self.draw_destination(map, prediction, max, rng),
         };
+        if config.reset && self.destination != Some(destination) {
+            self.values.fill(0.0);
+        }
         self.destination = Some(destination);
         // Line 6: D_P, distances from the destination.
         self.from_destination.from_cell(map, destination);

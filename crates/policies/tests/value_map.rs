@@ -244,6 +244,7 @@ fn controller_specs_round_trip() {
         reduction: Reduction::Off,
         sampling: Sampling::Nearest,
         waypoint: Some(0.05),
+        reset: true,
         steering: Steering::Prediction,
         revisits: Some(4),
     };
