@@ -158,34 +158,23 @@ impl std::str::FromStr for ValueMapConfig {
                 "mu" => c.mu = number("mu")?,
                 "tolerance" => c.tolerance = number("tolerance")?,
                 "reduction" => {
-                    c.reduction = match value {
-                        "recency" => Reduction::Recency,
-                        "off" => Reduction::Off,
-                        _ => {
-                            return Err(format!(
-                                "controller `reduction` = `{value}`: expected recency or off"
-                            ));
-                        }
-                    }
+                    c.reduction = choice(
+                        "reduction",
+                        value,
+                        &[("recency", Reduction::Recency), ("off", Reduction::Off)],
+                    )?
                 }
                 "sampling" => {
-                    c.sampling = match value {
-                        "proportional" => Sampling::Proportional,
-                        "nearest" => Sampling::Nearest,
-                        _ => {
-                            return Err(format!(
-                                "controller `sampling` = `{value}`: expected proportional or nearest"
-                            ));
-                        }
-                    }
+                    c.sampling = choice(
+                        "sampling",
+                        value,
+                        &[
+                            ("proportional", Sampling::Proportional),
+                            ("nearest", Sampling::Nearest),
+                        ],
+                    )?
                 }
-                "reset" => {
-                    c.reset = match value {
-                        "on" => true,
-                        "off" => false,
-                        _ => return Err(format!("controller `reset` = `{value}`: expected on or off")),
-                    }
-                }
+                "reset" => c.reset = choice("reset", value, &[("on", true), ("off", false)])?,
                 "revisits" => {
                     c.revisits = if value == "off" {
                         None
@@ -203,15 +192,11 @@ impl std::str::FromStr for ValueMapConfig {
                     }
                 }
                 "steering" => {
-                    c.steering = match value {
-                        "value" => Steering::Value,
-                        "prediction" => Steering::Prediction,
-                        _ => {
-                            return Err(format!(
-                                "controller `steering` = `{value}`: expected value or prediction"
-                            ));
-                        }
-                    }
+                    c.steering = choice(
+                        "steering",
+                        value,
+                        &[("value", Steering::Value), ("prediction", Steering::Prediction)],
+                    )?
                 }
                 other => {
                     return Err(format!(
@@ -229,4 +214,17 @@ impl std::str::FromStr for ValueMapConfig {
         }
         Ok(c)
     }
+}
+
+/// The option named `value` of a setting with a fixed list of `options`, or an error that
+/// lists them.
+fn choice<T: Copy>(key: &str, value: &str, options: &[(&str, T)]) -> Result<T, String> {
+    options
+        .iter()
+        .find(|(name, _)| *name == value)
+        .map(|&(_, v)| v)
+        .ok_or_else(|| {
+            let names: Vec<&str> = options.iter().map(|(name, _)| *name).collect();
+            format!("controller `{key}` = `{value}`: expected {}", names.join(" or "))
+        })
 }
