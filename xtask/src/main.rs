@@ -4,7 +4,7 @@
 //! written atomically (temporary file, then rename).
 
 mod bench;
-mod draw;
+use gridnav_render::draw;
 mod episodes;
 mod eval;
 mod map;

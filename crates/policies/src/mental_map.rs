@@ -367,4 +367,20 @@ impl MentalMap {
         out[5 * n..].fill(0.0);
         out[5 * n + self.agent_index()] = 1.0;
     }
+
+    /// The network input of [`MentalMap::write_input`] in a new vector, written once
+    /// without zeroing it first (for callers that hand each observation away, such as the
+    /// Python environment).
+    pub fn input(&self, path_scale: f32, target_scale: f32) -> Vec<f32> {
+        let n = self.len();
+        let mut out = Vec::with_capacity(6 * n);
+        out.extend_from_slice(&self.occupancy);
+        out.extend(self.path.iter().map(|&p| p * path_scale));
+        out.extend_from_slice(&self.meadow);
+        out.extend_from_slice(&self.forest);
+        out.extend(self.targets.iter().map(|&t| t * target_scale));
+        out.resize(6 * n, 0.0);
+        out[5 * n + self.agent_index()] = 1.0;
+        out
+    }
 }

@@ -333,3 +333,26 @@ fn terrain_layers_keep_what_was_seen() {
     assert_eq!(&input[3 * 256..4 * 256], m.forest());
     assert_eq!(&input[4 * 256..5 * 256], m.targets());
 }
+
+#[test]
+fn input_vector_equals_the_written_input_at_every_step_and_scaling() {
+    let mut env = Env::new(Scenario::detection()).unwrap();
+    let first = env.reset(31).unwrap();
+    let mut m = MentalMap::new(64, 64);
+    m.reset(first);
+    let mut teacher = Weighted::new(1.0);
+    // a buffer full of garbage: write_input must overwrite every value
+    let mut written = vec![7.0; 6 * 64 * 64];
+    for step in 0..300 {
+        for (ps, ts) in [(1.0, 1.0), (0.25, 0.5)] {
+            m.write_input(&mut written, ps, ts);
+            assert_eq!(m.input(ps, ts), written, "step {step}, scaling ({ps}, {ts})");
+        }
+        let st = env.step(teacher.act(&m)).unwrap();
+        let done = st.terminated || st.truncated;
+        m.update(st.observation);
+        if done {
+            break;
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! Drawing helpers shared by the picture-making subcommands: grid panels, the agent and
 //! target symbols, labels. Colours follow the paper's figures.
 
-use anyhow::{Result, anyhow};
+use crate::RenderError;
 use gridnav_env::{Cell, Pos};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -50,9 +50,13 @@ pub fn cell_colour(cell: Cell) -> RGBColor {
     }
 }
 
-/// Converts a plotters error into anyhow's.
-pub fn de<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("drawing failed: {e:?}")
+/// The result of a drawing call.
+pub type Result<T> = std::result::Result<T, RenderError>;
+
+/// Converts a plotters error (whose types are generic over the backend) into a
+/// [`RenderError`].
+pub fn de<E: std::fmt::Debug>(e: E) -> RenderError {
+    RenderError::Draw(format!("{e:?}"))
 }
 
 /// A square-celled panel placed on a drawing area: top-left corner and cell size in pixels.

@@ -1,0 +1,196 @@
+//! One environment and the agent's mental map, as seen from Python.
+
+use crate::{action, env_error, scenario};
+use gridnav_env::{Env, Pos, Scenario};
+use gridnav_policies::MentalMap;
+use numpy::{PyArray1, PyArray3, PyArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::intern;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// The number of network-input layers in an observation.
+pub const LAYERS: usize = gridnav_policies::INPUT_LAYERS.len();
+
+/// An environment and the mental map built from its observations (SPEC 4 and 6). The
+/// observation handed to Python is the six network-input layers `[M_O, M_P, M_t1, M_t2,
+/// M_T, M_A]` of the mental map, `float32 (6, rows, cols)`, unscaled.
+#[pyclass(module = "gridnav._gridnav")]
+pub struct Core {
+    pub(crate) env: Env,
+    pub(crate) map: MentalMap,
+    /// The seed of the current episode (`None` before the first reset).
+    pub(crate) seed: Option<u64>,
+    /// Episodes started, so that a baseline can tell a new episode from the next step.
+    pub(crate) episode: u64,
+}
+
+impl Core {
+    /// An environment for a scenario.
+    pub fn with_scenario(scenario: Scenario) -> PyResult<Self> {
+        let (rows, cols) = (scenario.rows, scenario.cols);
+        Ok(Self {
+            env: Env::new(scenario).map_err(env_error)?,
+            map: MentalMap::new(rows, cols),
+            seed: None,
+            episode: 0,
+        })
+    }
+
+    /// Starts the episode of `seed`.
+    pub fn start(&mut self, seed: u64) -> Result<(), gridnav_env::EnvError> {
+        let first = self.env.reset(seed)?;
+        self.map.reset(first);
+        self.seed = Some(seed);
+        self.episode += 1;
+        Ok(())
+    }
+
+    fn started(&self) -> PyResult<u64> {
+        self.seed
+            .ok_or_else(|| PyRuntimeError::new_err("no episode yet: call reset() first"))
+    }
+
+    fn observation_array<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let (rows, cols) = (self.map.rows(), self.map.cols());
+        PyArray1::from_vec(py, self.map.input(1.0, 1.0)).reshape([LAYERS, rows, cols])
+    }
+}
+
+fn cell(p: Pos) -> (usize, usize) {
+    (p.row, p.col)
+}
+
+#[pymethods]
+impl Core {
+    /// An environment for a built-in scenario (`detection`, `sweep`) or a scenario file.
+    #[new]
+    fn new(scenario_name: &str) -> PyResult<Self> {
+        Self::with_scenario(scenario(scenario_name)?)
+    }
+
+    /// Grid height.
+    #[getter]
+    fn rows(&self) -> usize {
+        self.env.scenario().rows
+    }
+
+    /// Grid width.
+    #[getter]
+    fn cols(&self) -> usize {
+        self.env.scenario().cols
+    }
+
+    /// The step at which an episode is truncated.
+    #[getter]
+    fn max_steps(&self) -> usize {
+        self.env.scenario().max_steps
+    }
+
+    /// The scenario's name.
+    #[getter]
+    fn scenario_name(&self) -> String {
+        self.env.scenario().name.clone()
+    }
+
+    /// The scenario as JSON (what `cargo xtask` reads from a `.json` scenario file).
+    fn scenario_json(&self) -> PyResult<String> {
+        serde_json_string(self.env.scenario())
+    }
+
+    /// Starts the episode of `seed` and returns its first observation.
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        self.start(seed).map_err(env_error)?;
+        self.observation_array(py)
+    }
+
+    /// Takes action `action` (0 up, 1 down, 2 left, 3 right): returns `(observation, reward,
+    /// terminated, truncated, info)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action_index: i64,
+    ) -> PyResult<(Bound<'py, PyArray3<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
+        let seed = self.started()?;
+        let a = action(action_index)?;
+        let step = self.env.step(a).map_err(env_error)?;
+        let (reward, terminated, truncated, event) =
+            (step.reward, step.terminated, step.truncated, step.info);
+        self.map.update(step.observation);
+        let info = self.info(py)?;
+        info.set_item(intern!(py, "seed"), seed)?;
+        info.set_item(intern!(py, "moved"), event.moved)?;
+        info.set_item(intern!(py, "cleared"), event.cleared.map(cell))?;
+        info.set_item(intern!(py, "found_true_target"), event.found_true_target)?;
+        Ok((self.observation_array(py)?, reward, terminated, truncated, info))
+    }
+
+    /// The current observation.
+    fn observation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        self.started()?;
+        self.observation_array(py)
+    }
+
+    /// `{"agent": (row, col), "steps": n, "detections": [(row, col), ...]}` of this step.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.started()?;
+        let info = PyDict::new(py);
+        info.set_item(intern!(py, "agent"), cell(self.env.agent()))?;
+        info.set_item(intern!(py, "steps"), self.env.steps())?;
+        let detections: Vec<(usize, usize)> = self
+            .env
+            .observation()
+            .detections()
+            .iter()
+            .map(|&p| cell(p))
+            .collect();
+        info.set_item(intern!(py, "detections"), detections)?;
+        Ok(info)
+    }
+
+    /// The agent's cell `(row, col)`.
+    fn agent(&self) -> PyResult<(usize, usize)> {
+        self.started()?;
+        Ok(cell(self.env.agent()))
+    }
+
+    /// Actions taken this episode.
+    fn steps(&self) -> usize {
+        self.env.steps()
+    }
+
+    /// The ground truth of the episode, as `cargo xtask map --json` prints it: `{"rows",
+    /// "cols", "cells": [str per row], "agent", "targets", "true_target"}` (the start cell).
+    fn world<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.started()?;
+        let world = self
+            .env
+            .world()
+            .ok_or_else(|| PyRuntimeError::new_err("no episode"))?;
+        let out = PyDict::new(py);
+        out.set_item("rows", world.grid.rows())?;
+        out.set_item("cols", world.grid.cols())?;
+        out.set_item("cells", world.grid.to_rows())?;
+        out.set_item("agent", cell(world.agent))?;
+        let targets: Vec<(usize, usize)> = world.targets.iter().map(|t| cell(t.pos)).collect();
+        out.set_item("targets", targets)?;
+        out.set_item("true_target", world.true_target().map(cell))?;
+        Ok(out)
+    }
+
+    /// The scene of this step as an RGB picture, `uint8 (height, width, 3)`: the true map, the
+    /// observation and its six layers, as `cargo xtask render` draws them.
+    fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let seed = self.started()?;
+        let picture =
+            gridnav_render::scene_rgb(&self.env, seed).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let (h, w) = (picture.height as usize, picture.width as usize);
+        PyArray1::from_vec(py, picture.pixels).reshape([h, w, 3])
+    }
+}
+
+/// A serde value as a JSON string, for Python.
+pub(crate) fn serde_json_string<T: serde::Serialize>(value: &T) -> PyResult<String> {
+    serde_json::to_string(value).map_err(|e| PyValueError::new_err(e.to_string()))
+}

@@ -1,0 +1,65 @@
+//! # gridnav-py
+//!
+//! The Rust half of the Python package `gridnav` (built by maturin from `python/`): the
+//! environment with its mental map ([`env::Core`]), a vectorised environment stepped on all
+//! cores ([`vector::VectorCore`]), the hand-written baselines ([`baselines::Baseline`]) and
+//! the teacher's label stream ([`labels::LabelStream`]). The Gymnasium classes are written in
+//! Python on top of these (`python/gridnav/`); no logic of the environment is repeated there.
+//!
+//! Errors reach Python as `ValueError` (bad arguments), `TypeError` (wrong types, raised by
+//! PyO3's conversions) or `RuntimeError` (stepping a finished episode, a stopped label
+//! worker); nothing here panics on bad input.
+
+pub mod baselines;
+pub mod env;
+pub mod labels;
+pub mod vector;
+
+use gridnav_env::{Action, EnvError, Scenario};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// A Python `ValueError` for a configuration or argument error, `RuntimeError` otherwise.
+pub(crate) fn env_error(e: EnvError) -> PyErr {
+    match e {
+        EnvError::EpisodeOver => PyRuntimeError::new_err(
+            "the episode is over (terminated or truncated): call reset() before step()",
+        ),
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+/// A scenario by name (`detection`, `sweep`) or from a `.toml`/`.json` file.
+pub(crate) fn scenario(name_or_path: &str) -> PyResult<Scenario> {
+    Scenario::resolve(name_or_path).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// An action from its index in the SPEC's order (0 up, 1 down, 2 left, 3 right).
+pub(crate) fn action(index: i64) -> PyResult<Action> {
+    usize::try_from(index)
+        .ok()
+        .and_then(|i| Action::ALL.get(i).copied())
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "action {index} is not one of 0 (up), 1 (down), 2 (left), 3 (right)"
+            ))
+        })
+}
+
+/// The extension module `gridnav._gridnav`.
+#[pymodule]
+fn _gridnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<env::Core>()?;
+    m.add_class::<vector::VectorCore>()?;
+    m.add_class::<baselines::Baseline>()?;
+    m.add_class::<labels::LabelStream>()?;
+    m.add("INPUT_LAYERS", gridnav_policies::INPUT_LAYERS.to_vec())?;
+    m.add(
+        "ACTIONS",
+        Action::ALL
+            .iter()
+            .map(|a| format!("{a:?}").to_lowercase())
+            .collect::<Vec<_>>(),
+    )?;
+    Ok(())
+}

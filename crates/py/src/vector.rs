@@ -1,0 +1,251 @@
+//! Many environments stepped together on all cores, writing straight into numpy arrays.
+
+use crate::env::{Core, LAYERS};
+use crate::{action, env_error, scenario};
+use gridnav_env::{Action, EnvError};
+use numpy::{PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArray4};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+
+/// One environment of the vector and where its episodes' seeds come from.
+struct Slot {
+    core: Core,
+    /// The next episode's seed; each reset adds `num_envs`, so the slots' seeds never meet.
+    next_seed: u64,
+    /// The episode ended on the last step: the next step resets it instead (Gymnasium's
+    /// next-step autoreset).
+    ended: bool,
+}
+
+/// The outputs of one step, one row or entry per environment.
+struct Outputs<'a> {
+    observations: &'a mut [f32],
+    rewards: &'a mut [f64],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+    /// `(row, col, steps, found_true_target)` per environment.
+    agents: &'a mut [i64],
+}
+
+/// `num_envs` environments of one scenario, stepped in parallel (rayon) with Gymnasium 1.x
+/// next-step autoreset. `reset(seed)` starts environment `i` on episode seed `seed + i`; its
+/// `k`-th automatic reset after that uses `seed + i + k * num_envs`.
+#[pyclass(module = "gridnav._gridnav")]
+pub struct VectorCore {
+    slots: Vec<Slot>,
+    rows: usize,
+    cols: usize,
+}
+
+/// Columns of the `agents` output of [`VectorCore::step`].
+const AGENT_COLUMNS: usize = 4;
+
+impl VectorCore {
+    fn shape_error(what: &str, want: &[usize], got: &[usize]) -> PyErr {
+        PyValueError::new_err(format!("{what} must have shape {want:?}, not {got:?}"))
+    }
+
+    fn run(&mut self, actions: Option<&[Action]>, out: Outputs<'_>) -> Result<(), EnvError> {
+        let n = self.rows * self.cols;
+        let stride = self.slots.len() as u64;
+        let Outputs {
+            observations,
+            rewards,
+            terminated,
+            truncated,
+            agents,
+        } = out;
+        self.slots
+            .par_iter_mut()
+            .zip(observations.par_chunks_mut(LAYERS * n))
+            .zip(rewards.par_iter_mut())
+            .zip(terminated.par_iter_mut())
+            .zip(truncated.par_iter_mut())
+            .zip(agents.par_chunks_mut(AGENT_COLUMNS))
+            .enumerate()
+            .try_for_each(|(i, (((((slot, obs), reward), term), trunc), agent))| {
+                let mut found = false;
+                match actions {
+                    Some(actions) if !slot.ended => {
+                        let step = slot.core.env.step(actions[i])?;
+                        *reward = step.reward;
+                        *term = step.terminated;
+                        *trunc = step.truncated;
+                        found = step.info.found_true_target;
+                        slot.ended = step.terminated || step.truncated;
+                        slot.core.map.update(step.observation);
+                    }
+                    _ => {
+                        slot.core.start(slot.next_seed)?;
+                        slot.next_seed = slot.next_seed.wrapping_add(stride);
+                        slot.ended = false;
+                        *reward = 0.0;
+                        *term = false;
+                        *trunc = false;
+                    }
+                }
+                slot.core.map.write_input(obs, 1.0, 1.0);
+                let a = slot.core.env.agent();
+                agent.copy_from_slice(&[
+                    a.row as i64,
+                    a.col as i64,
+                    slot.core.env.steps() as i64,
+                    found as i64,
+                ]);
+                Ok(())
+            })
+    }
+}
+
+#[pymethods]
+impl VectorCore {
+    /// `num_envs` environments of a built-in scenario or a scenario file.
+    #[new]
+    fn new(num_envs: usize, scenario_name: &str) -> PyResult<Self> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let s = scenario(scenario_name)?;
+        let (rows, cols) = (s.rows, s.cols);
+        let slots = (0..num_envs)
+            .map(|_| {
+                Ok(Slot {
+                    core: Core::with_scenario(s.clone())?,
+                    next_seed: 0,
+                    ended: true,
+                })
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok(Self { slots, rows, cols })
+    }
+
+    /// Environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Starts every environment: environment `i` on episode seed `seed + i`. Writes the first
+    /// observations into `observations` (`float32 (num_envs, 6, rows, cols)`) and
+    /// `(row, col, steps, found)` into `agents` (`int64 (num_envs, 4)`).
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        seed: u64,
+        mut observations: PyReadwriteArray4<'_, f32>,
+        mut agents: PyReadwriteArray2<'_, i64>,
+    ) -> PyResult<()> {
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            slot.next_seed = seed.wrapping_add(i as u64);
+        }
+        let k = self.slots.len();
+        let mut rewards = vec![0.0; k];
+        let mut terminated = vec![false; k];
+        let mut truncated = vec![false; k];
+        let obs = self.check_observations(&mut observations)?;
+        let agents = Self::check_agents(&mut agents, k)?;
+        py.detach(|| {
+            self.run(
+                None,
+                Outputs {
+                    observations: obs,
+                    rewards: &mut rewards,
+                    terminated: &mut terminated,
+                    truncated: &mut truncated,
+                    agents,
+                },
+            )
+        })
+        .map_err(env_error)
+    }
+
+    /// Steps every environment with its action (`int64 (num_envs,)`, 0-3); an environment
+    /// whose episode ended on the previous step is reset instead (its action is ignored, its
+    /// reward is 0). Writes into the given arrays: `observations float32 (num_envs, 6, rows,
+    /// cols)`, `rewards float64 (num_envs,)`, `terminated bool`, `truncated bool`, `agents
+    /// int64 (num_envs, 4)` (row, col, steps this episode, found the true target).
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: PyReadonlyArray1<'_, i64>,
+        mut observations: PyReadwriteArray4<'_, f32>,
+        mut rewards: PyReadwriteArray1<'_, f64>,
+        mut terminated: PyReadwriteArray1<'_, bool>,
+        mut truncated: PyReadwriteArray1<'_, bool>,
+        mut agents: PyReadwriteArray2<'_, i64>,
+    ) -> PyResult<()> {
+        let k = self.slots.len();
+        let raw = actions.as_slice()?;
+        if raw.len() != k {
+            return Err(Self::shape_error("actions", &[k], &[raw.len()]));
+        }
+        let actions: Vec<Action> = raw.iter().map(|&a| action(a)).collect::<PyResult<_>>()?;
+        let obs = self.check_observations(&mut observations)?;
+        let agents = Self::check_agents(&mut agents, k)?;
+        let mut vectors = [
+            ("rewards", rewards.as_array().len()),
+            ("terminated", terminated.as_array().len()),
+            ("truncated", truncated.as_array().len()),
+        ]
+        .into_iter();
+        if let Some((what, len)) = vectors.find(|&(_, len)| len != k) {
+            return Err(Self::shape_error(what, &[k], &[len]));
+        }
+        let rewards = rewards.as_slice_mut()?;
+        let terminated = terminated.as_slice_mut()?;
+        let truncated = truncated.as_slice_mut()?;
+        py.detach(|| {
+            self.run(
+                Some(&actions),
+                Outputs {
+                    observations: obs,
+                    rewards,
+                    terminated,
+                    truncated,
+                    agents,
+                },
+            )
+        })
+        .map_err(env_error)
+    }
+
+    /// The RGB scene of environment `index` (see `Core.render`).
+    fn render<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        let slot = self
+            .slots
+            .get(index)
+            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))?;
+        let seed = slot
+            .core
+            .seed
+            .ok_or_else(|| PyRuntimeError::new_err("no episode yet: call reset() first"))?;
+        let picture = gridnav_render::scene_rgb(&slot.core.env, seed)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let (h, w) = (picture.height as usize, picture.width as usize);
+        numpy::PyArray1::from_vec(py, picture.pixels).reshape([h, w, 3])
+    }
+}
+
+impl VectorCore {
+    fn check_observations<'a>(
+        &self,
+        observations: &'a mut PyReadwriteArray4<'_, f32>,
+    ) -> PyResult<&'a mut [f32]> {
+        let want = [self.slots.len(), LAYERS, self.rows, self.cols];
+        let got = observations.as_array().shape().to_vec();
+        if got != want {
+            return Err(Self::shape_error("observations", &want, &got));
+        }
+        Ok(observations.as_slice_mut()?)
+    }
+
+    fn check_agents<'a>(agents: &'a mut PyReadwriteArray2<'_, i64>, k: usize) -> PyResult<&'a mut [i64]> {
+        let got = agents.as_array().shape().to_vec();
+        if got != [k, AGENT_COLUMNS] {
+            return Err(Self::shape_error("agents", &[k, AGENT_COLUMNS], &got));
+        }
+        Ok(agents.as_slice_mut()?)
+    }
+}

@@ -1,0 +1,30 @@
+//! # gridnav-render
+//!
+//! Pictures of gridnav's world, shared by the command line and the Python package: grid
+//! panels in the paper's colours ([`draw`]) and the scene of `cargo xtask render` and of
+//! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
+//! binary observation layers of the current step (paper Figs. 1-2).
+//!
+//! ```
+//! use gridnav_env::{Env, Scenario};
+//! let mut env = Env::new(Scenario::sweep()).unwrap();
+//! env.reset(3).unwrap();
+//! let picture = gridnav_render::scene_rgb(&env, 3).unwrap();
+//! assert_eq!(picture.pixels.len(), 3 * (picture.width * picture.height) as usize);
+//! ```
+
+pub mod draw;
+pub mod scene;
+
+pub use scene::{RgbImage, draw_scene, scene_rgb, scene_size};
+
+/// Errors of drawing.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// The drawing backend failed (an I/O error while encoding, or a bad font).
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    /// The environment has no episode to draw.
+    #[error("the environment has no episode to draw: call reset first")]
+    NoEpisode,
+}

@@ -1,0 +1,43 @@
+"""Argument checks shared by the classes: clear Python exceptions before Rust sees a value."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+#: Episode seeds are unsigned 64-bit integers.
+MAX_SEED = 2**64 - 1
+
+
+def scenario_name(scenario) -> str:
+    """A built-in scenario name or a scenario file's path, as a string."""
+    if isinstance(scenario, os.PathLike):
+        return os.fspath(scenario)
+    if not isinstance(scenario, str):
+        raise TypeError(
+            f"scenario must be 'detection', 'sweep' or a path to a scenario file, not {type(scenario).__name__}"
+        )
+    return scenario
+
+
+def seed(value) -> int:
+    """An episode seed: an integer in [0, 2**64)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"seed must be an integer, not {type(value).__name__}")
+    value = int(value)
+    if not 0 <= value <= MAX_SEED:
+        raise ValueError(f"seed must be in [0, 2**64), not {value}")
+    return value
+
+
+def action(value) -> int:
+    """An action index: an integer in 0..3."""
+    if isinstance(value, np.ndarray) and value.shape == () and np.issubdtype(value.dtype, np.integer):
+        value = value.item()
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"action must be an integer in 0..3, not {type(value).__name__}")
+    value = int(value)
+    if not 0 <= value <= 3:
+        raise ValueError(f"action must be 0 (up), 1 (down), 2 (left) or 3 (right), not {value}")
+    return value

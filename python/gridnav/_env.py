@@ -1,0 +1,81 @@
+"""The single environment, a ``gymnasium.Env``."""
+
+from __future__ import annotations
+
+import numpy as np
+import gymnasium
+from gymnasium import spaces
+
+from . import _checks, _gridnav
+
+
+def observation_space(rows: int, cols: int, max_steps: int) -> spaces.Box:
+    """The Box of one observation: ``M_O``, ``M_t1``, ``M_t2``, ``M_A`` in [0, 1]; the visit
+    counts ``M_P`` in [-1, max_steps + 1] (-1 on walls) and the detection counts ``M_T`` in
+    [0, max_steps + 1]."""
+    low = np.zeros((6, rows, cols), dtype=np.float32)
+    high = np.ones((6, rows, cols), dtype=np.float32)
+    low[1] = -1.0
+    high[1] = max_steps + 1
+    high[4] = max_steps + 1
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+class GridNavEnv(gymnasium.Env):
+    """A gridnav episode: an agent in an unknown cave map searching for targets.
+
+    Parameters
+    ----------
+    scenario:
+        ``"detection"`` (the paper's target search), ``"sweep"`` (clear every target) or the
+        path of a ``.toml``/``.json`` scenario file.
+    render_mode:
+        ``None`` or ``"rgb_array"``: :meth:`render` returns the picture of
+        ``cargo xtask render`` for the current step, ``uint8 (height, width, 3)``.
+
+    ``reset(seed=N)`` starts the same map and episode as ``cargo xtask map --seed N``; a
+    reset without a seed draws the episode seed from the environment's ``np_random``.
+    ``terminated`` means the scenario's goal was met, ``truncated`` that ``max_steps`` was hit.
+    ``info`` holds the agent's cell, the step count, this step's detections, the episode seed
+    and, after a step, whether the agent moved, what it cleared and whether it found the true
+    target.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
+
+    def __init__(self, scenario="detection", render_mode=None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        self._core = _gridnav.Core(_checks.scenario_name(scenario))
+        self.render_mode = render_mode
+        self.rows = self._core.rows
+        self.cols = self._core.cols
+        self.max_steps = self._core.max_steps
+        self.observation_space = observation_space(self.rows, self.cols, self.max_steps)
+        self.action_space = spaces.Discrete(4)
+        self.episode_seed = None
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            seed = _checks.seed(seed)
+        super().reset(seed=seed)
+        if seed is None:
+            seed = int(self.np_random.integers(0, 2**63))
+        self.episode_seed = seed
+        observation = self._core.reset(seed)
+        info = self._core.info()
+        info["seed"] = seed
+        return observation, info
+
+    def step(self, action):
+        return self._core.step(_checks.action(action))
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._core.render()
+        return None
+
+    def world(self) -> dict:
+        """The episode's ground truth (cells, start, targets), as ``cargo xtask map --json``
+        prints it. Policies that learn from observations must not read it."""
+        return self._core.world()
