@@ -56,11 +56,12 @@ pub struct InferArgs {
 pub fn import(args: ImportArgs) -> Result<()> {
     let device = Device::flex();
     let config = UnetConfig::new();
-    let model = weights::load_smp(config.init(&device), &args.smp)?;
+    let (model, batches_tracked) = weights::load_smp_counted(config.init(&device), &args.smp)?;
     let provenance = Provenance {
         source: format!("import {}", args.smp.display()),
         steps: 0,
         details: serde_json::Value::Null,
+        batches_tracked,
     };
     let m = checkpoint::save(&model, &config, InputScaling::default(), provenance, &args.out)?;
     println!(
@@ -88,7 +89,11 @@ pub fn export(args: ExportArgs) -> Result<()> {
             .to_string(),
     );
     meta.insert("source".to_string(), manifest.provenance.source.clone());
-    let bytes = weights::smp_bytes(&model, manifest.provenance.steps as i64, meta)?;
+    let names = weights::batch_count_names(&model);
+    let counts = manifest
+        .provenance
+        .batches_tracked_after(names.iter().map(String::as_str));
+    let bytes = weights::smp_bytes(&model, &counts, meta)?;
     util::ensure_parent(&args.out)?;
     util::write_atomic(&args.out, &bytes)?;
     println!("wrote {}", args.out.display());

@@ -267,7 +267,8 @@ fn import_export_and_infer_move_weights_both_ways() {
         exported.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    // The exported state_dict has every key of smp's, with the same dtypes and shapes.
+    // The exported state_dict has every tensor of smp's file, byte for byte: the f32 weights
+    // and buffers, and each BatchNorm's int64 `num_batches_tracked` (10 in the reference).
     let original = std::fs::read(reference("weights.safetensors")).unwrap();
     let written = std::fs::read(&exported).unwrap();
     let (a, b) = (
@@ -282,9 +283,7 @@ fn import_export_and_infer_move_weights_both_ways() {
     for k in &ka {
         let (ta, tb) = (a.tensor(k).unwrap(), b.tensor(k).unwrap());
         assert_eq!((ta.dtype(), ta.shape()), (tb.dtype(), tb.shape()), "{k}");
-        if ta.dtype() == safetensors::Dtype::F32 {
-            assert_eq!(ta.data(), tb.data(), "{k} changed");
-        }
+        assert_eq!(ta.data(), tb.data(), "{k} changed");
     }
     let pred = dir.join("pred.safetensors");
     let out = xtask(&[

@@ -1,11 +1,21 @@
-//! Generation invariants of SPEC 2, over 1,000 seeds per scenario.
+//! Generation invariants of SPEC 2, over 1,000 seeds per scenario (CI), or as many as
+//! `GRIDNAV_INVARIANT_SEEDS` says for a run at scale:
+//! `GRIDNAV_INVARIANT_SEEDS=10000 cargo test --release -p gridnav-env --test generation`.
 
 #![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
 
 use gridnav_env::invariants::{free_regions, has_diagonal_gap};
 use gridnav_env::{Cell, Env, PlacementMethod, Pos, Scenario};
 
-const SEEDS: u64 = 1000;
+/// Seeds per scenario: 1,000 unless `GRIDNAV_INVARIANT_SEEDS` is set.
+fn seeds() -> u64 {
+    match std::env::var("GRIDNAV_INVARIANT_SEEDS") {
+        Ok(v) => v
+            .parse()
+            .unwrap_or_else(|_| panic!("GRIDNAV_INVARIANT_SEEDS must be a count, not `{v}`")),
+        Err(_) => 1000,
+    }
+}
 
 fn check_world(scenario: &Scenario, seed: u64) {
     let mut env = Env::new(scenario.clone()).unwrap();
@@ -71,6 +81,20 @@ fn check_world(scenario: &Scenario, seed: u64) {
             }
         }
     }
+    // Detection probabilities (Eqs. 1-2) from every FREE cell to every target lie in [0, 1].
+    for t in &w.targets {
+        let terrain = g.at(t.pos).terrain();
+        for (i, cell) in g.cells().iter().enumerate() {
+            if cell.is_free() {
+                let d = t.pos.distance(Pos::new(i / g.cols(), i % g.cols()));
+                let p = scenario.detection.probability(t.is_true, terrain, d);
+                assert!(
+                    (0.0..=1.0).contains(&p),
+                    "{ctx}: detection probability {p} at distance {d}"
+                );
+            }
+        }
+    }
     let trues = w.targets.iter().filter(|t| t.is_true).count();
     assert_eq!(
         trues,
@@ -82,7 +106,7 @@ fn check_world(scenario: &Scenario, seed: u64) {
 #[test]
 fn detection_worlds_hold_the_invariants() {
     let s = Scenario::detection();
-    for seed in 0..SEEDS {
+    for seed in 0..seeds() {
         check_world(&s, seed);
     }
 }
@@ -90,7 +114,7 @@ fn detection_worlds_hold_the_invariants() {
 #[test]
 fn sweep_worlds_hold_the_invariants() {
     let s = Scenario::sweep();
-    for seed in 0..SEEDS {
+    for seed in 0..seeds() {
         check_world(&s, seed);
     }
 }
@@ -129,7 +153,7 @@ fn same_seed_same_world_different_seed_different_world() {
     for s in [Scenario::detection(), Scenario::sweep()] {
         let mut a = Env::new(s.clone()).unwrap();
         let mut b = Env::new(s.clone()).unwrap();
-        for seed in 0..SEEDS {
+        for seed in 0..seeds() {
             a.reset(seed).unwrap();
             b.reset(seed).unwrap();
             assert_eq!(a.world(), b.world(), "seed {seed}");

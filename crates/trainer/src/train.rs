@@ -99,6 +99,10 @@ pub struct TrainState {
     /// weights): `samples + init_samples` is what the model has seen in all.
     #[serde(default)]
     pub init_samples: u64,
+    /// PyTorch's `num_batches_tracked` of each BatchNorm of the `init` checkpoint (its own
+    /// counts plus its steps); this run's steps are added on export. Empty for fresh weights.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub init_batches_tracked: std::collections::BTreeMap<String, i64>,
 }
 
 impl TrainState {
@@ -219,6 +223,7 @@ fn save_checkpoint(
             "samples_total": state.samples_total(),
             "val_loss": val_loss,
         }),
+        batches_tracked: state.init_batches_tracked.clone(),
     };
     let scaling = InputScaling {
         path: config.generator.path_scale,
@@ -336,16 +341,21 @@ pub fn train(
         };
         (model, state, average)
     } else {
-        let (model, init_samples) = match &config.init {
+        let (model, init_samples, init_batches_tracked) = match &config.init {
             Some(path) => {
                 let (model, manifest) = checkpoint::load(path, &device)?;
-                (model, checkpoint_samples(&manifest))
+                let names = gridnav_unet::weights::batch_count_names(&model);
+                let counts = manifest
+                    .provenance
+                    .batches_tracked_after(names.iter().map(String::as_str));
+                (model, checkpoint_samples(&manifest), counts)
             }
-            None => (seeded_init(&device, config.init_seed), 0),
+            None => (seeded_init(&device, config.init_seed), 0, Default::default()),
         };
         let average = WeightAverage::new(&model, config.ema_decay);
         let state = TrainState {
             init_samples,
+            init_batches_tracked,
             ..TrainState::default()
         };
         (model, state, average)

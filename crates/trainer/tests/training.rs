@@ -217,8 +217,21 @@ fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
         .unwrap();
         let expected_total = if config.init.is_some() { 3 } else { 1 };
         assert_eq!(out.state.samples_total(), expected_total, "{name}");
-        let (_, m) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &Device::flex()).unwrap();
+        let (model, m) =
+            gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &Device::flex()).unwrap();
         assert_eq!(gridnav_trainer::checkpoint_samples(&m), expected_total, "{name}");
+        // PyTorch's num_batches_tracked on export: one per training step, the init's 2
+        // steps included (each BatchNorm, counted the way PyTorch counts).
+        let names = gridnav_unet::weights::batch_count_names(&model);
+        let counts = m
+            .provenance
+            .batches_tracked_after(names.iter().map(String::as_str));
+        assert_eq!(counts.len(), 46, "{name}");
+        let expected_batches = if config.init.is_some() { 3 } else { 1 };
+        assert!(
+            counts.values().all(|&c| c == expected_batches),
+            "{name}: {counts:?}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
     // The run from init saw, on its first batch, exactly the loss of the checkpoint's

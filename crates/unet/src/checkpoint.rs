@@ -9,6 +9,7 @@ use burn_store::burn_pack::Bytes;
 use burn_store::{BurnpackStore, ModuleSnapshot};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// File name of the weights inside a checkpoint folder.
@@ -48,6 +49,29 @@ pub struct Provenance {
     /// Free-form details (training configuration, data), as JSON.
     #[serde(default)]
     pub details: serde_json::Value,
+    /// PyTorch's `num_batches_tracked` of each BatchNorm (full tensor name) before the
+    /// `steps` above: the counts of an imported file, or of the model a run started from.
+    /// Export writes each as this count plus `steps` (one training-mode forward per step, as
+    /// PyTorch counts); a BatchNorm left out counts from 0.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub batches_tracked: BTreeMap<String, i64>,
+}
+
+impl Provenance {
+    /// Each BatchNorm's `num_batches_tracked` after this provenance's steps, for the
+    /// BatchNorms named in `names` (full `...num_batches_tracked` tensor names).
+    pub fn batches_tracked_after<'a>(
+        &self,
+        names: impl IntoIterator<Item = &'a str>,
+    ) -> BTreeMap<String, i64> {
+        names
+            .into_iter()
+            .map(|n| {
+                let before = self.batches_tracked.get(n).copied().unwrap_or(0);
+                (n.to_owned(), before.saturating_add(self.steps as i64))
+            })
+            .collect()
+    }
 }
 
 /// The manifest of a checkpoint.

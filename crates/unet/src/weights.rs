@@ -20,6 +20,9 @@ pub const NUM_BATCHES_TRACKED: &str = "num_batches_tracked";
 /// One named tensor as little-endian bytes: `(name, shape, bytes)`.
 pub type NamedBytes = (String, Vec<usize>, Vec<u8>);
 
+/// PyTorch's BatchNorm step counters by full tensor name (`...bn1.num_batches_tracked`).
+pub type BatchCounts = BTreeMap<String, i64>;
+
 /// f32 tensors by name: `name -> (shape, values)`.
 pub type F32Tensors = BTreeMap<String, (Vec<usize>, Vec<f32>)>;
 
@@ -70,6 +73,12 @@ fn parse<'a>(path: &Path, bytes: &'a [u8]) -> Result<SafeTensors<'a>, UnetError>
 /// Loads an smp `state_dict` into `model`. Every tensor of the model must be in the file with
 /// the same shape as f32; the file may add `num_batches_tracked` counters and nothing else.
 pub fn load_smp(model: Unet, path: &Path) -> Result<Unet, UnetError> {
+    load_smp_counted(model, path).map(|(model, _)| model)
+}
+
+/// [`load_smp`], also returning the file's `num_batches_tracked` counters (int64 scalars of
+/// the model's BatchNorms), so that an export can write them back unchanged.
+pub fn load_smp_counted(model: Unet, path: &Path) -> Result<(Unet, BatchCounts), UnetError> {
     let bytes = read_file(path)?;
     let file = parse(path, &bytes)?;
     let p = path.display().to_string();
@@ -81,8 +90,31 @@ pub fn load_smp(model: Unet, path: &Path) -> Result<Unet, UnetError> {
     let expected: BTreeMap<String, Vec<usize>> = state_dict_shapes(&model).into_iter().collect();
     let mut names: Vec<String> = file.names().into_iter().map(str::to_owned).collect();
     names.sort();
+    let mut counts = BatchCounts::new();
     for name in &names {
-        if !expected.contains_key(name) && !name.ends_with(NUM_BATCHES_TRACKED) {
+        if let Some(prefix) = name.strip_suffix(NUM_BATCHES_TRACKED) {
+            if !expected.contains_key(&format!("{prefix}running_mean")) {
+                return Err(bad(name, "counts a BatchNorm this model does not have".into()));
+            }
+            let view = file
+                .tensor(name)
+                .map_err(|e| bad(name, format!("cannot be read: {e}")))?;
+            let value = match (view.dtype(), view.data()) {
+                (Dtype::I64, data) if data.len() == 8 && view.shape().iter().product::<usize>() == 1 => {
+                    i64::from_le_bytes(data.try_into().expect("8 bytes"))
+                }
+                (dtype, _) => {
+                    return Err(bad(
+                        name,
+                        format!(
+                            "is {dtype:?} of shape {:?}, an int64 scalar expected",
+                            view.shape()
+                        ),
+                    ));
+                }
+            };
+            counts.insert(name.clone(), value);
+        } else if !expected.contains_key(name) {
             return Err(bad(
                 name,
                 "is not a tensor of this model (another architecture?)".into(),
@@ -122,7 +154,7 @@ pub fn load_smp(model: Unet, path: &Path) -> Result<Unet, UnetError> {
     if let Some((name, _)) = result.missing.first() {
         return Err(bad(name, "was not found when applying the file".into()));
     }
-    Ok(model)
+    Ok((model, counts))
 }
 
 /// A tensor for the safetensors writer.
@@ -147,23 +179,36 @@ impl View for &Raw {
     }
 }
 
-/// The model as smp `state_dict` safetensors bytes, with every BatchNorm's
-/// `num_batches_tracked` set to `batches_tracked`, so that PyTorch loads it with
-/// `load_state_dict(..., strict=True)`.
+/// The `num_batches_tracked` tensor names of the model's BatchNorms, in smp's naming.
+pub fn batch_count_names(model: &Unet) -> Vec<String> {
+    state_dict_shapes(model)
+        .into_iter()
+        .filter_map(|(name, _)| {
+            name.strip_suffix("running_mean")
+                .map(|prefix| format!("{prefix}{NUM_BATCHES_TRACKED}"))
+        })
+        .collect()
+}
+
+/// The model as smp `state_dict` safetensors bytes, with each BatchNorm's
+/// `num_batches_tracked` taken from `batches_tracked` (0 for one it does not name), so that
+/// PyTorch loads it with `load_state_dict(..., strict=True)`.
 pub fn smp_bytes(
     model: &Unet,
-    batches_tracked: i64,
+    batches_tracked: &BatchCounts,
     metadata: BTreeMap<String, String>,
 ) -> Result<Vec<u8>, UnetError> {
     let mut raw: BTreeMap<String, Raw> = BTreeMap::new();
     for (name, shape, data) in state_dict(model)? {
         if let Some(prefix) = name.strip_suffix("running_mean") {
+            let counter = format!("{prefix}{NUM_BATCHES_TRACKED}");
+            let count = batches_tracked.get(&counter).copied().unwrap_or(0);
             raw.insert(
-                format!("{prefix}{NUM_BATCHES_TRACKED}"),
+                counter,
                 Raw {
                     dtype: Dtype::I64,
                     shape: vec![],
-                    data: batches_tracked.to_le_bytes().to_vec(),
+                    data: count.to_le_bytes().to_vec(),
                 },
             );
         }

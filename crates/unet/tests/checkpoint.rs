@@ -25,6 +25,7 @@ fn save_then_load_gives_the_same_model() {
         source: "init".into(),
         steps: 7,
         details: serde_json::json!({"seed": 1}),
+        batches_tracked: [("encoder.bn1.num_batches_tracked".to_string(), 3)].into(),
     };
     let written = checkpoint::save(&model, &config, scaling, provenance, &dir).unwrap();
     let (again, manifest) = checkpoint::load(&dir, &device).unwrap();

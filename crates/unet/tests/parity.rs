@@ -4,7 +4,7 @@
 use burn::prelude::*;
 use burn::tensor::TensorData;
 use gridnav_unet::layers::SeqLayer;
-use gridnav_unet::weights::{load_smp, read_f32_tensors, smp_bytes};
+use gridnav_unet::weights::{load_smp, load_smp_counted, read_f32_tensors, smp_bytes};
 use gridnav_unet::{Unet, UnetConfig, masked_rmse};
 use std::collections::BTreeMap;
 
@@ -50,7 +50,7 @@ fn parameter_count_and_keys_equal_smp() {
         })
         .collect();
     assert_eq!(want.len(), 278);
-    let bytes = smp_bytes(&model, 0, BTreeMap::new()).unwrap();
+    let bytes = smp_bytes(&model, &BTreeMap::new(), BTreeMap::new()).unwrap();
     let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     let got: BTreeMap<String, String> = file
         .tensors()
@@ -91,7 +91,7 @@ fn folded_batch_norm_is_the_same_eval_network() {
     assert!(diff <= 1e-4, "folded logits differ by {diff}");
     let torch = max_abs(&fast, &io["logits"].1);
     assert!(torch <= 1e-4, "folded logits differ from PyTorch's by {torch}");
-    let err = smp_bytes(&folded, 0, BTreeMap::new()).unwrap_err();
+    let err = smp_bytes(&folded, &BTreeMap::new(), BTreeMap::new()).unwrap_err();
     assert!(err.to_string().contains("folded"), "{err}");
 }
 
@@ -259,8 +259,14 @@ fn wrong_inputs_and_files_are_clear_errors() {
 #[test]
 fn weights_round_trip_through_smp_files() {
     let device = Device::flex();
-    let model = loaded(&device);
-    let bytes = smp_bytes(&model, 10, BTreeMap::new()).unwrap();
+    let (model, counts) =
+        load_smp_counted(UnetConfig::new().init(&device), &reference("weights.safetensors")).unwrap();
+    assert_eq!(counts.len(), 46, "one counter per BatchNorm");
+    assert!(
+        counts.values().all(|&c| c == 10),
+        "the reference counted 10 batches: {counts:?}"
+    );
+    let bytes = smp_bytes(&model, &counts, BTreeMap::new()).unwrap();
     let dir = std::env::temp_dir().join(format!("gridnav-unet-rt-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("again.safetensors");
@@ -273,5 +279,7 @@ fn weights_round_trip_through_smp_files() {
     let original = read_f32_tensors(&reference("weights.safetensors")).unwrap();
     let written = read_f32_tensors(&path).unwrap();
     assert_eq!(original, written);
+    let (_, counted_again) = load_smp_counted(UnetConfig::new().init(&device), &path).unwrap();
+    assert_eq!(counted_again, counts, "and so does every num_batches_tracked");
     std::fs::remove_dir_all(&dir).unwrap();
 }

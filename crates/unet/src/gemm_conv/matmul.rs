@@ -104,6 +104,8 @@ pub fn matmul_serial(dst: MatMut<'_>, accumulate: Accumulate, lhs: MatRef<'_>, r
     product(dst, accumulate, lhs, rhs, gemm::Parallelism::None);
 }
 
+// The crate denies `unsafe_code`; this function holds its one `unsafe` block.
+#[allow(unsafe_code)]
 fn product(
     dst: MatMut<'_>,
     accumulate: Accumulate,
