@@ -98,3 +98,11 @@ def test_bad_label_stream_arguments():
         gridnav.LabelStream(batch=2.5)
     with pytest.raises(ValueError):
         gridnav.LabelStream(seed=-3)
+
+
+def test_a_missing_scenario_file_names_the_file_and_its_cause_once():
+    with pytest.raises(ValueError) as caught:
+        gridnav.GridNavEnv("/nonexistent/scenario.toml")
+    message = str(caught.value)
+    assert "/nonexistent/scenario.toml" in message
+    assert message.count("No such file or directory") == 1, message

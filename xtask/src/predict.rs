@@ -59,7 +59,9 @@ pub fn run(args: Args) -> Result<()> {
     let mut input = vec![0.0; 6 * n];
     map.write_input(&mut input, ps, ts);
     let mut prediction = vec![0.0; n];
-    predictor.predict(&input, 1, rows, cols, &mut prediction);
+    predictor
+        .predict(&input, 1, rows, cols, &mut prediction)
+        .map_err(|e| anyhow::anyhow!("the U-Net failed: {e}"))?;
     let mut target = vec![0.0; n];
     teacher.compute(&map);
     teacher.destination_map(&map, &mut target);

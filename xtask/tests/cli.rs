@@ -450,3 +450,22 @@ fn eval_runs_a_checkpoint_as_the_nn_policy() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A missing file names itself and its cause once (the error chain prints each cause after
+/// its error; no message repeats its cause).
+#[test]
+fn a_missing_file_prints_its_cause_once() {
+    for args in [
+        &["map", "--scenario", "/nonexistent/cave.toml"][..],
+        &["eval", "--suite", "/nonexistent/suite.json", "--episodes", "1"][..],
+    ] {
+        let out = xtask(args);
+        assert_clean_failure(&out, "/nonexistent/");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            stderr.matches("No such file or directory").count(),
+            1,
+            "{args:?}: {stderr}"
+        );
+    }
+}

@@ -12,7 +12,8 @@ pub enum ConfigError {
     )]
     UnknownScenario(String),
     /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
+    /// (The cause is the error's `source`, printed after it by an error chain.)
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: String,

@@ -82,9 +82,17 @@ pub enum GeneratorError {
         /// Why.
         reason: String,
     },
-    /// A worker stopped (it failed or panicked).
+    /// A worker stopped without saying why (it panicked).
     #[error("label worker {0} stopped unexpectedly")]
     WorkerStopped(usize),
+    /// A worker's source failed; the cause is its own error.
+    #[error("label worker {worker} failed")]
+    Worker {
+        /// The worker.
+        worker: usize,
+        /// What went wrong in it.
+        source: Box<GeneratorError>,
+    },
 }
 
 /// The episode seed of worker `worker`'s `episode`-th episode of a stream: high-bit seeds, so
@@ -204,7 +212,7 @@ pub fn label(map: &MentalMap, teacher: &mut Weighted, path_scale: f32, target_sc
 
 /// The shuffled, multi-threaded label stream.
 pub struct Generator {
-    receivers: Vec<Receiver<Result<Sample, String>>>,
+    receivers: Vec<Receiver<Result<Sample, GeneratorError>>>,
     handles: Vec<JoinHandle<()>>,
     buffer: Vec<Sample>,
     capacity: usize,
@@ -246,10 +254,10 @@ impl Generator {
         let mut handles = Vec::new();
         for worker in 0..config.workers {
             let mut source = LabelSource::new(config, worker)?;
-            let (tx, rx): (SyncSender<Result<Sample, String>>, _) = sync_channel(config.queue);
+            let (tx, rx): (SyncSender<Result<Sample, GeneratorError>>, _) = sync_channel(config.queue);
             handles.push(std::thread::spawn(move || {
                 loop {
-                    let item = source.next_sample().map_err(|e| e.to_string());
+                    let item = source.next_sample();
                     let failed = item.is_err();
                     if tx.send(item).is_err() || failed {
                         return; // the consumer is gone, or this source cannot go on
@@ -280,7 +288,10 @@ impl Generator {
             .recv()
             .map_err(|_| GeneratorError::WorkerStopped(k))?;
         self.waited += t.elapsed();
-        item.map_err(|_| GeneratorError::WorkerStopped(k))
+        item.map_err(|e| GeneratorError::Worker {
+            worker: k,
+            source: Box::new(e),
+        })
     }
 
     /// The next sample of the shuffled stream.

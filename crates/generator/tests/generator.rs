@@ -1,7 +1,7 @@
 //! The label stream: Eq. 7 labels, determinism, independence from the consumer's pace.
 
 use gridnav_env::{Cell, Env, Grid, Pos, Scenario, Target, World};
-use gridnav_generator::{Generator, GeneratorConfig, LabelSource, label};
+use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource, label};
 use gridnav_policies::{MentalMap, Weighted};
 
 fn config() -> GeneratorConfig {
@@ -145,4 +145,47 @@ fn bad_configs_are_errors() {
         .is_err()
     );
     assert!(LabelSource::on_seeds(&config(), vec![]).is_err());
+}
+
+/// A worker whose episode cannot be generated hands its typed error to the consumer, with
+/// the cause attached once (not flattened into a string, not printed twice).
+#[test]
+fn a_failing_worker_reports_its_cause() {
+    // Maps must hit a narrow free fraction in one draw: some episodes can, most cannot.
+    let mut scenario = gridnav_env::Scenario::detection();
+    // (Detection maps' free fractions spread over about 0.58-0.68.)
+    scenario.caves.min_free_fraction = 0.60;
+    scenario.caves.max_free_fraction = 0.65;
+    scenario.caves.max_redraws = 1;
+    let failure = (0..200)
+        .find_map(|seed| {
+            let config = GeneratorConfig {
+                scenario: scenario.clone(),
+                seed,
+                shuffle_buffer: 1,
+                ..config()
+            };
+            let mut g = Generator::start(&config).ok()?; // the first episodes must generate
+            (0..5_000).find_map(|_| g.next_sample().err())
+        })
+        .expect("some stream meets a map that cannot be generated");
+    let GeneratorError::Worker { source, .. } = &failure else {
+        panic!("expected a worker error, got {failure:?}");
+    };
+    assert!(
+        matches!(
+            **source,
+            GeneratorError::Env(gridnav_env::EnvError::Generation { .. })
+        ),
+        "{source:?}"
+    );
+    let mut chain = vec![failure.to_string()];
+    let mut cause = std::error::Error::source(&failure);
+    while let Some(c) = cause {
+        chain.push(c.to_string());
+        cause = c.source();
+    }
+    let text = chain.join(": ");
+    assert_eq!(text.matches("no map with a free fraction").count(), 1, "{text}");
+    assert!(text.starts_with("label worker"), "{text}");
 }

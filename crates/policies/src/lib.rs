@@ -33,7 +33,8 @@ pub use runner::{EpisodeRecord, RunError, Runner};
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
 pub use value_map::{
-    NnPolicy, Predictor, Reduction, Sampling, Steering, TeacherPredictor, ValueMap, ValueMapConfig,
+    NnPolicy, PredictError, Predictor, Reduction, Sampling, Steering, TeacherPredictor, ValueMap,
+    ValueMapConfig,
 };
 
 /// A policy by its command-line name: `greedy`, or `weighted:THETA` (e.g. `weighted:-0.5`).

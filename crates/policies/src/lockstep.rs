@@ -71,7 +71,9 @@ pub fn run_lockstep(
                 .map
                 .write_input(&mut inputs[j * 6 * n..(j + 1) * 6 * n], ps, ts);
         }
-        predictor.predict(&inputs, active.len(), rows, cols, &mut outputs);
+        predictor
+            .predict(&inputs, active.len(), rows, cols, &mut outputs)
+            .map_err(RunError::Predictor)?;
         for (j, &k) in active.iter().enumerate() {
             let e = &mut live[k];
             let action = e.values.update(&e.map, &outputs[j * n..(j + 1) * n], &mut e.rng);

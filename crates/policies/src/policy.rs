@@ -20,6 +20,11 @@ pub trait Policy {
     fn inspect(&self) -> Vec<(&'static str, &[f32])> {
         Vec::new()
     }
+    /// The error that kept the last [`Policy::act`] from deciding (a failed model), taken
+    /// out; the runner ends the episode with it. Hand-written policies never fail.
+    fn take_error(&mut self) -> Option<crate::value_map::PredictError> {
+        None
+    }
 }
 
 /// The move to the traversable neighbour (`M_O > 0`) with the smallest `score`; ties, and

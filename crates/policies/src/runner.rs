@@ -15,6 +15,9 @@ pub enum RunError {
     /// No oracle exists for the world.
     #[error(transparent)]
     Oracle(#[from] OracleError),
+    /// The policy's model failed to predict.
+    #[error("the policy's predictor failed")]
+    Predictor(#[source] crate::value_map::PredictError),
 }
 
 /// What happened in one episode.
@@ -120,6 +123,9 @@ impl Runner {
         observe(&self.env, &self.map, &*policy);
         loop {
             let action = policy.act(&self.map);
+            if let Some(e) = policy.take_error() {
+                return Err(RunError::Predictor(e));
+            }
             let steps = self.env.steps() + 1;
             let step = self.env.step(action)?;
             let ended = record.absorb(&step, steps);

@@ -25,7 +25,7 @@ pub struct Suite {
 #[derive(Debug, thiserror::Error)]
 pub enum SuiteError {
     /// The file cannot be read.
-    #[error("cannot read suite {path}: {source}")]
+    #[error("cannot read suite {path}")]
     Io {
         /// The file.
         path: String,
@@ -41,7 +41,7 @@ pub enum SuiteError {
         reason: String,
     },
     /// Its scenario is invalid.
-    #[error("suite {path}: {source}")]
+    #[error("suite {path} has an invalid scenario")]
     Scenario {
         /// The file.
         path: String,

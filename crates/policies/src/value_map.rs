@@ -10,14 +10,24 @@ use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
 use rand::Rng;
 use std::collections::BinaryHeap;
 
+/// Why a [`Predictor`] could not answer (the model failed): the error of its own library.
+pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
+
 /// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
 pub trait Predictor {
     /// A short name for tables.
     fn name(&self) -> String;
     /// Predicts a batch. `inputs` is `[batch, 6, rows, cols]` row-major (the mental map's
     /// [`MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
-    /// `[0, 1]`, higher meaning "go there".
-    fn predict(&mut self, inputs: &[f32], batch: usize, rows: usize, cols: usize, out: &mut [f32]);
+    /// `[0, 1]`, higher meaning "go there". An error leaves `out` unspecified.
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), PredictError>;
     /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
     fn input_scaling(&self) -> (f32, f32) {
         (1.0, 1.0)
@@ -260,6 +270,8 @@ pub struct NnPolicy<P: Predictor> {
     rng: EpisodeRng,
     input: Vec<f32>,
     prediction: Vec<f32>,
+    /// The predictor's error on the last decision, until [`Policy::take_error`] takes it.
+    error: Option<PredictError>,
 }
 
 impl<P: Predictor> NnPolicy<P> {
@@ -276,6 +288,7 @@ impl<P: Predictor> NnPolicy<P> {
             rng: episode_rng(0, Stream::Policy),
             input: Vec::new(),
             prediction: Vec::new(),
+            error: None,
         }
     }
 
@@ -313,9 +326,19 @@ impl<P: Predictor> Policy for NnPolicy<P> {
         self.prediction.resize(n, 0.0);
         let (ps, ts) = self.predictor.input_scaling();
         map.write_input(&mut self.input, ps, ts);
-        self.predictor
+        let predicted = self
+            .predictor
             .predict(&self.input, 1, map.rows(), map.cols(), &mut self.prediction);
+        if let Err(e) = predicted {
+            // No decision without a prediction: the runner ends the episode with the error.
+            self.error = Some(e);
+            return Action::ALL[0];
+        }
         self.value_map.update(map, &self.prediction, &mut self.rng)
+    }
+
+    fn take_error(&mut self) -> Option<PredictError> {
+        self.error.take()
     }
 }
 
@@ -349,7 +372,14 @@ impl Predictor for TeacherPredictor {
         format!("nn-perfect:{}", self.theta)
     }
 
-    fn predict(&mut self, inputs: &[f32], batch: usize, rows: usize, cols: usize, out: &mut [f32]) {
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), PredictError> {
         use crate::distance::{BLOCKED, Padded};
         let n = rows * cols;
         let shape = Padded { rows, cols };
@@ -373,5 +403,6 @@ impl Predictor for TeacherPredictor {
                 out[b * n + i] = destination_value(occupancy[i], d);
             }
         }
+        Ok(())
     }
 }

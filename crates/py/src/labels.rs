@@ -39,7 +39,7 @@ impl LabelStream {
             ..Default::default()
         };
         let (rows, cols) = (config.scenario.rows, config.scenario.cols);
-        let generator = Generator::start(&config).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let generator = Generator::start(&config).map_err(|e| PyValueError::new_err(crate::chain(&e)))?;
         Ok(Self {
             generator: Mutex::new(generator),
             batch,
@@ -88,7 +88,7 @@ impl LabelStream {
                 }
                 Ok::<_, gridnav_generator::GeneratorError>((input, target, mask))
             })
-            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            .map_err(|e| PyRuntimeError::new_err(crate::chain(&e)))?;
         Ok((
             PyArray1::from_vec(py, input).reshape([b, LAYERS, rows, cols])?,
             PyArray1::from_vec(py, target).reshape([b, 1, rows, cols])?,

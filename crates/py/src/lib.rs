@@ -19,19 +19,32 @@ use gridnav_env::{Action, EnvError, Scenario};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
+/// An error and its causes on one line, `outer: cause: cause of the cause`, as the command
+/// line prints them.
+pub(crate) fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
+}
+
 /// A Python `ValueError` for a configuration or argument error, `RuntimeError` otherwise.
 pub(crate) fn env_error(e: EnvError) -> PyErr {
     match e {
         EnvError::EpisodeOver => PyRuntimeError::new_err(
             "the episode is over (terminated or truncated): call reset() before step()",
         ),
-        other => PyValueError::new_err(other.to_string()),
+        other => PyValueError::new_err(chain(&other)),
     }
 }
 
 /// A scenario by name (`detection`, `sweep`) or from a `.toml`/`.json` file.
 pub(crate) fn scenario(name_or_path: &str) -> PyResult<Scenario> {
-    Scenario::resolve(name_or_path).map_err(|e| PyValueError::new_err(e.to_string()))
+    Scenario::resolve(name_or_path).map_err(|e| PyValueError::new_err(chain(&e)))
 }
 
 /// An action from its index in the SPEC's order (0 up, 1 down, 2 left, 3 right).

@@ -8,17 +8,23 @@
 //! parameter and the moments in place, on every core. Its state is burn's [`AdamState`], so
 //! optimizer records saved by either optimizer load into the other.
 
-use gridnav_unet::burn::optim::{AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
+use gridnav_unet::burn::module::{ModuleVisitor, Param};
+use gridnav_unet::burn::optim::{
+    AdamState, AdaptiveMomentumState, GradientsParams, LearningRate, ModuleOptimizer, Optimizer,
+};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
 use rayon::prelude::*;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Elements per parallel task: large enough to amortise scheduling, small enough to balance.
 const CHUNK: usize = 1 << 15;
 
 /// Adam's hyper-parameters (burn's `AdamConfig` defaults: beta_1 0.9, beta_2 0.999,
-/// epsilon 1e-5, no weight decay).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// epsilon 1e-5, no weight decay), and the factor every gradient is multiplied by before the
+/// update (global-norm clipping; see [`FusedAdam::scale_gradients`]).
+#[derive(Clone, Debug)]
 pub struct FusedAdam {
     /// Decay of the first moment.
     pub beta_1: f32,
@@ -27,6 +33,9 @@ pub struct FusedAdam {
     /// Added to the square root of the second moment (scaled by its bias correction, as in
     /// burn).
     pub epsilon: f32,
+    /// `f32` bits of the gradient factor of the next step, shared with the module optimizer
+    /// that owns a clone of this value.
+    grad_scale: Arc<AtomicU32>,
 }
 
 impl Default for FusedAdam {
@@ -35,15 +44,61 @@ impl Default for FusedAdam {
             beta_1: 0.9,
             beta_2: 0.999,
             epsilon: 1e-5,
+            grad_scale: Arc::new(AtomicU32::new(1.0f32.to_bits())),
         }
     }
 }
 
 impl FusedAdam {
-    /// The module optimizer (what `step(lr, model, grads)` is called on).
-    pub fn init(self) -> ModuleOptimizer {
-        ModuleOptimizer::from(self)
+    /// The module optimizer (what `step(lr, model, grads)` is called on). This value keeps a
+    /// handle on its gradient factor.
+    pub fn init(&self) -> ModuleOptimizer {
+        ModuleOptimizer::from(self.clone())
     }
+
+    /// Multiplies every gradient of the next steps by `factor` inside the fused update (no
+    /// extra pass; a factor of 1 leaves the update bit for bit as without it).
+    pub fn scale_gradients(&self, factor: f32) {
+        self.grad_scale.store(factor.to_bits(), Ordering::Relaxed);
+    }
+}
+
+/// The factor that brings a gradient of global L2 norm `norm` down to `max_norm` (1 when it
+/// is already within it, or when no clipping is asked for): PyTorch's `clip_grad_norm_`.
+pub fn clip_factor(norm: f64, max_norm: Option<f64>) -> f32 {
+    match max_norm {
+        Some(max) if norm > max => (max / norm) as f32,
+        _ => 1.0,
+    }
+}
+
+/// The global L2 norm of every float parameter's gradient in `grads`, taken together. The
+/// squares are summed per chunk in parallel and the chunks in order, so the result does not
+/// depend on the thread pool.
+pub fn gradient_norm<M: Module>(model: &M, grads: &GradientsParams) -> f64 {
+    struct SquaredNorm<'a> {
+        grads: &'a GradientsParams,
+        sum: f64,
+    }
+    impl ModuleVisitor for SquaredNorm<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let Some(grad) = self.grads.get::<D>(param.id) else {
+                return;
+            };
+            let data = values(grad);
+            let Ok(g) = data.as_slice::<f32>() else {
+                return;
+            };
+            let chunks: Vec<f64> = g
+                .par_chunks(CHUNK)
+                .map(|c| c.iter().map(|&x| f64::from(x) * f64::from(x)).sum())
+                .collect();
+            self.sum += chunks.iter().sum::<f64>();
+        }
+    }
+    let mut visitor = SquaredNorm { grads, sum: 0.0 };
+    model.visit(&mut visitor);
+    visitor.sum.sqrt()
 }
 
 /// The f32 values of a tensor, moved out without a copy where the tensor is not shared.
@@ -82,6 +137,7 @@ impl Optimizer for FusedAdam {
         // burn's form: lr * m * sqrt(1 - b2^t) / (1 - b1^t) / (sqrt(v) + eps sqrt(1 - b2^t)).
         let step_size = lr as f32 * correction_2 / (1.0 - b1.powi(t));
         let eps = self.epsilon * correction_2;
+        let scale = f32::from_bits(self.grad_scale.load(Ordering::Relaxed));
         {
             let p = param.as_mut_slice::<f32>().expect("f32 parameter");
             let g = grad.as_slice::<f32>().expect("f32 gradient");
@@ -93,7 +149,7 @@ impl Optimizer for FusedAdam {
                 .zip(g.par_chunks(CHUNK))
                 .for_each(|(((p, m), v), g)| {
                     for i in 0..p.len() {
-                        let gi = g[i];
+                        let gi = g[i] * scale;
                         m[i] = b1 * m[i] + (1.0 - b1) * gi;
                         v[i] = b2 * v[i] + (1.0 - b2) * gi * gi;
                         p[i] -= step_size * m[i] / (v[i].sqrt() + eps);
@@ -112,5 +168,19 @@ impl Optimizer for FusedAdam {
     fn to_device<const D: usize>(mut state: Self::State<D>, device: &Device) -> Self::State<D> {
         state.momentum = state.momentum.to_device(device);
         state
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clip_factor;
+
+    #[test]
+    fn the_clip_factor_brings_the_norm_down_to_the_bound() {
+        assert_eq!(clip_factor(10.0, None), 1.0);
+        assert_eq!(clip_factor(0.5, Some(1.0)), 1.0);
+        assert_eq!(clip_factor(1.0, Some(1.0)), 1.0);
+        assert!((clip_factor(4.0, Some(1.0)) - 0.25).abs() < 1e-7);
+        assert!((4.0 * clip_factor(4.0, Some(2.0)) as f64 - 2.0).abs() < 1e-6);
     }
 }

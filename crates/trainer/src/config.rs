@@ -78,6 +78,9 @@ pub struct TrainConfig {
     /// (see [`crate::average`]): each step keeps this fraction of the average, so it spans
     /// about `1 / (1 - ema_decay)` steps. 0 makes the average the last weights.
     pub ema_decay: f64,
+    /// Largest global L2 norm of a step's gradient: a larger one is scaled down to it before
+    /// the Adam update (PyTorch's `clip_grad_norm_`). No clipping when absent.
+    pub grad_clip: Option<f64>,
 }
 
 impl Default for TrainConfig {
@@ -100,6 +103,7 @@ impl Default for TrainConfig {
             init_seed: 0,
             init: None,
             ema_decay: 0.999,
+            grad_clip: None,
         }
     }
 }
@@ -133,6 +137,11 @@ impl TrainConfig {
         }
         if !(0.0..1.0).contains(&self.ema_decay) {
             return Err(format!("`ema_decay` = {} must be in [0, 1)", self.ema_decay));
+        }
+        if let Some(c) = self.grad_clip
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(format!("`grad_clip` = {c} must be a positive number"));
         }
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());

@@ -1,6 +1,6 @@
 //! The U-Net as the NN policy's [`Predictor`]: eval mode, no autodiff, batched.
 
-use gridnav_policies::Predictor;
+use gridnav_policies::{PredictError, Predictor};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
@@ -44,15 +44,30 @@ impl Predictor for UnetPredictor {
         self.scaling
     }
 
-    fn predict(&mut self, inputs: &[f32], batch: usize, rows: usize, cols: usize, out: &mut [f32]) {
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), PredictError> {
         let x = Tensor::<4>::from_data(
             TensorData::new(inputs.to_vec(), [batch, 6, rows, cols]),
             &self.device,
         );
-        let y = self.model.forward(x).into_data();
-        match y.try_to_vec::<f32>() {
-            Ok(v) => out.copy_from_slice(&v),
-            Err(_) => out.fill(0.0),
+        let y = self.model.try_forward(x)?.into_data();
+        let values = y
+            .try_to_vec::<f32>()
+            .map_err(|e| format!("cannot read the U-Net's output back: {e:?}"))?;
+        if values.len() != out.len() {
+            return Err(format!(
+                "the U-Net returned {} values for a {batch} x {rows} x {cols} batch",
+                values.len()
+            )
+            .into());
         }
+        out.copy_from_slice(&values);
+        Ok(())
     }
 }

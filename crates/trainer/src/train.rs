@@ -8,7 +8,7 @@
 //! batch, forward, masked RMSE, backward, Adam, and every so often metrics, validation and an
 //! atomic checkpoint.
 
-use crate::adam::FusedAdam;
+use crate::adam::{FusedAdam, clip_factor, gradient_norm};
 use crate::average::WeightAverage;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
@@ -131,6 +131,8 @@ pub struct Progress {
     pub data_wait_fraction: f64,
     /// Learning rate of the step.
     pub lr: f64,
+    /// Global L2 norm of the step's gradient, before clipping.
+    pub grad_norm: f64,
 }
 
 /// How a run ended.
@@ -320,7 +322,8 @@ pub fn train(
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let device = plain.clone().autodiff();
     let (rows, cols) = (config.generator.scenario.rows, config.generator.scenario.cols);
-    let mut optim = FusedAdam::default().init();
+    let adam = FusedAdam::default();
+    let mut optim = adam.init();
     let (mut model, mut state, mut average) = if resume {
         let ck = dir.join(files::CHECKPOINT);
         let (model, _) = checkpoint::load(&ck, &device)?;
@@ -373,7 +376,7 @@ pub fn train(
     if metrics.metadata().map(|m| m.len() == 0).unwrap_or(true) {
         writeln!(
             metrics,
-            "step,train_loss,val_loss,samples_per_second,data_wait_fraction,lr,val_loss_average"
+            "step,train_loss,val_loss,samples_per_second,data_wait_fraction,lr,val_loss_average,grad_norm"
         )
         .map_err(|e| io_err(&metrics_path, e))?;
     }
@@ -407,6 +410,8 @@ pub fn train(
             });
         }
         let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let grad_norm = gradient_norm(&model, &grads);
+        adam.scale_gradients(clip_factor(grad_norm, config.grad_clip));
         model = optim.step(lr, model, grads);
         // burn's BatchNorm keeps its newest running statistics in a per-thread slot and
         // publishes them only at its next training forward pass (or on a sync); whatever
@@ -452,10 +457,11 @@ pub fn train(
                 samples_per_second: window_samples as f64 / elapsed,
                 data_wait_fraction: (waited.as_secs_f64() / elapsed).min(1.0),
                 lr,
+                grad_norm,
             };
             writeln!(
                 metrics,
-                "{},{:.6},{},{:.3},{:.4},{:.3e},{}",
+                "{},{:.6},{},{:.3},{:.4},{:.3e},{},{:.4}",
                 p.step,
                 p.train_loss,
                 p.val_loss.map_or(String::new(), |v| format!("{v:.6}")),
@@ -463,6 +469,7 @@ pub fn train(
                 p.data_wait_fraction,
                 p.lr,
                 p.val_loss_average.map_or(String::new(), |v| format!("{v:.6}")),
+                p.grad_norm,
             )
             .map_err(|e| io_err(&metrics_path, e))?;
             metrics.flush().map_err(|e| io_err(&metrics_path, e))?;

@@ -340,3 +340,38 @@ fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
         }
     }
 }
+
+/// Global-norm clipping: each step logs its gradient's norm; a bound it never reaches leaves
+/// the run bit for bit as without clipping, and a bound below every norm changes it.
+#[test]
+fn gradient_clipping_scales_only_gradients_above_the_bound() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let run = |name: &str, grad_clip: Option<f64>| {
+        let dir = scratch(name);
+        let config = TrainConfig {
+            grad_clip,
+            ..small_config(3)
+        };
+        let mut progress = Vec::new();
+        train(&config, &dir, false, gridnav_unet::Backend::Flex, &stop, |p| {
+            progress.push((p.train_loss, p.grad_norm))
+        })
+        .unwrap();
+        let header = std::fs::read_to_string(dir.join(files::METRICS)).unwrap();
+        assert!(header.lines().next().unwrap().ends_with(",grad_norm"), "{header}");
+        std::fs::remove_dir_all(&dir).unwrap();
+        progress
+    };
+    let plain = run("clip-none", None);
+    assert!(
+        plain.iter().all(|&(_, norm)| norm.is_finite() && norm > 0.0),
+        "{plain:?}"
+    );
+    assert_eq!(run("clip-loose", Some(1e9)), plain);
+    let smallest = plain.iter().map(|&(_, n)| n).fold(f64::INFINITY, f64::min);
+    let tight = run("clip-tight", Some(smallest / 100.0));
+    assert_eq!(tight[0], plain[0], "the first loss comes before any update");
+    assert_eq!(tight[0].1, plain[0].1, "and so does the first gradient");
+    assert_ne!(tight[1].0, plain[1].0, "a clipped update changes what follows");
+}
