@@ -221,6 +221,7 @@ fn lockstep_equals_one_episode_at_a_time() {
         |_| {},
     )
     .unwrap();
+    assert_eq!(batched.len(), seeds.len(), "one record per seed");
     let mut runner = Runner::new(scenario).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner
@@ -228,6 +229,56 @@ fn lockstep_equals_one_episode_at_a_time() {
             .unwrap();
         assert_eq!(*rec, single, "seed {seed}");
     }
+}
+
+/// A predictor that fails after a few answers, as a model on a broken device would.
+struct FailingPredictor {
+    answers_left: usize,
+    inner: TeacherPredictor,
+}
+
+impl gridnav_policies::Predictor for FailingPredictor {
+    fn name(&self) -> String {
+        "failing".into()
+    }
+
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), gridnav_policies::PredictError> {
+        if self.answers_left == 0 {
+            return Err("the device is gone".into());
+        }
+        self.answers_left -= 1;
+        self.inner.predict(inputs, batch, rows, cols, out)
+    }
+}
+
+/// A failing predictor ends the episode with its error, one at a time and in lockstep,
+/// instead of the policy acting on a prediction it never got.
+#[test]
+fn a_failing_predictor_ends_the_run_with_its_error() {
+    let failing = || FailingPredictor {
+        answers_left: 5,
+        inner: TeacherPredictor::new(1.0),
+    };
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let err = runner.run(&mut NnPolicy::new(failing()), 2001).unwrap_err();
+    assert!(matches!(err, gridnav_policies::RunError::Predictor(_)), "{err:?}");
+    assert_eq!(std::error::Error::source(&err).unwrap().to_string(), "the device is gone");
+    let err = gridnav_policies::lockstep::run_lockstep(
+        &Scenario::detection(),
+        &[2001, 2002],
+        &mut failing(),
+        ValueMapConfig::default(),
+        |_| {},
+    )
+    .unwrap_err();
+    assert!(matches!(err, gridnav_policies::RunError::Predictor(_)), "{err:?}");
 }
 
 /// Every controller setting survives a round trip through its text form, and the paper's is
@@ -314,6 +365,7 @@ fn lockstep_uses_its_controller() {
     let batched =
         gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
             .unwrap();
+    assert_eq!(batched.len(), seeds.len(), "one record per seed");
     let mut runner = Runner::new(scenario).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner

@@ -56,3 +56,18 @@ fn the_shipped_model_finishes_detection_episodes() {
         assert!(r.steps >= r.oracle_steps);
     }
 }
+
+/// A request the U-Net cannot answer (a grid side that is not a multiple of 32) is an error
+/// naming the shape, not a prediction of zeros.
+#[test]
+fn an_impossible_request_is_an_error() {
+    use gridnav_policies::Predictor;
+    let (mut predictor, _) = UnetPredictor::load(&shipped(), &Device::flex()).unwrap();
+    let (rows, cols) = (50, 50);
+    let inputs = vec![0.0; 6 * rows * cols];
+    let mut out = vec![0.5; rows * cols];
+    let err = predictor
+        .predict(&inputs, 1, rows, cols, &mut out)
+        .unwrap_err();
+    assert!(err.to_string().contains("50"), "{err}");
+}
