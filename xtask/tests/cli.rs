@@ -469,3 +469,72 @@ fn a_missing_file_prints_its_cause_once() {
         );
     }
 }
+
+/// `train` killed with SIGKILL once its first checkpoint is written (wherever the kill
+/// lands: mid-step or mid-checkpoint), then `train --resume`, ends with the weights and the
+/// metrics rows (step, train loss, validation loss) of a run never interrupted.
+#[test]
+fn a_training_run_killed_with_sigkill_resumes_as_if_never_stopped() {
+    let dir = scratch("sigkill");
+    let config = dir.join("tiny.toml");
+    std::fs::write(
+        &config,
+        "steps = 6\nbatch = 2\nlr = 1e-3\nlog_every = 1\nvalidate_every = 3\ncheckpoint_every = 2\n\
+         validation_samples = 2\nvalidation_stride = 5\nvalidation_seeds = [9000]\n\
+         [schedule]\nkind = \"constant\"\n[generator]\nseed = 3\nshuffle_buffer = 8\nqueue = 4\n",
+    )
+    .unwrap();
+    let (killed, straight) = (dir.join("killed"), dir.join("straight"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let state = killed.join("checkpoint").join("state.json");
+    let start = std::time::Instant::now();
+    while !state.exists() {
+        assert!(start.elapsed().as_secs() < 300, "no checkpoint within 5 minutes");
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before it could be killed: {status}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let out = xtask(&["train", "--resume", killed.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = xtask(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        straight.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = |run: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(run.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert_eq!(rows(&killed), rows(&straight));
+    assert_eq!(rows(&straight).len(), 7, "a header and six steps");
+    let weights = |run: &std::path::Path| {
+        let device = gridnav_unet::burn::prelude::Device::flex();
+        let (model, _) = gridnav_unet::checkpoint::load(&run.join("checkpoint"), &device).unwrap();
+        gridnav_unet::weights::state_dict(&model).unwrap()
+    };
+    assert!(
+        weights(&killed) == weights(&straight),
+        "the resumed run ended with other weights"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

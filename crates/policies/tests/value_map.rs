@@ -269,7 +269,10 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let err = runner.run(&mut NnPolicy::new(failing()), 2001).unwrap_err();
     assert!(matches!(err, gridnav_policies::RunError::Predictor(_)), "{err:?}");
-    assert_eq!(std::error::Error::source(&err).unwrap().to_string(), "the device is gone");
+    assert_eq!(
+        std::error::Error::source(&err).unwrap().to_string(),
+        "the device is gone"
+    );
     let err = gridnav_policies::lockstep::run_lockstep(
         &Scenario::detection(),
         &[2001, 2002],

@@ -261,6 +261,33 @@ fn save_checkpoint(
     Ok(())
 }
 
+/// Leaves `dir` with one complete checkpoint after a process died while
+/// [`save_checkpoint`] replaced it: during the writes of `checkpoint.new` (the old
+/// `checkpoint` is intact: the partial new one is dropped), or between its two renames (no
+/// `checkpoint`: the complete `checkpoint.new` takes its place, else `checkpoint.old`).
+pub fn recover_checkpoint(dir: &Path) -> Result<(), TrainError> {
+    let current = dir.join(files::CHECKPOINT);
+    let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
+    let old = dir.join(format!("{}.old", files::CHECKPOINT));
+    if !current.exists() {
+        // The renames start only once `checkpoint.new` is complete.
+        let replacement = if fresh.exists() && old.exists() {
+            &fresh
+        } else {
+            &old
+        };
+        if replacement.exists() {
+            std::fs::rename(replacement, &current).map_err(|e| io_err(replacement, e))?;
+        }
+    }
+    for leftover in [&fresh, &old] {
+        if leftover.exists() && current.exists() {
+            std::fs::remove_dir_all(leftover).map_err(|e| io_err(leftover, e))?;
+        }
+    }
+    Ok(())
+}
+
 /// burn draws initial weights from the device's RNG, which is shared by the whole process:
 /// seeding it and building the model must not interleave with another thread doing the same.
 pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -325,6 +352,7 @@ pub fn train(
     let adam = FusedAdam::default();
     let mut optim = adam.init();
     let (mut model, mut state, mut average) = if resume {
+        recover_checkpoint(dir)?;
         let ck = dir.join(files::CHECKPOINT);
         let (model, _) = checkpoint::load(&ck, &device)?;
         let opt_path = ck.join(files::OPTIMIZER);

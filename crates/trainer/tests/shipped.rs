@@ -66,8 +66,6 @@ fn an_impossible_request_is_an_error() {
     let (rows, cols) = (50, 50);
     let inputs = vec![0.0; 6 * rows * cols];
     let mut out = vec![0.5; rows * cols];
-    let err = predictor
-        .predict(&inputs, 1, rows, cols, &mut out)
-        .unwrap_err();
+    let err = predictor.predict(&inputs, 1, rows, cols, &mut out).unwrap_err();
     assert!(err.to_string().contains("50"), "{err}");
 }

@@ -375,3 +375,77 @@ fn gradient_clipping_scales_only_gradients_above_the_bound() {
     assert_eq!(tight[0].1, plain[0].1, "and so does the first gradient");
     assert_ne!(tight[1].0, plain[1].0, "a clipped update changes what follows");
 }
+
+/// A kill during the checkpoint write leaves a resumable run: killed while `checkpoint.new`
+/// was being written (a truncated weights file in it), or between the two renames that swap
+/// it in (no `checkpoint`, a complete `checkpoint.new` and the previous `checkpoint.old`).
+/// Either way the resumed run ends with the weights and metrics rows of one never stopped.
+#[test]
+fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let config = TrainConfig {
+        batch: 2,
+        checkpoint_every: 2,
+        ..small_config(4)
+    };
+    let straight = scratch("write-straight");
+    let during = scratch("write-during");
+    let between = scratch("write-between");
+    train(
+        &config,
+        &straight,
+        false,
+        gridnav_unet::Backend::Flex,
+        &stop,
+        |p| {
+            if p.step == 3 {
+                copy_dir(&straight, &during);
+                copy_dir(&straight, &between);
+            }
+        },
+    )
+    .unwrap();
+    let ck = files::CHECKPOINT;
+    // During: a partial checkpoint.new beside the intact step-2 checkpoint.
+    let partial = during.join(format!("{ck}.new"));
+    copy_dir(&during.join(ck), &partial);
+    let weights = partial.join("model.bpk");
+    let bytes = std::fs::read(&weights).unwrap();
+    std::fs::write(&weights, &bytes[..bytes.len() / 3]).unwrap();
+    // Between the renames: the step-2 checkpoint already moved to .old, a complete .new.
+    std::fs::rename(between.join(ck), between.join(format!("{ck}.old"))).unwrap();
+    copy_dir(
+        &between.join(format!("{ck}.old")),
+        &between.join(format!("{ck}.new")),
+    );
+    let rows = |dir: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(dir.join(files::METRICS))
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    let weights = |dir: &std::path::Path| {
+        let (m, _) = gridnav_unet::checkpoint::load(&dir.join(ck), &Device::flex()).unwrap();
+        state_dict(&m).unwrap()
+    };
+    for dir in [&during, &between] {
+        train(&config, dir, true, gridnav_unet::Backend::Flex, &stop, |_| {}).unwrap();
+        assert_eq!(rows(dir), rows(&straight), "{}", dir.display());
+        assert!(
+            weights(dir) == weights(&straight),
+            "{}: other weights",
+            dir.display()
+        );
+        let names: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(ck))
+            .collect();
+        assert_eq!(names, vec![ck.to_string()], "no leftover checkpoint folders");
+    }
+    for dir in [&straight, &during, &between] {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
