@@ -38,7 +38,7 @@ pub use grid::{Cell, Grid, Terrain};
 pub use observation::{Layer, Observation};
 pub use rng::{EpisodeRng, Stream, episode_rng};
 pub use scenario::{
-    CaveConfig, DetectionConfig, DetectionCurve, Goal, MIN_SIDE, PlacementConfig, PlacementMethod, Rewards,
+    CaveConfig, DetectionConfig, DetectionCurve, Goal, MAX_CELLS, MIN_SIDE, PlacementConfig, PlacementMethod, Rewards,
     Scenario, TerrainConfig,
 };
 

@@ -23,6 +23,10 @@ fn toml_message(text: &str, e: &toml::de::Error) -> String {
 /// Smallest grid side accepted (SPEC 1).
 pub const MIN_SIDE: usize = 16;
 
+/// The most cells a map may have (2048 x 2048): a larger one would take gigabytes for the
+/// grid and the mental map's layers before the first step.
+pub const MAX_CELLS: usize = 1 << 22;
+
 /// Everything that defines a family of episodes. Same scenario + same seed = same episode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -350,6 +354,17 @@ impl Scenario {
             if side > u16::MAX as usize {
                 return Err(bad(field, format!("{side} is above the maximum {}", u16::MAX)));
             }
+        }
+        if self.rows * self.cols > MAX_CELLS {
+            return Err(bad(
+                "rows",
+                format!(
+                    "a {}x{} map has {} cells, more than the {MAX_CELLS} allowed (2048 x 2048)",
+                    self.rows,
+                    self.cols,
+                    self.rows * self.cols
+                ),
+            ));
         }
         let probability = |field: &str, p: f64| {
             if p.is_finite() && (0.0..=1.0).contains(&p) {

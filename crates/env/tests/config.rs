@@ -128,3 +128,14 @@ fn files_and_names_resolve_with_clear_errors() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A map too large to hold in memory is refused by validation, before anything is
+/// allocated (60000 x 60000 cells would need tens of gigabytes).
+#[test]
+fn huge_maps_are_refused_before_allocating() {
+    let e = err("rows = 60000\ncols = 60000\n", false);
+    assert!(e.contains("rows") && e.contains("cells"), "{e}");
+    let e = err("rows = 4096\ncols = 2048\n", false);
+    assert!(e.contains("8388608 cells"), "{e}");
+    assert!(Scenario::from_toml("rows = 2048\ncols = 2048\n").is_ok());
+}

@@ -58,7 +58,13 @@ impl Suite {
             path: p.clone(),
             source,
         })?;
-        let suite: Suite = serde_json::from_str(&text).map_err(|e| SuiteError::Invalid {
+        Self::from_json(&text, &p)
+    }
+
+    /// Parses and validates a suite's JSON text; `origin` names it in errors (its path).
+    pub fn from_json(text: &str, origin: &str) -> Result<Self, SuiteError> {
+        let p = origin.to_owned();
+        let suite: Suite = serde_json::from_str(text).map_err(|e| SuiteError::Invalid {
             path: p.clone(),
             reason: e.to_string(),
         })?;

@@ -150,19 +150,36 @@ pub fn save(
     Ok(manifest)
 }
 
+/// The largest `in_channels` and `classes` a manifest may ask for: far above the six input
+/// layers and one output of this project, far below what would exhaust memory when the
+/// model is built (a hostile or damaged manifest must not allocate gigabytes).
+pub const MAX_CHANNELS: usize = 256;
+
 /// Reads the manifest of a checkpoint folder.
 pub fn read_manifest(dir: &Path) -> Result<Manifest, UnetError> {
     let path = dir.join(MANIFEST_FILE);
     let text = std::fs::read_to_string(&path).map_err(|e| io(&path, e))?;
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| UnetError::Format {
-        path: path.display().to_string(),
-        reason: format!("not a gridnav checkpoint manifest: {e}"),
-    })?;
+    parse_manifest(&text, &path.display().to_string())
+}
+
+/// Parses and checks a manifest's JSON text; `origin` names it in errors.
+pub fn parse_manifest(text: &str, origin: &str) -> Result<Manifest, UnetError> {
+    let bad = |reason: String| UnetError::Format {
+        path: origin.to_owned(),
+        reason,
+    };
+    let manifest: Manifest =
+        serde_json::from_str(text).map_err(|e| bad(format!("not a gridnav checkpoint manifest: {e}")))?;
     if manifest.format != FORMAT {
-        return Err(UnetError::Format {
-            path: path.display().to_string(),
-            reason: format!("format `{}`, expected `{FORMAT}`", manifest.format),
-        });
+        return Err(bad(format!("format `{}`, expected `{FORMAT}`", manifest.format)));
+    }
+    let a = &manifest.architecture;
+    for (field, value) in [("in_channels", a.in_channels), ("classes", a.classes)] {
+        if !(1..=MAX_CHANNELS).contains(&value) {
+            return Err(bad(format!(
+                "architecture.{field} = {value} is outside 1..={MAX_CHANNELS}"
+            )));
+        }
     }
     Ok(manifest)
 }
@@ -184,24 +201,31 @@ pub fn load(dir: &Path, device: &Device) -> Result<(Unet, Manifest), UnetError> 
         });
     }
     let mut model = manifest.architecture.init(device);
+    decode_into(&mut model, bytes, &path.display().to_string())?;
+    Ok((model, manifest))
+}
+
+/// Decodes burnpack weight bytes (a checkpoint's `model.bpk`) into `model`, whose
+/// architecture must match them; `origin` names them in errors.
+pub fn decode_into(model: &mut Unet, bytes: Vec<u8>, origin: &str) -> Result<(), UnetError> {
     let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(bytes)));
     let result = model.load_from(&mut store).map_err(|e| UnetError::Format {
-        path: path.display().to_string(),
+        path: origin.to_owned(),
         reason: format!("cannot decode the weights: {e}"),
     })?;
     if let Some(e) = result.errors.first() {
         return Err(UnetError::Weights {
-            path: path.display().to_string(),
+            path: origin.to_owned(),
             tensor: "?".into(),
             reason: e.to_string(),
         });
     }
     if let Some((name, _)) = result.missing.first() {
         return Err(UnetError::Weights {
-            path: path.display().to_string(),
+            path: origin.to_owned(),
             tensor: name.clone(),
             reason: "is missing".into(),
         });
     }
-    Ok((model, manifest))
+    Ok(())
 }

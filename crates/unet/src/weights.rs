@@ -80,14 +80,22 @@ pub fn load_smp(model: Unet, path: &Path) -> Result<Unet, UnetError> {
 /// the model's BatchNorms), so that an export can write them back unchanged.
 pub fn load_smp_counted(model: Unet, path: &Path) -> Result<(Unet, BatchCounts), UnetError> {
     let bytes = read_file(path)?;
-    let file = parse(path, &bytes)?;
-    let p = path.display().to_string();
+    let mut model = model;
+    let counts = load_smp_into(&mut model, &bytes, &path.display().to_string())?;
+    Ok((model, counts))
+}
+
+/// [`load_smp_counted`] on a file's bytes (`origin` names it in errors), into `model`; a
+/// file that fails any check leaves `model` untouched.
+pub fn load_smp_into(model: &mut Unet, bytes: &[u8], origin: &str) -> Result<BatchCounts, UnetError> {
+    let file = parse(Path::new(origin), bytes)?;
+    let p = origin.to_owned();
     let bad = |tensor: &str, reason: String| UnetError::Weights {
         path: p.clone(),
         tensor: tensor.to_owned(),
         reason,
     };
-    let expected: BTreeMap<String, Vec<usize>> = state_dict_shapes(&model).into_iter().collect();
+    let expected: BTreeMap<String, Vec<usize>> = state_dict_shapes(model).into_iter().collect();
     let mut names: Vec<String> = file.names().into_iter().map(str::to_owned).collect();
     names.sort();
     let mut counts = BatchCounts::new();
@@ -146,7 +154,6 @@ pub fn load_smp_counted(model: Unet, path: &Path) -> Result<(Unet, BatchCounts),
             Bytes::from_bytes_vec(view.data().to_vec()),
         ));
     }
-    let mut model = model;
     let result = model.apply(tensors, None, Some(Box::new(PyTorchToBurnAdapter)), true);
     if let Some(e) = result.errors.first() {
         return Err(bad("?", format!("could not be applied: {e}")));
@@ -154,7 +161,7 @@ pub fn load_smp_counted(model: Unet, path: &Path) -> Result<(Unet, BatchCounts),
     if let Some((name, _)) = result.missing.first() {
         return Err(bad(name, "was not found when applying the file".into()));
     }
-    Ok((model, counts))
+    Ok(counts)
 }
 
 /// A tensor for the safetensors writer.

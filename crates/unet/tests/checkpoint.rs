@@ -82,3 +82,24 @@ fn ndarray_backend_smoke_test() {
     let y = model.forward(Tensor::<4>::zeros([1, 6, 32, 32], &device));
     assert_eq!(y.dims(), [1, 1, 32, 32]);
 }
+
+/// A manifest asking for an absurd architecture is refused before anything is built (it
+/// would otherwise allocate gigabytes of weights).
+#[test]
+fn a_manifest_with_an_absurd_architecture_is_refused() {
+    let good = serde_json::json!({
+        "format": gridnav_unet::checkpoint::FORMAT,
+        "architecture": {"in_channels": 6, "classes": 1},
+        "input_scaling": {"path": 1.0, "targets": 1.0},
+        "provenance": {"source": "test", "steps": 0},
+        "weights_sha256": "00",
+    });
+    assert!(checkpoint::parse_manifest(&good.to_string(), "good").is_ok());
+    for (field, value) in [("in_channels", 1_000_000_000u64), ("classes", 0)] {
+        let mut bad = good.clone();
+        bad["architecture"][field] = value.into();
+        let err = checkpoint::parse_manifest(&bad.to_string(), "bad.json").unwrap_err();
+        let text = err.to_string();
+        assert!(text.contains(&format!("architecture.{field}")) && text.contains("bad.json"), "{text}");
+    }
+}
