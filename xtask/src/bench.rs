@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use gridnav_env::{Action, Env, Scenario, Stream, episode_rng};
+use gridnav_policies::stats::median;
 use rand::Rng;
 use serde::Serialize;
 use std::time::Instant;
@@ -70,19 +71,6 @@ pub struct Args {
     python: std::path::PathBuf,
 }
 
-/// Median of a sample (sorts it).
-pub fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
-}
-
 #[derive(Serialize)]
 struct EnvRow {
     scenario: String,
@@ -142,8 +130,8 @@ fn bench_env(args: &Args) -> Result<()> {
         }
         rows.push(EnvRow {
             scenario: name,
-            generation_ms_per_map: median(&mut gen_ms),
-            steps_per_second: median(&mut sps),
+            generation_ms_per_map: median(&gen_ms),
+            steps_per_second: median(&sps),
         });
     }
     if args.json {
@@ -215,13 +203,13 @@ fn bench_policy(args: &Args) -> Result<()> {
             upd.push(t_update * 1e6 / decisions as f64);
             act.push(t_act * 1e6 / decisions as f64);
         }
-        let d = median(&mut dps);
+        let d = median(&dps);
         rows.push(PolicyRow {
             scenario: name,
             decisions_per_second: d,
             us_per_decision: 1e6 / d,
-            map_update_us: median(&mut upd),
-            act_us: median(&mut act),
+            map_update_us: median(&upd),
+            act_us: median(&act),
         });
     }
     if args.json {
@@ -385,7 +373,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
     let inputs = |b: usize, device: &Device| {
         // Deterministic inputs shaped like mental-map layers (scripts/bench_torch.py makes
         // the same ones).
-        let n = b * 6 * 64 * 64;
+        let n = b * gridnav_policies::INPUT_CHANNELS * 64 * 64;
         let x: Vec<f32> = (0..n).map(|i| ((i * 2654435761) % 5) as f32 * 0.25).collect();
         let t: Vec<f32> = (0..b * 4096)
             .map(|i| ((i * 40503) % 101) as f32 / 100.0)
@@ -419,7 +407,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
                 times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
             }
         }
-        train.insert(b, median(&mut times));
+        train.insert(b, median(&times));
     }
     let mut infer = std::collections::BTreeMap::new();
     for &b in &args.infer_batches {
@@ -438,7 +426,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
                 times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
             }
         }
-        infer.insert(b, median(&mut times));
+        infer.insert(b, median(&times));
     }
     Ok(UnetBench {
         backend: args.backend.name().into(),
@@ -463,7 +451,7 @@ fn bench_generator(args: &Args) -> Result<()> {
         }
         rates.push(n as f64 / t.elapsed().as_secs_f64());
     }
-    let rate = median(&mut rates);
+    let rate = median(&rates);
     if args.json {
         println!(
             "{}",

@@ -56,7 +56,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let n = rows * cols;
     let (ps, ts) = predictor.input_scaling();
-    let mut input = vec![0.0; 6 * n];
+    let mut input = vec![0.0; gridnav_policies::INPUT_CHANNELS * n];
     map.write_input(&mut input, ps, ts);
     let mut prediction = vec![0.0; n];
     predictor

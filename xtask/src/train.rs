@@ -193,7 +193,10 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
     }
     let n = args.samples;
     let mut t = F32Tensors::new();
-    t.insert("input".into(), (vec![n, 6, rows, cols], input));
+    t.insert(
+        "input".into(),
+        (vec![n, gridnav_policies::INPUT_CHANNELS, rows, cols], input),
+    );
     t.insert("target".into(), (vec![n, 1, rows, cols], target));
     t.insert("mask".into(), (vec![n, 1, rows, cols], mask));
     util::ensure_parent(&args.out)?;

@@ -30,11 +30,10 @@ pub fn parse_pos(s: &str) -> Result<Pos, String> {
     Ok(Pos::new(num(r)?, num(c)?))
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename.
+/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename (the one
+/// implementation, `gridnav_unet::checkpoint::write_atomic`).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = temp_path(path);
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", tmp.display()))
+    Ok(gridnav_unet::checkpoint::write_atomic(path, bytes)?)
 }
 
 /// A temporary path beside `path`, for writers that need a file name (image encoders).

@@ -38,8 +38,8 @@ pub use grid::{Cell, Grid, Terrain};
 pub use observation::{Layer, Observation};
 pub use rng::{EpisodeRng, Stream, episode_rng};
 pub use scenario::{
-    CaveConfig, DetectionConfig, DetectionCurve, Goal, MAX_CELLS, MIN_SIDE, PlacementConfig, PlacementMethod, Rewards,
-    Scenario, TerrainConfig,
+    CaveConfig, DetectionConfig, DetectionCurve, Goal, MAX_CELLS, MIN_SIDE, PlacementConfig, PlacementMethod,
+    Rewards, Scenario, TerrainConfig,
 };
 
 /// Helpers for property tests of generated maps; public so that other crates' tests can

@@ -24,7 +24,9 @@ fn the_scenario_corpus_replays_without_a_panic() {
     let mut stepped = 0;
     for path in files {
         let data = std::fs::read(&path).unwrap();
-        let Ok(text) = std::str::from_utf8(&data) else { continue };
+        let Ok(text) = std::str::from_utf8(&data) else {
+            continue;
+        };
         for parsed in [Scenario::from_toml(text), Scenario::from_json(text)] {
             let Ok(scenario) = parsed else { continue };
             let Ok(mut env) = Env::new(scenario) else { continue };

@@ -197,7 +197,7 @@ impl LabelSource {
 pub fn label(map: &MentalMap, teacher: &mut Weighted, path_scale: f32, target_scale: f32) -> Sample {
     let n = map.len();
     let mut sample = Sample {
-        input: vec![0.0; 6 * n],
+        input: vec![0.0; gridnav_policies::INPUT_CHANNELS * n],
         target: vec![0.0; n],
         mask: vec![0.0; n],
     };

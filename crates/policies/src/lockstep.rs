@@ -1,7 +1,7 @@
 //! Lockstep evaluation of the NN policy: every live episode of a suite advances together, so
 //! the predictor sees one batch per step instead of one sample.
 
-use crate::mental_map::MentalMap;
+use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::oracle::oracle_steps;
 use crate::runner::{EpisodeRecord, RunError};
 use crate::value_map::{Predictor, ValueMap, ValueMapConfig};
@@ -64,12 +64,14 @@ pub fn run_lockstep(
         if active.is_empty() {
             break;
         }
-        inputs.resize(active.len() * 6 * n, 0.0);
+        inputs.resize(active.len() * INPUT_CHANNELS * n, 0.0);
         outputs.resize(active.len() * n, 0.0);
         for (j, &k) in active.iter().enumerate() {
-            live[k]
-                .map
-                .write_input(&mut inputs[j * 6 * n..(j + 1) * 6 * n], ps, ts);
+            live[k].map.write_input(
+                &mut inputs[j * INPUT_CHANNELS * n..(j + 1) * INPUT_CHANNELS * n],
+                ps,
+                ts,
+            );
         }
         predictor
             .predict(&inputs, active.len(), rows, cols, &mut outputs)

@@ -62,7 +62,11 @@ fn next_epoch() -> u64 {
 }
 
 /// Names of the six network-input layers, in SPEC order.
-pub const INPUT_LAYERS: [&str; 6] = ["M_O", "M_P", "M_t1", "M_t2", "M_T", "M_A"];
+pub const INPUT_LAYERS: [&str; INPUT_CHANNELS] = ["M_O", "M_P", "M_t1", "M_t2", "M_T", "M_A"];
+
+/// The number of network-input layers (the U-Net's input channels): `[M_O, M_P, M_t1,
+/// M_t2, M_T, M_A]`.
+pub const INPUT_CHANNELS: usize = 6;
 
 impl MentalMap {
     /// An empty map for a `rows x cols` grid: everything unobserved.
@@ -354,7 +358,11 @@ impl MentalMap {
     /// fixed scaling for conditioning; 1.0 leaves them raw). `out` holds `6 * rows * cols`.
     pub fn write_input(&self, out: &mut [f32], path_scale: f32, target_scale: f32) {
         let n = self.len();
-        assert_eq!(out.len(), 6 * n, "input buffer must hold 6 x rows x cols values");
+        assert_eq!(
+            out.len(),
+            INPUT_CHANNELS * n,
+            "input buffer must hold 6 x rows x cols values"
+        );
         out[..n].copy_from_slice(&self.occupancy);
         for (o, &p) in out[n..2 * n].iter_mut().zip(&self.path) {
             *o = p * path_scale;
@@ -373,13 +381,13 @@ impl MentalMap {
     /// Python environment).
     pub fn input(&self, path_scale: f32, target_scale: f32) -> Vec<f32> {
         let n = self.len();
-        let mut out = Vec::with_capacity(6 * n);
+        let mut out = Vec::with_capacity(INPUT_CHANNELS * n);
         out.extend_from_slice(&self.occupancy);
         out.extend(self.path.iter().map(|&p| p * path_scale));
         out.extend_from_slice(&self.meadow);
         out.extend_from_slice(&self.forest);
         out.extend(self.targets.iter().map(|&t| t * target_scale));
-        out.resize(6 * n, 0.0);
+        out.resize(INPUT_CHANNELS * n, 0.0);
         out[5 * n + self.agent_index()] = 1.0;
         out
     }

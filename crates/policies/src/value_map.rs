@@ -4,7 +4,7 @@
 
 pub use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
-use crate::mental_map::MentalMap;
+use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::policy::{Policy, Weights, best_neighbour, combine_terms, destination_value};
 use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
 use rand::Rng;
@@ -322,7 +322,7 @@ impl<P: Predictor> Policy for NnPolicy<P> {
 
     fn act(&mut self, map: &MentalMap) -> Action {
         let n = map.len();
-        self.input.resize(6 * n, 0.0);
+        self.input.resize(INPUT_CHANNELS * n, 0.0);
         self.prediction.resize(n, 0.0);
         let (ps, ts) = self.predictor.input_scaling();
         map.write_input(&mut self.input, ps, ts);
@@ -384,7 +384,7 @@ impl Predictor for TeacherPredictor {
         let n = rows * cols;
         let shape = Padded { rows, cols };
         for b in 0..batch {
-            let layers = &inputs[b * 6 * n..(b + 1) * 6 * n];
+            let layers = &inputs[b * INPUT_CHANNELS * n..(b + 1) * INPUT_CHANNELS * n];
             let (occupancy, path, targets) = (&layers[..n], &layers[n..2 * n], &layers[4 * n..5 * n]);
             self.template.clear();
             self.template.resize(shape.len(), BLOCKED);

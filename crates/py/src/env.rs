@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The number of network-input layers in an observation.
-pub const LAYERS: usize = gridnav_policies::INPUT_LAYERS.len();
+pub const LAYERS: usize = gridnav_policies::INPUT_CHANNELS;
 
 /// An environment and the mental map built from its observations (SPEC 4 and 6). The
 /// observation handed to Python is the six network-input layers `[M_O, M_P, M_t1, M_t2,

@@ -19,7 +19,7 @@ impl Batch {
     pub fn from_samples(samples: &[Sample], rows: usize, cols: usize, device: &Device) -> Self {
         let b = samples.len();
         let n = rows * cols;
-        let mut input = Vec::with_capacity(b * 6 * n);
+        let mut input = Vec::with_capacity(b * gridnav_policies::INPUT_CHANNELS * n);
         let mut target = Vec::with_capacity(b * n);
         let mut mask = Vec::with_capacity(b * n);
         for s in samples {

@@ -1,6 +1,6 @@
 //! The U-Net as the NN policy's [`Predictor`]: eval mode, no autodiff, batched.
 
-use gridnav_policies::{PredictError, Predictor};
+use gridnav_policies::{INPUT_CHANNELS, PredictError, Predictor};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
@@ -53,7 +53,7 @@ impl Predictor for UnetPredictor {
         out: &mut [f32],
     ) -> Result<(), PredictError> {
         let x = Tensor::<4>::from_data(
-            TensorData::new(inputs.to_vec(), [batch, 6, rows, cols]),
+            TensorData::new(inputs.to_vec(), [batch, INPUT_CHANNELS, rows, cols]),
             &self.device,
         );
         let y = self.model.try_forward(x)?.into_data();

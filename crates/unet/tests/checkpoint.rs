@@ -100,6 +100,9 @@ fn a_manifest_with_an_absurd_architecture_is_refused() {
         bad["architecture"][field] = value.into();
         let err = checkpoint::parse_manifest(&bad.to_string(), "bad.json").unwrap_err();
         let text = err.to_string();
-        assert!(text.contains(&format!("architecture.{field}")) && text.contains("bad.json"), "{text}");
+        assert!(
+            text.contains(&format!("architecture.{field}")) && text.contains("bad.json"),
+            "{text}"
+        );
     }
 }
