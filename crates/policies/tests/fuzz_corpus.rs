@@ -1,22 +1,23 @@
-//! Replays the suite fuzzer's corpus (`fuzz/corpus/suite`) and the shipped suites: every
-//! input is parsed and validated without a panic, and the shipped suites load.
+//! Replays the suite fuzzer's minimised corpus (`fuzz/replay/suite.corpus`) and the shipped
+//! suites: every input is parsed and validated without a panic, and the shipped suites load.
 
+use gridnav_env::fuzz_corpus;
 use gridnav_policies::Suite;
 use std::path::Path;
 
 #[test]
 fn the_suite_corpus_replays_without_a_panic() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut loaded = 0;
-    for folder in ["fuzz/corpus/suite", "datasets"] {
-        for entry in std::fs::read_dir(root.join(folder)).unwrap_or_else(|e| panic!("{folder}: {e}")) {
-            let data = std::fs::read(entry.unwrap().path()).unwrap();
-            if let Ok(text) = std::str::from_utf8(&data)
-                && Suite::from_json(text, "corpus").is_ok()
-            {
-                loaded += 1;
-            }
+    let inputs = fuzz_corpus::inputs("suite").unwrap();
+    assert!(inputs.len() > 100, "the corpus is committed");
+    for data in &inputs {
+        if let Ok(text) = std::str::from_utf8(data) {
+            let _ = Suite::from_json(text, "corpus");
         }
     }
-    assert!(loaded >= 3, "the shipped suites load");
+    let datasets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets");
+    for entry in std::fs::read_dir(datasets).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(Suite::from_json(&text, "shipped").is_ok(), "{}", path.display());
+    }
 }
