@@ -78,7 +78,33 @@ struct EnvRow {
     steps_per_second: f64,
 }
 
+impl Args {
+    /// Every count must be at least 1 (a batch of 0 has nothing to time).
+    fn validate(&self) -> Result<()> {
+        for (flag, value) in [
+            ("--runs", self.runs),
+            ("--maps", self.maps),
+            ("--steps", self.steps),
+            ("--unet-steps", self.unet_steps),
+        ] {
+            if value == 0 {
+                anyhow::bail!("{flag} must be at least 1");
+            }
+        }
+        for (flag, sizes) in [
+            ("--batches", &self.batches),
+            ("--infer-batches", &self.infer_batches),
+        ] {
+            if sizes.is_empty() || sizes.contains(&0) {
+                anyhow::bail!("{flag} must list batch sizes of at least 1, e.g. 1,8,32");
+            }
+        }
+        Ok(())
+    }
+}
+
 pub fn run(args: Args) -> Result<()> {
+    args.validate()?;
     match args.target {
         Target::Env => bench_env(&args),
         Target::Policy => bench_policy(&args),
@@ -88,7 +114,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 fn bench_env(args: &Args) -> Result<()> {
-    let runs = args.runs.max(1);
+    let runs = args.runs;
     let mut rows = Vec::new();
     for scenario in [Scenario::detection(), Scenario::sweep()] {
         let name = scenario.name.clone();
@@ -166,7 +192,7 @@ struct PolicyRow {
 
 fn bench_policy(args: &Args) -> Result<()> {
     use gridnav_policies::{MentalMap, Policy, Weighted};
-    let runs = args.runs.max(1);
+    let runs = args.runs;
     let mut rows = Vec::new();
     for scenario in [Scenario::detection(), Scenario::sweep()] {
         let name = scenario.name.clone();
@@ -439,7 +465,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
 }
 
 fn bench_generator(args: &Args) -> Result<()> {
-    let runs = args.runs.max(1);
+    let runs = args.runs;
     let config = gridnav_generator::GeneratorConfig::default();
     let mut rates = Vec::new();
     for run in 0..runs {

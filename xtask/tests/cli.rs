@@ -538,3 +538,19 @@ fn a_training_run_killed_with_sigkill_resumes_as_if_never_stopped() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Counts of zero are refused with one line, never a panic or a table of nothing.
+#[test]
+fn zero_counts_are_clean_errors() {
+    for (args, mentions) in [
+        (&["bench", "unet", "--batches", "0"][..], "--batches"),
+        (&["bench", "env", "--runs", "0"][..], "--runs"),
+        (
+            &["train", "--workers", "0", "--out", "/tmp/gridnav-never-written"][..],
+            "generator.workers",
+        ),
+    ] {
+        assert_clean_failure(&xtask(args), mentions);
+    }
+    assert!(!std::path::Path::new("/tmp/gridnav-never-written").exists());
+}

@@ -143,6 +143,15 @@ impl TrainConfig {
         {
             return Err(format!("`grad_clip` = {c} must be a positive number"));
         }
+        for (field, v) in [
+            ("generator.workers", self.generator.workers),
+            ("generator.queue", self.generator.queue),
+            ("generator.shuffle_buffer", self.generator.shuffle_buffer),
+        ] {
+            if v == 0 {
+                return Err(format!("`{field}` must be at least 1"));
+            }
+        }
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());
         }

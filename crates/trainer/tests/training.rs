@@ -168,6 +168,8 @@ fn bad_training_configs_name_the_field() {
     assert!(e.contains("batch"), "{e}");
     let e = TrainConfig::from_toml("lr = -1.0").unwrap_err();
     assert!(e.contains("lr"), "{e}");
+    let e = TrainConfig::from_toml("[generator]\nworkers = 0\n").unwrap_err();
+    assert!(e.contains("generator.workers"), "{e}");
     let e = TrainConfig::from_toml("stepz = 3").unwrap_err();
     assert!(e.contains("stepz"), "{e}");
     let c = TrainConfig::from_toml("steps = 10\n[generator]\nworkers = 1\n").unwrap();
