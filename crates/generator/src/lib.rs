@@ -51,6 +51,12 @@ pub struct GeneratorConfig {
     pub path_scale: f32,
     /// Multiplies `M_T` in the input.
     pub target_scale: f32,
+    /// Teacher steps labelled per episode before a new one starts. The teacher's episodes
+    /// take about 150 steps (median); the rare one that gets stuck loops until the
+    /// scenario's `max_steps` (4,000), and those near-identical samples fill half the
+    /// shuffle buffer for about 250 training steps of batch 32 (a run blew up there, with
+    /// and without gradient clipping). A cap at or above `max_steps` labels whole episodes.
+    pub max_episode_steps: usize,
 }
 
 impl Default for GeneratorConfig {
@@ -64,6 +70,7 @@ impl Default for GeneratorConfig {
             queue: 64,
             path_scale: 1.0,
             target_scale: 1.0,
+            max_episode_steps: 1000,
         }
     }
 }
@@ -182,8 +189,10 @@ impl LabelSource {
             self.config.target_scale,
         );
         let action = self.teacher.act(&self.map);
+        // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
+        let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
         let step = self.env.step(action)?;
-        let done = step.terminated || step.truncated;
+        let done = step.terminated || step.truncated || at_cap;
         self.map.update(step.observation);
         if done {
             self.start_episode()?;
@@ -235,6 +244,12 @@ impl Generator {
         if config.queue == 0 {
             return Err(GeneratorError::Invalid {
                 field: "queue",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if config.max_episode_steps == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "max_episode_steps",
                 reason: "must be at least 1".into(),
             });
         }

@@ -189,3 +189,31 @@ fn a_failing_worker_reports_its_cause() {
     assert_eq!(text.matches("no map with a free fraction").count(), 1, "{text}");
     assert!(text.starts_with("label worker"), "{text}");
 }
+
+/// The episode cap starts a new episode after `max_episode_steps` labelled steps, so a
+/// teacher stuck in a loop cannot fill the stream; below the cap nothing changes.
+#[test]
+fn episodes_are_cut_at_the_cap() {
+    let capped = GeneratorConfig {
+        max_episode_steps: 20,
+        ..config()
+    };
+    let mut source = LabelSource::new(&capped, 0).unwrap();
+    for _ in 0..200 {
+        source.next_sample().unwrap();
+    }
+    // 200 samples of at most 20 steps each: at least 10 episodes (the first included).
+    assert!(source.episodes() >= 10, "{} episodes", source.episodes());
+    let mut whole = LabelSource::new(&config(), 0).unwrap();
+    let mut loose = LabelSource::new(
+        &GeneratorConfig {
+            max_episode_steps: 100_000,
+            ..config()
+        },
+        0,
+    )
+    .unwrap();
+    for _ in 0..500 {
+        assert_eq!(whole.next_sample().unwrap(), loose.next_sample().unwrap());
+    }
+}

@@ -147,6 +147,7 @@ impl TrainConfig {
             ("generator.workers", self.generator.workers),
             ("generator.queue", self.generator.queue),
             ("generator.shuffle_buffer", self.generator.shuffle_buffer),
+            ("generator.max_episode_steps", self.generator.max_episode_steps),
         ] {
             if v == 0 {
                 return Err(format!("`{field}` must be at least 1"));
