@@ -98,6 +98,9 @@ fn libtcod_variant_is_symmetric_but_for_rounding() {
         "{one_way} of {pairs} pairs are one-way: {:?}",
         &examples[..examples.len().min(10)]
     );
+    // libtcod's rounding does make a few (15 of 553,397 here): none would mean this is not
+    // libtcod's arithmetic but the exact one
+    assert!(one_way > 0, "no one-way pair: the libtcod variant computes the exact one");
 }
 
 /// The two variants differ only on a handful of cells per view.
@@ -122,6 +125,9 @@ fn variants_differ_on_few_cells() {
         (diff as f64) < 0.01 * cells as f64,
         "{diff} of {cells} visible cells differ"
     );
+    // and they are two variants: some cells do differ (this test would pass for one
+    // variant run twice otherwise)
+    assert!(diff > 0, "the two variants gave the same views on every cell");
 }
 
 #[test]
