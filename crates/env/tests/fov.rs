@@ -100,7 +100,10 @@ fn libtcod_variant_is_symmetric_but_for_rounding() {
     );
     // libtcod's rounding does make a few (15 of 553,397 here): none would mean this is not
     // libtcod's arithmetic but the exact one
-    assert!(one_way > 0, "no one-way pair: the libtcod variant computes the exact one");
+    assert!(
+        one_way > 0,
+        "no one-way pair: the libtcod variant computes the exact one"
+    );
 }
 
 /// The two variants differ only on a handful of cells per view.

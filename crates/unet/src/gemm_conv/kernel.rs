@@ -539,9 +539,33 @@ pub(crate) mod tests {
         }
     }
 
-    /// Chunking (several GEMMs over slices of the batch) gives what one GEMM gives.
+    type Forward = fn(&[f32], &[f32], &ConvGeometry) -> Vec<f32>;
+    type Backward = fn(&[f32], &[f32], &[f32], &ConvGeometry) -> ConvGradients;
+
+    fn all_gradients(x: &[f32], w: &[f32], dy: &[f32], g: &ConvGeometry) -> ConvGradients {
+        let wanted = Wanted {
+            input: true,
+            weight: true,
+            bias: false,
+        };
+        backward(x, w, dy, g, wanted)
+    }
+
+    /// Chunking (several GEMMs over slices of the batch) gives what one GEMM gives, on the
+    /// path the dispatch picks for this 3 x 3 geometry (Winograd) and on im2col's
+    /// multi-chunk accumulation itself.
     #[test]
     fn a_batch_split_into_chunks_computes_the_same() {
+        let paths: [(&str, Forward, Backward); 2] = [
+            ("dispatch", |x, w, g| forward(x, w, None, g), all_gradients),
+            ("im2col", |x, w, g| im2col_forward(x, w, None, g), im2col_backward),
+        ];
+        for (path, forward, backward) in paths {
+            chunked_equals_per_sample(path, forward, backward);
+        }
+    }
+
+    fn chunked_equals_per_sample(path: &str, forward: Forward, backward: Backward) {
         // 64 x 64 x 32 inputs, 3 x 3: 288 x 4096 columns per sample, so 3 samples per chunk
         // at a budget of 2^22 floats, 1 at 2^20.
         let g = ConvGeometry {
@@ -558,28 +582,13 @@ pub(crate) mod tests {
         let x = values(g.batch * g.channels_in * g.height * g.width, 11);
         let w = values(g.channels_out * g.patch_len(), 12);
         let v = values(g.batch * g.channels_out * g.out_plane(), 13);
-        let all = forward(&x, &w, None, &g);
-        let grads = backward(
-            &x,
-            &w,
-            &v,
-            &g,
-            Wanted {
-                input: true,
-                weight: true,
-                bias: false,
-            },
-        );
+        let all = forward(&x, &w, &g);
+        let grads = backward(&x, &w, &v, &g);
         let per_sample = |s: usize| {
             let one = ConvGeometry { batch: 1, ..g };
             let xs = &x[s * x.len() / 7..(s + 1) * x.len() / 7];
             let vs = &v[s * v.len() / 7..(s + 1) * v.len() / 7];
-            let wanted = Wanted {
-                input: true,
-                weight: true,
-                bias: false,
-            };
-            (forward(xs, &w, None, &one), backward(xs, &w, vs, &one, wanted))
+            (forward(xs, &w, &one), backward(xs, &w, vs, &one))
         };
         let mut dw = vec![0.0f64; w.len()];
         for s in 0..7 {
@@ -589,17 +598,17 @@ pub(crate) mod tests {
             };
             assert!(
                 close(&y, &all[s * y.len()..(s + 1) * y.len()]),
-                "sample {s} output"
+                "{path}: sample {s} output"
             );
             let dx = gs.input.unwrap();
             let chunked = &grads.input.as_ref().unwrap()[s * dx.len()..(s + 1) * dx.len()];
-            assert!(close(&dx, chunked), "sample {s} input gradient");
+            assert!(close(&dx, chunked), "{path}: sample {s} input gradient");
             dw.iter_mut()
                 .zip(gs.weight.unwrap())
                 .for_each(|(a, b)| *a += b as f64);
         }
         let err = max_diff(grads.weight.as_ref().unwrap(), &dw);
-        assert!(err < 1e-2, "chunked weight gradient differs by {err}");
+        assert!(err < 1e-2, "{path}: chunked weight gradient differs by {err}");
     }
 
     #[test]
