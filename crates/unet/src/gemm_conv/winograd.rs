@@ -529,9 +529,34 @@ mod tests {
         }
     }
 
+    /// Runs `check` inside rayon pools of 1 and 4 threads, so that both of `convolve`'s
+    /// branches (whole samples per thread when the batch holds two per thread, chunks on all
+    /// threads otherwise) run for the test geometries whatever this machine's core count.
+    fn on_pools(check: impl Fn() + Send + Sync) {
+        for threads in [1, 4] {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool")
+                .install(&check);
+        }
+    }
+
+    /// Both branches of `convolve` are reached by the geometries on the two pools.
+    #[test]
+    fn the_test_geometries_reach_both_branches() {
+        let per_sample = |threads: usize| geometries().iter().any(|g| g.batch >= 2 * threads);
+        let chunked = |threads: usize| geometries().iter().any(|g| g.batch < 2 * threads);
+        assert!(per_sample(1) && chunked(4));
+    }
+
     /// Winograd's result equals the im2col + GEMM convolution's.
     #[test]
     fn winograd_equals_im2col() {
+        on_pools(winograd_equals_im2col_here);
+    }
+
+    fn winograd_equals_im2col_here() {
         for g in geometries() {
             let (x, wt, _) = data(&g, 1);
             let b = values(g.channels_out, 3);
@@ -544,6 +569,10 @@ mod tests {
     /// The weight gradient in the Winograd domain equals im2col's (`dY' colsᵀ`).
     #[test]
     fn winograd_weight_gradient_equals_im2col() {
+        on_pools(winograd_weight_gradient_equals_im2col_here);
+    }
+
+    fn winograd_weight_gradient_equals_im2col_here() {
         for g in geometries() {
             let (x, wt, dy) = data(&g, 7);
             let want = kernel::im2col_backward(&x, &wt, &dy, &g).weight.unwrap();
@@ -556,6 +585,10 @@ mod tests {
     /// The input gradient through the rotated filters equals im2col's (col2im of `Wᵀ dY`).
     #[test]
     fn winograd_input_gradient_equals_im2col() {
+        on_pools(winograd_input_gradient_equals_im2col_here);
+    }
+
+    fn winograd_input_gradient_equals_im2col_here() {
         for g in geometries() {
             let (x, wt, dy) = data(&g, 4);
             let want = kernel::im2col_backward(&x, &wt, &dy, &g).input.unwrap();
