@@ -50,8 +50,8 @@ pub struct Args {
     #[arg(long, default_value_t = 5)]
     unet_steps: usize,
     /// unet: CPU backend.
-    #[arg(long, default_value = "flex", value_parser = gridnav_unet::Backend::parse)]
-    backend: gridnav_unet::Backend,
+    #[arg(long, default_value = "flex", value_parser = gridnav_unet::BackendKind::parse)]
+    backend: gridnav_unet::BackendKind,
     /// unet: also time PyTorch's smp U-Net (scripts/bench_torch.py) right before ours, with
     /// the same inputs, batch sizes, steps and thread count, and print the ratios. Without an
     /// importable torch and segmentation_models_pytorch it says so and times ours alone.

@@ -7,7 +7,7 @@ use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
 use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
 use gridnav_unet::weights::{self, F32Tensors};
-use gridnav_unet::{Backend, UnetConfig};
+use gridnav_unet::{BackendKind, UnetConfig};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -49,8 +49,8 @@ pub struct InferArgs {
     #[arg(long)]
     out: PathBuf,
     /// CPU backend.
-    #[arg(long, default_value = "flex", value_parser = Backend::parse)]
-    backend: Backend,
+    #[arg(long, default_value = "flex", value_parser = BackendKind::parse)]
+    backend: BackendKind,
 }
 
 pub fn import(args: ImportArgs) -> Result<()> {

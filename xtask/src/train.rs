@@ -46,8 +46,8 @@ pub struct TrainArgs {
     #[arg(long, conflicts_with = "resume")]
     init: Option<PathBuf>,
     /// CPU backend: flex, or ndarray (in a build with `--features gridnav-unet/ndarray`).
-    #[arg(long, default_value = "flex", value_parser = gridnav_unet::Backend::parse)]
-    backend: gridnav_unet::Backend,
+    #[arg(long, default_value = "flex", value_parser = gridnav_unet::BackendKind::parse)]
+    backend: gridnav_unet::BackendKind,
 }
 
 pub fn run_train(args: TrainArgs) -> Result<()> {

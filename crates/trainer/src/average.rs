@@ -157,7 +157,7 @@ impl WeightAverage {
 mod tests {
     use super::*;
     use crate::train::seeded_init;
-    use gridnav_unet::Backend;
+    use gridnav_unet::BackendKind;
 
     /// Every float tensor of a model, in visiting order.
     fn all_values(model: &Unet) -> Vec<Vec<f32>> {
@@ -168,7 +168,7 @@ mod tests {
 
     #[test]
     fn average_is_the_warmed_up_exponential_mean_of_the_models() {
-        let device = Backend::Flex.device().unwrap();
+        let device = BackendKind::Flex.device().unwrap();
         let a = seeded_init(&device, 1);
         let b = seeded_init(&device, 2);
         let (va, vb) = (all_values(&a), all_values(&b));
@@ -195,7 +195,7 @@ mod tests {
 
     #[test]
     fn decay_warms_up_to_its_setting() {
-        let device = Backend::Flex.device().unwrap();
+        let device = BackendKind::Flex.device().unwrap();
         let a = seeded_init(&device, 1);
         let avg = WeightAverage::resume(&a, 0.999, 0);
         assert!((avg.current_decay() - 0.1).abs() < 1e-12);

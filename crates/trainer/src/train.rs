@@ -17,7 +17,7 @@ use gridnav_unet::burn::optim::GradientsParams;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
 use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
-use gridnav_unet::{Backend, Unet, UnetConfig, UnetError, masked_rmse};
+use gridnav_unet::{BackendKind, Unet, UnetConfig, UnetError, masked_rmse};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -340,7 +340,7 @@ pub fn train(
     config: &TrainConfig,
     dir: &Path,
     resume: bool,
-    backend: Backend,
+    backend: BackendKind,
     stop: &AtomicBool,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<Outcome, TrainError> {

@@ -76,7 +76,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
         &small_config(2),
         &straight,
         false,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
     )
@@ -88,7 +88,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
         &small_config(1),
         &split,
         false,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
     )
@@ -97,7 +97,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
         &small_config(2),
         &split,
         true,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
     )
@@ -151,7 +151,7 @@ fn a_stop_request_checkpoints_and_ends_the_run() {
         &small_config(50),
         &dir,
         false,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
     )
@@ -195,7 +195,7 @@ fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
         &small_config(2),
         &first,
         false,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
     )
@@ -213,9 +213,14 @@ fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
     let mut losses = Vec::new();
     for (name, config) in [("init-fresh", small_config(1)), ("init-second", from_init)] {
         let dir = scratch(name);
-        let out = train(&config, &dir, false, gridnav_unet::Backend::Flex, &stop, |p| {
-            losses.push(p.train_loss)
-        })
+        let out = train(
+            &config,
+            &dir,
+            false,
+            gridnav_unet::BackendKind::Flex,
+            &stop,
+            |p| losses.push(p.train_loss),
+        )
         .unwrap();
         let expected_total = if config.init.is_some() { 3 } else { 1 };
         assert_eq!(out.state.samples_total(), expected_total, "{name}");
@@ -280,7 +285,7 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
         &crashed,
         &straight,
         false,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |p| {
             if p.step == 3 {
@@ -291,7 +296,15 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
     .unwrap();
     let state = std::fs::read_to_string(split.join(files::CHECKPOINT).join(files::STATE)).unwrap();
     assert!(state.contains("\"step\": 2"), "{state}");
-    train(&crashed, &split, true, gridnav_unet::Backend::Flex, &stop, |_| {}).unwrap();
+    train(
+        &crashed,
+        &split,
+        true,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
     let device = Device::flex();
     let stats = |dir: &std::path::Path| {
         let (m, _) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &device).unwrap();
@@ -356,9 +369,14 @@ fn gradient_clipping_scales_only_gradients_above_the_bound() {
             ..small_config(3)
         };
         let mut progress = Vec::new();
-        train(&config, &dir, false, gridnav_unet::Backend::Flex, &stop, |p| {
-            progress.push((p.train_loss, p.grad_norm))
-        })
+        train(
+            &config,
+            &dir,
+            false,
+            gridnav_unet::BackendKind::Flex,
+            &stop,
+            |p| progress.push((p.train_loss, p.grad_norm)),
+        )
         .unwrap();
         let header = std::fs::read_to_string(dir.join(files::METRICS)).unwrap();
         assert!(header.lines().next().unwrap().ends_with(",grad_norm"), "{header}");
@@ -398,7 +416,7 @@ fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
         &config,
         &straight,
         false,
-        gridnav_unet::Backend::Flex,
+        gridnav_unet::BackendKind::Flex,
         &stop,
         |p| {
             if p.step == 3 {
@@ -433,7 +451,7 @@ fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
         state_dict(&m).unwrap()
     };
     for dir in [&during, &between] {
-        train(&config, dir, true, gridnav_unet::Backend::Flex, &stop, |_| {}).unwrap();
+        train(&config, dir, true, gridnav_unet::BackendKind::Flex, &stop, |_| {}).unwrap();
         assert_eq!(rows(dir), rows(&straight), "{}", dir.display());
         assert!(
             weights(dir) == weights(&straight),

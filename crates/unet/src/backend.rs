@@ -4,10 +4,11 @@
 use burn::prelude::Device;
 use serde::{Deserialize, Serialize};
 
-/// A CPU backend.
+/// Which backend runs the model: a CPU backend (named `BackendKind` so that it does not
+/// shadow burn's `Backend` trait).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum Backend {
+pub enum BackendKind {
     /// burn-flex, the pure-Rust CPU backend (default; about 20x faster than ndarray here).
     #[default]
     Flex,
@@ -15,20 +16,20 @@ pub enum Backend {
     Ndarray,
 }
 
-impl Backend {
+impl BackendKind {
     /// Its name on the command line.
     pub fn name(self) -> &'static str {
         match self {
-            Backend::Flex => "flex",
-            Backend::Ndarray => "ndarray",
+            BackendKind::Flex => "flex",
+            BackendKind::Ndarray => "ndarray",
         }
     }
 
     /// Parses a command-line name.
     pub fn parse(name: &str) -> Result<Self, String> {
         match name {
-            "flex" => Ok(Backend::Flex),
-            "ndarray" => Ok(Backend::Ndarray),
+            "flex" => Ok(BackendKind::Flex),
+            "ndarray" => Ok(BackendKind::Ndarray),
             other => Err(format!("unknown backend `{other}`: expected flex or ndarray")),
         }
     }
@@ -38,11 +39,11 @@ impl Backend {
     #[cfg_attr(feature = "ndarray", allow(deprecated))]
     pub fn device(self) -> Result<Device, String> {
         match self {
-            Backend::Flex => Ok(Device::flex()),
+            BackendKind::Flex => Ok(Device::flex()),
             #[cfg(feature = "ndarray")]
-            Backend::Ndarray => Ok(Device::ndarray()),
+            BackendKind::Ndarray => Ok(Device::ndarray()),
             #[cfg(not(feature = "ndarray"))]
-            Backend::Ndarray => Err(
+            BackendKind::Ndarray => Err(
                 "the ndarray backend is not compiled in: rebuild with `--features gridnav-unet/ndarray`"
                     .into(),
             ),

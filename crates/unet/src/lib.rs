@@ -16,7 +16,7 @@ pub mod layers;
 pub mod model;
 pub mod weights;
 
-pub use backend::Backend;
+pub use backend::BackendKind;
 pub use burn;
 pub use error::UnetError;
 pub use model::{SIZE_MULTIPLE, Unet, UnetConfig, masked_rmse};

@@ -77,7 +77,7 @@ fn damaged_checkpoints_are_clear_errors() {
 #[cfg(feature = "ndarray")]
 #[test]
 fn ndarray_backend_smoke_test() {
-    let device = gridnav_unet::Backend::Ndarray.device().unwrap();
+    let device = gridnav_unet::BackendKind::Ndarray.device().unwrap();
     let model = UnetConfig::new().init(&device);
     let y = model.forward(Tensor::<4>::zeros([1, 6, 32, 32], &device));
     assert_eq!(y.dims(), [1, 1, 32, 32]);
