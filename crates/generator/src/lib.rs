@@ -52,10 +52,11 @@ pub struct GeneratorConfig {
     /// Multiplies `M_T` in the input.
     pub target_scale: f32,
     /// Teacher steps labelled per episode before a new one starts. The teacher's episodes
-    /// take about 150 steps (median); the rare one that gets stuck loops until the
-    /// scenario's `max_steps` (4,000), and those near-identical samples fill half the
-    /// shuffle buffer for about 250 training steps of batch 32 (a run blew up there, with
-    /// and without gradient clipping). A cap at or above `max_steps` labels whole episodes.
+    /// take about 150 steps (median); the rare one that never finds the true target runs to
+    /// the scenario's `max_steps` (4,000) in a regime seen nowhere else (everything
+    /// observed, no known target), and with few `workers` it fills a large share of every
+    /// batch for hundreds of training steps (stage-2 runs blew up there). A cap at or above
+    /// `max_steps` labels whole episodes.
     pub max_episode_steps: usize,
 }
 
