@@ -318,14 +318,7 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
     assert!(!a.is_empty());
     // The metrics rows (step, train loss, validation loss): each step once, as if never
     // stopped.
-    let rows = |dir: &std::path::Path| -> Vec<String> {
-        std::fs::read_to_string(dir.join(files::METRICS))
-            .unwrap()
-            .lines()
-            .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
-            .collect()
-    };
-    assert_eq!(rows(&split), rows(&straight));
+    assert_eq!(metric_rows(&split), metric_rows(&straight));
     let differing: Vec<&str> = a
         .iter()
         .zip(&b)
@@ -341,6 +334,15 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
     );
     std::fs::remove_dir_all(&straight).unwrap();
     std::fs::remove_dir_all(&split).unwrap();
+}
+
+/// A run's metrics rows as `step,train_loss,val_loss`: what a resumed run must repeat.
+fn metric_rows(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join(files::METRICS))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
+        .collect()
 }
 
 fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
@@ -439,20 +441,13 @@ fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
         &between.join(format!("{ck}.old")),
         &between.join(format!("{ck}.new")),
     );
-    let rows = |dir: &std::path::Path| -> Vec<String> {
-        std::fs::read_to_string(dir.join(files::METRICS))
-            .unwrap()
-            .lines()
-            .map(|l| l.split(',').take(3).collect::<Vec<_>>().join(","))
-            .collect()
-    };
     let weights = |dir: &std::path::Path| {
         let (m, _) = gridnav_unet::checkpoint::load(&dir.join(ck), &Device::flex()).unwrap();
         state_dict(&m).unwrap()
     };
     for dir in [&during, &between] {
         train(&config, dir, true, gridnav_unet::BackendKind::Flex, &stop, |_| {}).unwrap();
-        assert_eq!(rows(dir), rows(&straight), "{}", dir.display());
+        assert_eq!(metric_rows(dir), metric_rows(&straight), "{}", dir.display());
         assert!(
             weights(dir) == weights(&straight),
             "{}: other weights",
