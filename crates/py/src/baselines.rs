@@ -2,13 +2,15 @@
 
 use crate::env::Core;
 use gridnav_env::Action;
-use gridnav_policies::{Greedy, Policy, Weighted, oracle_path};
+use gridnav_policies::{Policy, oracle_path, policy_by_name};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use std::sync::Mutex;
 
 enum Kind {
-    Greedy(Greedy),
-    Weighted(Weighted),
+    /// A policy of `gridnav_policies::policy_by_name` (greedy, weighted:THETA); the mutex
+    /// only makes the class shareable (acting takes `&mut self`, so it is never contended).
+    Hand(Mutex<Box<dyn Policy + Send>>),
     /// The route on the true map, planned at the episode's first step.
     Oracle(Vec<Action>),
 }
@@ -28,16 +30,12 @@ impl Baseline {
     #[new]
     fn new(name: &str) -> PyResult<Self> {
         let kind = match name {
-            "greedy" => Kind::Greedy(Greedy::new()),
             "oracle" => Kind::Oracle(Vec::new()),
-            other => match other.strip_prefix("weighted:").map(str::parse::<f32>) {
-                Some(Ok(theta)) if theta.is_finite() => Kind::Weighted(Weighted::new(theta)),
-                _ => {
-                    return Err(PyValueError::new_err(format!(
-                        "unknown policy `{name}`: expected `greedy`, `weighted:THETA` with a finite THETA, or `oracle`"
-                    )));
-                }
-            },
+            other => Kind::Hand(Mutex::new(policy_by_name(other).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "unknown policy `{name}`: expected `greedy`, `weighted:THETA` with a finite THETA, or `oracle`"
+                ))
+            })?)),
         };
         Ok(Self {
             kind,
@@ -49,8 +47,7 @@ impl Baseline {
     #[getter]
     fn name(&self) -> String {
         match &self.kind {
-            Kind::Greedy(p) => p.name(),
-            Kind::Weighted(p) => p.name(),
+            Kind::Hand(p) => p.lock().map(|p| p.name()).unwrap_or_default(),
             Kind::Oracle(_) => "oracle".into(),
         }
     }
@@ -63,8 +60,7 @@ impl Baseline {
             return Err(PyRuntimeError::new_err("no episode yet: call reset() first"));
         }
         let action = match &mut self.kind {
-            Kind::Greedy(p) => p.act(&core.map),
-            Kind::Weighted(p) => p.act(&core.map),
+            Kind::Hand(p) => p.get_mut().unwrap_or_else(|e| e.into_inner()).act(&core.map),
             Kind::Oracle(route) => {
                 if self.planned_for != Some(key) || core.env.steps() == 0 {
                     let world = core

@@ -182,6 +182,14 @@ impl Core {
     /// The scene of this step as an RGB picture, `uint8 (height, width, 3)`: the true map, the
     /// observation and its six layers, as `cargo xtask render` draws them.
     fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        self.rgb_array(py)
+    }
+}
+
+impl Core {
+    /// The scene of this step as `uint8 (height, width, 3)` (for `render` here and in the
+    /// vector environment).
+    pub(crate) fn rgb_array<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
         let seed = self.started()?;
         let picture =
             gridnav_render::scene_rgb(&self.env, seed).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;

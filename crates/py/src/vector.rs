@@ -3,8 +3,8 @@
 use crate::env::{Core, LAYERS};
 use crate::{action, env_error, scenario};
 use gridnav_env::{Action, EnvError};
-use numpy::{PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArray4};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArray4};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rayon::prelude::*;
 
@@ -213,18 +213,11 @@ impl VectorCore {
 
     /// The RGB scene of environment `index` (see `Core.render`).
     fn render<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
-        let slot = self
-            .slots
+        self.slots
             .get(index)
-            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))?;
-        let seed = slot
+            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))?
             .core
-            .seed
-            .ok_or_else(|| PyRuntimeError::new_err("no episode yet: call reset() first"))?;
-        let picture = gridnav_render::scene_rgb(&slot.core.env, seed)
-            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-        let (h, w) = (picture.height as usize, picture.width as usize);
-        numpy::PyArray1::from_vec(py, picture.pixels).reshape([h, w, 3])
+            .rgb_array(py)
     }
 }
 
