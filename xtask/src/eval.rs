@@ -45,7 +45,9 @@ pub struct Args {
     /// followed by `/key=value` overrides of gamma, mu, tolerance, reduction
     /// (recency|off), sampling (proportional|nearest), waypoint (THRESHOLD|off), reset
     /// (on|off: forget V when the destination changes), steering
-    /// (value|prediction), revisits (K|off).
+    /// (value|prediction), revisits (K|off), walk (STEPS|off: head for the first unobserved
+    /// cell or known target on the teacher's walk over the prediction), hold (on|off: keep
+    /// the walk's destination until it is reached or observed).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,
 }

@@ -61,6 +61,8 @@ enum Command {
     Import(model::ImportArgs),
     /// Export a checkpoint as an smp state_dict safetensors file that PyTorch loads strictly.
     Export(model::ExportArgs),
+    /// Rewrite a checkpoint with its weights stored in f16 (half the file) or f32.
+    Convert(model::ConvertArgs),
     /// Run a checkpoint on a batch of inputs stored in a safetensors file.
     Infer(model::InferArgs),
     /// Measure speed: `env` (generation, steps per second) or `policy` (decisions per second).
@@ -82,6 +84,7 @@ fn main() -> ExitCode {
         Command::Predict(a) => predict::run(a),
         Command::Import(a) => model::import(a),
         Command::Export(a) => model::export(a),
+        Command::Convert(a) => model::convert(a),
         Command::Infer(a) => model::infer(a),
         Command::Sweep(a) => sweep::run(a),
     };

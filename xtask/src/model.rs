@@ -1,11 +1,11 @@
-//! `cargo xtask import | export | infer`: moving U-Net weights between gridnav and PyTorch,
-//! and running the model on a batch of inputs.
+//! `cargo xtask import | export | convert | infer`: moving U-Net weights between gridnav and
+//! PyTorch, between storage precisions, and running the model on a batch of inputs.
 
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
+use gridnav_unet::checkpoint::{self, InputScaling, Precision, Provenance};
 use gridnav_unet::weights::{self, F32Tensors};
 use gridnav_unet::{BackendKind, UnetConfig};
 use std::collections::BTreeMap;
@@ -32,6 +32,21 @@ pub struct ExportArgs {
     #[arg(long, default_value = "safetensors")]
     format: String,
     /// Output file, loadable with `model.load_state_dict(load_file(path), strict=True)`.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Arguments of `convert`.
+#[derive(clap::Args)]
+pub struct ConvertArgs {
+    /// A checkpoint folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// How to store the weights: `f16` (convolutions in half precision, BatchNorm in f32:
+    /// half the file) or `f32`.
+    #[arg(long)]
+    precision: Precision,
+    /// The checkpoint folder to write (not the input folder).
     #[arg(long)]
     out: PathBuf,
 }
@@ -68,6 +83,41 @@ pub fn import(args: ImportArgs) -> Result<()> {
         "wrote {} ({} parameters, weights sha256 {})",
         args.out.display(),
         model.parameter_count(),
+        &m.weights_sha256[..16]
+    );
+    Ok(())
+}
+
+pub fn convert(args: ConvertArgs) -> Result<()> {
+    let same = |a: &PathBuf, b: &PathBuf| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same(&args.checkpoint, &args.out) {
+        bail!(
+            "--out must be another folder than --checkpoint {}",
+            args.checkpoint.display()
+        );
+    }
+    let device = Device::flex();
+    let (model, manifest) = checkpoint::load(&args.checkpoint, &device)
+        .with_context(|| format!("cannot load {}", args.checkpoint.display()))?;
+    let m = checkpoint::save_as(
+        &model,
+        &manifest.architecture,
+        manifest.input_scaling,
+        manifest.provenance,
+        args.precision,
+        &args.out,
+    )?;
+    let size = std::fs::metadata(args.out.join(checkpoint::WEIGHTS_FILE))
+        .map(|m| m.len())
+        .unwrap_or(0);
+    println!(
+        "wrote {} ({} weights, {:.1} MB, sha256 {})",
+        args.out.display(),
+        m.precision,
+        size as f64 / 1e6,
         &m.weights_sha256[..16]
     );
     Ok(())

@@ -60,6 +60,18 @@ pub struct ValueMapConfig {
     /// entered at least this many times (`M_P`), where following the prediction goes round in
     /// circles. `None`: never.
     pub revisits: Option<u32>,
+    /// Walk mode: the destination is the first goal (an unobserved cell or a known target)
+    /// that the teacher's own walk on the prediction enters within this many steps
+    /// ([`crate::value_map::teacher_walk`]), and that step's value map is the destination's
+    /// alone (Eq. 11 without persistence, Eq. 10 off: the shortest path to it); where the
+    /// walk enters no goal, the paper's step. With a flawless prediction the walk is the
+    /// teacher's own path on the current map, so the tie among the unobserved cells (all
+    /// `D' = 1`) is broken the teacher's way instead of by Eqs. 8-9. `None`: off (the paper).
+    pub walk: Option<u32>,
+    /// With [`ValueMapConfig::walk`]: keep the walk's destination until the agent enters it
+    /// or it stops being a goal (observed, or its target cleared), instead of walking again
+    /// every step.
+    pub hold: bool,
 }
 
 impl ValueMapConfig {
@@ -76,6 +88,8 @@ impl ValueMapConfig {
             reset: false,
             steering: Steering::Value,
             revisits: None,
+            walk: None,
+            hold: false,
         }
     }
 }
@@ -120,6 +134,12 @@ impl std::fmt::Display for ValueMapConfig {
         if let Some(k) = self.revisits {
             write!(f, "/revisits={k}")?;
         }
+        if let Some(k) = self.walk {
+            write!(f, "/walk={k}")?;
+        }
+        if self.hold {
+            write!(f, "/hold=on")?;
+        }
         Ok(())
     }
 }
@@ -130,7 +150,7 @@ impl std::str::FromStr for ValueMapConfig {
     /// `paper`, optionally followed by `/key=value` overrides: `gamma`, `mu`, `tolerance`
     /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
     /// `waypoint=THRESHOLD|off`, `reset=on|off`, `steering=value|prediction`,
-    /// `revisits=K|off`.
+    /// `revisits=K|off`, `walk=STEPS|off`, `hold=on|off`.
     fn from_str(text: &str) -> Result<Self, String> {
         let mut parts = text.split('/');
         let mut c = match parts.next().map(str::trim) {
@@ -175,15 +195,9 @@ impl std::str::FromStr for ValueMapConfig {
                     )?
                 }
                 "reset" => c.reset = choice("reset", value, &[("on", true), ("off", false)])?,
-                "revisits" => {
-                    c.revisits = if value == "off" {
-                        None
-                    } else {
-                        Some(value.parse::<u32>().ok().filter(|&k| k >= 1).ok_or_else(|| {
-                            format!("controller `revisits` = `{value}`: expected a whole number >= 1 or off")
-                        })?)
-                    }
-                }
+                "revisits" => c.revisits = count_or_off("revisits", value)?,
+                "walk" => c.walk = count_or_off("walk", value)?,
+                "hold" => c.hold = choice("hold", value, &[("on", true), ("off", false)])?,
                 "waypoint" => {
                     c.waypoint = if value == "off" {
                         None
@@ -201,7 +215,7 @@ impl std::str::FromStr for ValueMapConfig {
                 other => {
                     return Err(format!(
                         "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
-                         sampling, waypoint, reset, steering or revisits"
+                         sampling, waypoint, reset, steering, revisits, walk or hold"
                     ));
                 }
             }
@@ -214,6 +228,19 @@ impl std::str::FromStr for ValueMapConfig {
         }
         Ok(c)
     }
+}
+
+/// A whole number `>= 1`, or `off` (`None`).
+fn count_or_off(key: &str, value: &str) -> Result<Option<u32>, String> {
+    if value == "off" {
+        return Ok(None);
+    }
+    value
+        .parse::<u32>()
+        .ok()
+        .filter(|&k| k >= 1)
+        .map(Some)
+        .ok_or_else(|| format!("controller `{key}` = `{value}`: expected a whole number >= 1 or off"))
 }
 
 /// The option named `value` of a setting with a fixed list of `options`, or an error that

@@ -4,7 +4,7 @@
 
 pub use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
-use crate::mental_map::{INPUT_CHANNELS, MentalMap};
+use crate::mental_map::{INPUT_CHANNELS, MentalMap, UNOBSERVED};
 use crate::policy::{Policy, Weights, best_neighbour, combine_terms, destination_value};
 use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
 use rand::Rng;
@@ -44,6 +44,9 @@ pub struct ValueMap {
     candidates: Vec<(usize, f64)>,
     heap: BinaryHeap<(u32, u32)>,
     destination: Option<usize>,
+    walk_destination: Option<usize>,
+    walk_visits: Vec<u32>,
+    walk_trail: Vec<usize>,
 }
 
 impl ValueMap {
@@ -99,9 +102,28 @@ impl ValueMap {
                     && max - prediction[d] <= threshold
             })
         });
-        let destination = match kept {
-            Some(d) => d,
-            None => self.draw_destination(map, prediction, max, rng),
+        // Walk mode: the first goal on the teacher's walk over the prediction, if any.
+        let walked = match config.walk {
+            Some(steps) if kept.is_none() => {
+                let held = self
+                    .walk_destination
+                    .filter(|&d| config.hold && d != map.agent_index() && is_goal(map, d));
+                held.or_else(|| {
+                    teacher_walk(
+                        map,
+                        prediction,
+                        steps as usize,
+                        &mut self.walk_visits,
+                        &mut self.walk_trail,
+                    )
+                })
+            }
+            _ => None,
+        };
+        self.walk_destination = walked;
+        let destination = match (kept, walked) {
+            (Some(d), _) | (None, Some(d)) => d,
+            (None, None) => self.draw_destination(map, prediction, max, rng),
         };
         if config.reset && self.destination != Some(destination) {
             self.values.fill(0.0);
@@ -110,13 +132,12 @@ impl ValueMap {
         // Line 6: D_P, distances from the destination.
         self.from_destination.from_cell(map, destination);
         // Lines 7-8.
-        temporary_values(
-            map,
-            &mut self.values,
-            &self.from_destination,
-            config.gamma,
-            config.reduction,
-        );
+        let (gamma, reduction) = if walked.is_some() {
+            (0.0, Reduction::Off)
+        } else {
+            (config.gamma, config.reduction)
+        };
+        temporary_values(map, &mut self.values, &self.from_destination, gamma, reduction);
         // Lines 9-10, Eq. 12 solved exactly.
         propagate(map, &mut self.values, config.mu, &mut self.heap);
         // Line 11.
@@ -184,6 +205,69 @@ impl ValueMap {
         }
         self.candidates[self.candidates.len() - 1].0
     }
+}
+
+/// Whether the walk of [`teacher_walk`] stops at cell `i`: an unobserved cell
+/// (`M_O = 0.5`) or a known target (`M_T > 0`).
+fn is_goal(map: &MentalMap, i: usize) -> bool {
+    map.occupancy()[i] == UNOBSERVED || map.targets()[i] > 0.0
+}
+
+/// The teacher's walk on a prediction: from the agent, each step to the traversable
+/// neighbour with the smallest `1 / P - 1 + v` (the distance `D` that Eq. 7's
+/// `P = 1 / (D + 1)` encodes, plus `v`, the walk's own entries into the cell, as `M_P`
+/// counts the agent's), ties in action order, until it enters a goal (an unobserved cell or
+/// a known target), which it returns; `None` after `max_steps` steps without one. With a
+/// flawless prediction this is the weighted policy's own path on the current map. `visits`
+/// is scratch space (all zero, one per cell once sized), left as found; `trail` receives the
+/// walk's cells in order (cleared first).
+pub fn teacher_walk(
+    map: &MentalMap,
+    prediction: &[f32],
+    max_steps: usize,
+    visits: &mut Vec<u32>,
+    trail: &mut Vec<usize>,
+) -> Option<usize> {
+    let (rows, cols) = (map.rows(), map.cols());
+    visits.resize(map.len(), 0);
+    trail.clear();
+    let mut at = map.agent_index();
+    let mut found = None;
+    for _ in 0..max_steps {
+        let (r, c) = (at / cols, at % cols);
+        let mut best: Option<(usize, f32)> = None;
+        for action in Action::ALL {
+            let (dr, dc) = action.delta();
+            let (Some(nr), Some(nc)) = (r.checked_add_signed(dr), c.checked_add_signed(dc)) else {
+                continue;
+            };
+            if nr >= rows || nc >= cols {
+                continue;
+            }
+            let n = nr * cols + nc;
+            if !map.traversable(n) {
+                continue;
+            }
+            let p = prediction[n];
+            let distance = if p > 0.0 { 1.0 / p - 1.0 } else { f32::INFINITY };
+            let d = distance + visits[n] as f32;
+            if best.is_none_or(|(_, b)| d < b) {
+                best = Some((n, d));
+            }
+        }
+        let Some((n, _)) = best else { break };
+        at = n;
+        visits[at] += 1;
+        trail.push(at);
+        if is_goal(map, at) {
+            found = Some(at);
+            break;
+        }
+    }
+    for &i in trail.iter() {
+        visits[i] = 0;
+    }
+    found
 }
 
 /// Eqs. 10-11 in place: `V'(c) = lambda(c) (gamma V(c) + 1 / (D_P(c) + 1))` with

@@ -301,6 +301,8 @@ fn controller_specs_round_trip() {
         reset: true,
         steering: Steering::Prediction,
         revisits: Some(4),
+        walk: Some(64),
+        hold: true,
     };
     let text = all.to_string();
     assert_eq!(text.parse::<ValueMapConfig>().unwrap(), all, "{text}");
@@ -311,6 +313,9 @@ fn controller_specs_round_trip() {
         "paper/gamma=x",
         "paper/mu=2",
         "paper/revisits=0",
+        "paper/walk=0",
+        "paper/walk=-3",
+        "paper/hold=maybe",
         "paper/colour=red",
     ] {
         let e = bad.parse::<ValueMapConfig>().unwrap_err();
@@ -379,4 +384,79 @@ fn lockstep_uses_its_controller() {
             .unwrap();
         assert_eq!(*rec, single, "seed {seed}");
     }
+}
+
+/// The teacher's walk on the teacher's own `D'` begins with the teacher's move, steps only
+/// between neighbouring traversable cells, and ends on a goal (an unobserved cell or a known
+/// target): at every state of ten test-suite episodes.
+#[test]
+fn the_walk_on_a_perfect_prediction_starts_with_the_teachers_move() {
+    use gridnav_policies::value_map::teacher_walk;
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let mut teacher = Weighted::new(1.0);
+    let (mut prediction, mut visits, mut trail) = (Vec::new(), Vec::new(), Vec::new());
+    let mut states = 0;
+    for seed in 2000..2010 {
+        runner
+            .run_observed(&mut Weighted::new(1.0), seed, |_, map, _| {
+                prediction.resize(map.len(), 0.0);
+                teacher.compute(map);
+                teacher.destination_map(map, &mut prediction);
+                let goal = teacher_walk(map, &prediction, 256, &mut visits, &mut trail);
+                let cols = map.cols();
+                let (dr, dc) = gridnav_policies::Policy::act(&mut teacher, map).delta();
+                let a = map.agent();
+                let next = (a.row as isize + dr) as usize * cols + (a.col as isize + dc) as usize;
+                assert_eq!(
+                    trail.first().copied(),
+                    Some(next),
+                    "seed {seed}: the teacher's move"
+                );
+                let mut at = map.agent_index();
+                for &cell in &trail {
+                    let (dr, dc) = (
+                        (cell / cols).abs_diff(at / cols),
+                        (cell % cols).abs_diff(at % cols),
+                    );
+                    assert_eq!(dr + dc, 1, "seed {seed}: one neighbour at a time");
+                    assert!(map.traversable(cell), "seed {seed}: never into a known wall");
+                    at = cell;
+                }
+                if let Some(g) = goal {
+                    assert_eq!(trail.last(), Some(&g), "seed {seed}: the goal ends the walk");
+                    assert!(
+                        map.occupancy()[g] == gridnav_policies::UNOBSERVED || map.targets()[g] > 0.0,
+                        "seed {seed}: a goal is unobserved or a known target"
+                    );
+                } else {
+                    assert_eq!(trail.len(), 256, "seed {seed}: no goal only after all its steps");
+                }
+                assert!(
+                    visits.iter().all(|&v| v == 0),
+                    "seed {seed}: scratch left as found"
+                );
+                states += 1;
+            })
+            .unwrap();
+    }
+    assert!(states > 1000, "{states} states");
+}
+
+/// Walk mode with the teacher's own `D'` finishes the test-suite map on which the teacher
+/// itself wanders until `max_steps` (seed 2070: all observed, no target known, it fills the
+/// map with its path), because there the paper's step takes over.
+#[test]
+fn walk_mode_finishes_the_map_where_the_teacher_is_stuck() {
+    let walk: ValueMapConfig = "paper/walk=128".parse().unwrap();
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let teacher = runner.run(&mut Weighted::new(1.0), 2070).unwrap();
+    assert!(teacher.truncated, "the teacher is stuck on seed 2070");
+    let nn = runner
+        .run(&mut NnPolicy::with_config(TeacherPredictor::new(1.0), walk), 2070)
+        .unwrap();
+    assert!(
+        nn.terminated,
+        "walk mode finds the true target ({} steps)",
+        nn.steps
+    );
 }

@@ -6,7 +6,7 @@ use crate::error::UnetError;
 use crate::model::{Unet, UnetConfig};
 use burn::prelude::*;
 use burn_store::burn_pack::Bytes;
-use burn_store::{BurnpackStore, ModuleSnapshot};
+use burn_store::{BurnpackStore, FloatCastAdapter, HalfPrecisionAdapter, ModuleSnapshot};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -74,6 +74,46 @@ impl Provenance {
     }
 }
 
+/// How the weights are stored in `model.bpk`. Loading always gives an `f32` model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Every tensor in `f32`, as trained.
+    #[default]
+    F32,
+    /// Convolution weights and biases in `f16` (half the file), BatchNorm in `f32` (its
+    /// running variance underflows in `f16`): burn-store's `HalfPrecisionAdapter`.
+    F16,
+}
+
+impl Precision {
+    fn is_f32(&self) -> bool {
+        *self == Precision::F32
+    }
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Precision::F32 => "f32",
+            Precision::F16 => "f16",
+        })
+    }
+}
+
+impl std::str::FromStr for Precision {
+    type Err = String;
+
+    /// `f32` or `f16`.
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "f32" => Ok(Precision::F32),
+            "f16" => Ok(Precision::F16),
+            other => Err(format!("precision `{other}`: expected f32 or f16")),
+        }
+    }
+}
+
 /// The manifest of a checkpoint.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -88,6 +128,9 @@ pub struct Manifest {
     pub provenance: Provenance,
     /// Hex SHA-256 of `model.bpk`.
     pub weights_sha256: String,
+    /// How `model.bpk` stores the weights (absent: `f32`).
+    #[serde(default, skip_serializing_if = "Precision::is_f32")]
+    pub precision: Precision,
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> UnetError {
@@ -116,7 +159,8 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Saves `model` into the folder `dir` (created if needed). Returns the manifest written.
+/// Saves `model` into the folder `dir` (created if needed), in `f32`. Returns the manifest
+/// written.
 pub fn save(
     model: &Unet,
     architecture: &UnetConfig,
@@ -124,11 +168,34 @@ pub fn save(
     provenance: Provenance,
     dir: &Path,
 ) -> Result<Manifest, UnetError> {
+    save_as(
+        model,
+        architecture,
+        input_scaling,
+        provenance,
+        Precision::F32,
+        dir,
+    )
+}
+
+/// Saves `model` into the folder `dir` (created if needed) with the weights stored in
+/// `precision`. Returns the manifest written.
+pub fn save_as(
+    model: &Unet,
+    architecture: &UnetConfig,
+    input_scaling: InputScaling,
+    provenance: Provenance,
+    precision: Precision,
+    dir: &Path,
+) -> Result<Manifest, UnetError> {
     if model.is_folded() {
         return Err(UnetError::Folded);
     }
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut store = BurnpackStore::from_bytes(None);
+    if precision == Precision::F16 {
+        store = store.with_to_adapter(HalfPrecisionAdapter::new());
+    }
     model.save_into(&mut store).map_err(|e| UnetError::Format {
         path: dir.display().to_string(),
         reason: format!("cannot encode the weights: {e}"),
@@ -143,6 +210,7 @@ pub fn save(
         input_scaling,
         provenance,
         weights_sha256: sha256_hex(&bytes),
+        precision,
     };
     write_atomic(&dir.join(WEIGHTS_FILE), &bytes)?;
     let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
@@ -205,10 +273,11 @@ pub fn load(dir: &Path, device: &Device) -> Result<(Unet, Manifest), UnetError> 
     Ok((model, manifest))
 }
 
-/// Decodes burnpack weight bytes (a checkpoint's `model.bpk`) into `model`, whose
-/// architecture must match them; `origin` names them in errors.
+/// Decodes burnpack weight bytes (a checkpoint's `model.bpk`, `f32` or [`Precision::F16`])
+/// into `model`, whose architecture must match them; `origin` names them in errors.
 pub fn decode_into(model: &mut Unet, bytes: Vec<u8>, origin: &str) -> Result<(), UnetError> {
-    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(bytes)));
+    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(bytes)))
+        .with_from_adapter(FloatCastAdapter::to(burn::tensor::DType::F32));
     let result = model.load_from(&mut store).map_err(|e| UnetError::Format {
         path: origin.to_owned(),
         reason: format!("cannot decode the weights: {e}"),

@@ -106,3 +106,69 @@ fn a_manifest_with_an_absurd_architecture_is_refused() {
         );
     }
 }
+
+/// An `f16` checkpoint is about half the file, records its precision, and loads into an
+/// `f32` model whose convolution weights are the originals rounded to `f16` and whose
+/// BatchNorm tensors are the originals exactly.
+#[test]
+fn f16_checkpoints_halve_the_file_and_round_only_the_convolutions() {
+    use gridnav_unet::checkpoint::Precision;
+    let device = Device::flex();
+    let config = UnetConfig::new();
+    let model = config.init(&device);
+    let (full, half) = (scratch("f32"), scratch("f16"));
+    checkpoint::save(
+        &model,
+        &config,
+        InputScaling::default(),
+        Provenance::default(),
+        &full,
+    )
+    .unwrap();
+    let written = checkpoint::save_as(
+        &model,
+        &config,
+        InputScaling::default(),
+        Provenance::default(),
+        Precision::F16,
+        &half,
+    )
+    .unwrap();
+    assert_eq!(written.precision, Precision::F16);
+    let size = |d: &std::path::Path| std::fs::metadata(d.join(WEIGHTS_FILE)).unwrap().len() as f64;
+    let ratio = size(&half) / size(&full);
+    assert!(
+        (0.45..0.55).contains(&ratio),
+        "f16 file is {ratio:.3} of the f32 one"
+    );
+    let (again, manifest) = checkpoint::load(&half, &device).unwrap();
+    assert_eq!(manifest.precision, Precision::F16);
+    let floats = |b: &[u8]| -> Vec<f32> {
+        b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect()
+    };
+    let (before, after) = (state_dict(&model).unwrap(), state_dict(&again).unwrap());
+    assert_eq!(before.len(), after.len());
+    let mut rounded = 0;
+    for ((name, shape, bytes), (name2, shape2, bytes2)) in before.iter().zip(&after) {
+        assert_eq!((name, shape), (name2, shape2));
+        let (a, b) = (floats(bytes), floats(bytes2));
+        if shape.len() == 4 {
+            // A convolution's weights: each the nearest f16.
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(*y, burn::tensor::f16::from_f32(*x).to_f32(), "{name}");
+            }
+            rounded += usize::from(a != b);
+        } else if name.contains("running_") {
+            assert_eq!(a, b, "{name}: BatchNorm statistics stay f32");
+        }
+    }
+    let convolutions = before.iter().filter(|(_, shape, _)| shape.len() == 4).count();
+    assert_eq!(
+        rounded, convolutions,
+        "every convolution's weights were rounded to f16"
+    );
+    std::fs::remove_dir_all(&full).unwrap();
+    std::fs::remove_dir_all(&half).unwrap();
+}
