@@ -5,7 +5,7 @@ use crate::draw::{self, FONT};
 use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
-use gridnav_policies::lockstep::run_lockstep;
+use gridnav_policies::lockstep::run_lockstep_controllers;
 use gridnav_policies::{EpisodeRecord, NnPolicy, Summary, TeacherPredictor, ValueMapConfig, policy_by_name};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
@@ -15,7 +15,9 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// The policies evaluated when `--policies` is not given.
-pub const DEFAULT_POLICIES: &str = "nn,nn-perfect,weighted:-1,weighted:0,weighted:1,greedy,oracle";
+/// (`nn@paper` and `nn-perfect@paper`: the paper's controller beside the default.)
+pub const DEFAULT_POLICIES: &str =
+    "nn,nn@paper,nn-perfect,nn-perfect@paper,weighted:-1,weighted:0,weighted:1,greedy,oracle";
 
 /// Arguments of `eval`.
 #[derive(clap::Args)]
@@ -161,11 +163,27 @@ pub fn run(args: Args) -> Result<()> {
         },
     )?
     .into_iter();
+    // Every `nn` entry in one lockstep run: one U-Net batch per step for all of them.
+    let nn_controllers: Vec<ValueMapConfig> = names
+        .iter()
+        .filter_map(|n| match entry(n, args.controller) {
+            Ok(Entry::Nn(controller)) => Some(controller),
+            _ => None,
+        })
+        .collect();
+    let mut nn_records = match &checkpoint {
+        Some(dir) if !nn_controllers.is_empty() => {
+            eval_nn_controllers(dir, &nn_controllers, &suite.scenario, &seeds)?
+        }
+        _ => Vec::new(),
+    }
+    .into_iter();
     let mut records = Vec::with_capacity(names.len());
     for n in &names {
-        records.push(match (entry(n, args.controller)?, &checkpoint) {
-            (Entry::Nn(controller), Some(dir)) => eval_nn(dir, controller, &suite.scenario, &seeds)?,
-            _ => other_records.next().expect("one column per policy"),
+        records.push(if is_nn(n) {
+            nn_records.next().expect("one run per nn entry")
+        } else {
+            other_records.next().expect("one column per policy")
         });
     }
     let wall = start.elapsed().as_secs_f64();
@@ -247,22 +265,37 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// The NN policy with a trained checkpoint, all episodes in lockstep (one batch per step).
-fn eval_nn(
+pub fn eval_nn(
     dir: &Path,
     controller: ValueMapConfig,
     scenario: &gridnav_env::Scenario,
     seeds: &[u64],
 ) -> Result<Vec<EpisodeRecord>> {
+    let mut runs = eval_nn_controllers(dir, &[controller], scenario, seeds)?;
+    Ok(runs.pop().expect("one controller"))
+}
+
+/// The NN policy with a trained checkpoint under each of `controllers`, every episode of
+/// every controller in one lockstep run; one list of records per controller.
+fn eval_nn_controllers(
+    dir: &Path,
+    controllers: &[ValueMapConfig],
+    scenario: &gridnav_env::Scenario,
+    seeds: &[u64],
+) -> Result<Vec<Vec<EpisodeRecord>>> {
     let (mut predictor, manifest) = UnetPredictor::load(dir, &Device::flex())?;
+    let names: Vec<String> = controllers.iter().map(|c| format!("nn@{c}")).collect();
     eprintln!(
-        "nn@{controller}: {} ({}, {} training steps)",
+        "{}: {} ({}, {} training steps)",
+        names.join(", "),
         dir.display(),
         manifest.provenance.source,
         manifest.provenance.steps
     );
+    let episodes = seeds.len() * controllers.len();
     // Episodes finish at very different steps, so the bar counts finished episodes (its ETA
     // extrapolates their rate) and the message gives the lockstep step and the episodes left.
-    let bar = ProgressBar::new(seeds.len() as u64).with_style(
+    let bar = ProgressBar::new(episodes as u64).with_style(
         ProgressStyle::with_template(
             "nn [{bar:40}] {pos}/{len} episodes done, {msg}, {elapsed} elapsed, ETA {eta}",
         )
@@ -270,9 +303,9 @@ fn eval_nn(
         .progress_chars("=> "),
     );
     let mut step = 0usize;
-    let records = run_lockstep(scenario, seeds, &mut predictor, controller, |live| {
+    let records = run_lockstep_controllers(scenario, seeds, &mut predictor, controllers, |live| {
         step += 1;
-        bar.set_position((seeds.len() - live) as u64);
+        bar.set_position((episodes - live) as u64);
         bar.set_message(format!("step {step}, {live} running"));
     })?;
     bar.finish_and_clear();

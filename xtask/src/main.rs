@@ -4,6 +4,7 @@
 //! written atomically (temporary file, then rename).
 
 mod bench;
+mod curve;
 use gridnav_render::draw;
 mod episodes;
 mod eval;
@@ -51,6 +52,9 @@ enum Command {
     Sweep(sweep::Args),
     /// Train the U-Net on the weighted policy's labels (SPEC 8), with resumable checkpoints.
     Train(train::TrainArgs),
+    /// The learning curve: the NN policy's steps on a suite against the training samples of
+    /// its checkpoints (a plot, a table, cached evaluations)
+    Curve(curve::Args),
     /// Dump shuffled label samples (input, target, mask) to a safetensors file.
     Generate(train::GenerateArgs),
     /// Plot the loss curves of a training run.
@@ -79,6 +83,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Train(a) => train::run_train(a),
+        Command::Curve(a) => curve::run(a),
         Command::Generate(a) => train::run_generate(a),
         Command::PlotLoss(a) => train::run_plot_loss(a),
         Command::Predict(a) => predict::run(a),

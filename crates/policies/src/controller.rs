@@ -94,10 +94,23 @@ impl ValueMapConfig {
     }
 }
 
+impl ValueMapConfig {
+    /// The default: the paper's controller with [`ValueMapConfig::walk`] mode over 128
+    /// steps, chosen on `detection-val` (README, "The controller"): with the teacher's own
+    /// `D'` it is on a par with the teacher, with the trained U-Net it needs fewer steps
+    /// than the paper's controller.
+    pub fn tuned() -> Self {
+        Self {
+            walk: Some(128),
+            ..Self::paper()
+        }
+    }
+}
+
 impl Default for ValueMapConfig {
-    /// The paper's controller.
+    /// [`ValueMapConfig::tuned`].
     fn default() -> Self {
-        Self::paper()
+        Self::tuned()
     }
 }
 

@@ -25,12 +25,27 @@ pub fn run_lockstep(
     seeds: &[u64],
     predictor: &mut dyn Predictor,
     controller: ValueMapConfig,
-    mut on_step: impl FnMut(usize),
+    on_step: impl FnMut(usize),
 ) -> Result<Vec<EpisodeRecord>, RunError> {
+    let mut records = run_lockstep_controllers(scenario, seeds, predictor, &[controller], on_step)?;
+    Ok(records.pop().expect("one controller"))
+}
+
+/// [`run_lockstep`] for several controllers at once: every seed under every controller
+/// advances together, so the predictor sees one larger batch per step (fewer, more
+/// efficient forward passes than one run per controller). Returns one list of records per
+/// controller, each equal to `run_lockstep` with that controller alone.
+pub fn run_lockstep_controllers(
+    scenario: &Scenario,
+    seeds: &[u64],
+    predictor: &mut dyn Predictor,
+    controllers: &[ValueMapConfig],
+    mut on_step: impl FnMut(usize),
+) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
     let (rows, cols) = (scenario.rows, scenario.cols);
     let n = rows * cols;
-    let mut live = Vec::with_capacity(seeds.len());
-    for &seed in seeds {
+    let mut live = Vec::with_capacity(seeds.len() * controllers.len());
+    for (&controller, &seed) in controllers.iter().flat_map(|c| seeds.iter().map(move |s| (c, s))) {
         let mut env = Env::new(scenario.clone())?;
         let mut map = MentalMap::new(rows, cols);
         map.reset(env.reset(seed)?);
@@ -86,5 +101,9 @@ pub fn run_lockstep(
         }
         on_step(live.iter().filter(|e| !e.done).count());
     }
-    Ok(live.into_iter().map(|e| e.record).collect())
+    let mut records = live.into_iter().map(|e| e.record);
+    Ok(controllers
+        .iter()
+        .map(|_| records.by_ref().take(seeds.len()).collect())
+        .collect())
 }

@@ -154,7 +154,7 @@ fn destination_sampling_follows_equations_8_and_9() {
     let mut counts = [0usize; 3];
     let draws = 20_000;
     for _ in 0..draws {
-        let mut vm = ValueMap::new(ValueMapConfig::default());
+        let mut vm = ValueMap::new(ValueMapConfig::paper());
         vm.update(&m, &prediction, &mut rng);
         let k = cells
             .iter()
@@ -174,7 +174,9 @@ fn destination_sampling_follows_equations_8_and_9() {
 }
 
 /// The controller works when the predictions are right: with the teacher's own D' the NN
-/// policy finishes 20 detection episodes, none truncated, within 1.5x the teacher's steps.
+/// policy with the default controller finishes 20 detection episodes, none truncated, on a
+/// par with the teacher (at most 1.1x its steps in all; the paper's controller needs about
+/// 1.3x).
 #[test]
 fn a_perfect_predictor_finishes_detection_episodes() {
     let mut runner = Runner::new(Scenario::detection()).unwrap();
@@ -192,7 +194,7 @@ fn a_perfect_predictor_finishes_detection_episodes() {
     eprintln!(
         "perfect-predictor NN: {nn_total} steps, weighted theta=1: {teacher_total} steps, ratio {ratio:.3}"
     );
-    assert!(ratio <= 1.5, "ratio {ratio}");
+    assert!(ratio <= 1.1, "ratio {ratio}");
 }
 
 #[test]
@@ -289,8 +291,9 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
 #[test]
 fn controller_specs_round_trip() {
     use gridnav_policies::{Reduction, Sampling, Steering};
-    assert_eq!(ValueMapConfig::default(), ValueMapConfig::paper());
+    assert_eq!(ValueMapConfig::default(), ValueMapConfig::tuned());
     assert_eq!(ValueMapConfig::paper().to_string(), "paper");
+    assert_eq!(ValueMapConfig::tuned().to_string(), "paper/walk=128");
     let all = ValueMapConfig {
         gamma: 0.5,
         mu: 0.9,
@@ -356,7 +359,10 @@ fn a_revisit_threshold_of_one_always_steers_by_value() {
             )
             .unwrap();
         let b = runner
-            .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), seed)
+            .run(
+                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), ValueMapConfig::paper()),
+                seed,
+            )
             .unwrap();
         assert_eq!(a, b, "seed {seed}");
     }
@@ -458,5 +464,26 @@ fn walk_mode_finishes_the_map_where_the_teacher_is_stuck() {
         nn.terminated,
         "walk mode finds the true target ({} steps)",
         nn.steps
+    );
+}
+
+/// Several controllers in one lockstep run give each controller's own records, as if run
+/// alone.
+#[test]
+fn lockstep_with_several_controllers_equals_one_run_each() {
+    use gridnav_policies::lockstep::{run_lockstep, run_lockstep_controllers};
+    let scenario = Scenario::detection();
+    let seeds: Vec<u64> = (2000..2004).collect();
+    let controllers = [ValueMapConfig::paper(), ValueMapConfig::tuned()];
+    let mut predictor = TeacherPredictor::new(1.0);
+    let together = run_lockstep_controllers(&scenario, &seeds, &mut predictor, &controllers, |_| {}).unwrap();
+    assert_eq!(together.len(), controllers.len(), "one list per controller");
+    for (records, &controller) in together.iter().zip(&controllers) {
+        let alone = run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
+        assert_eq!(*records, alone, "controller {controller}");
+    }
+    assert_ne!(
+        together[0], together[1],
+        "the two controllers differ on these maps"
     );
 }
