@@ -6,7 +6,7 @@ use crate::episodes::{self, Driver};
 use crate::eval::eval_nn;
 use crate::util;
 use anyhow::{Context, Result, bail};
-use gridnav_policies::{NnPolicy, Summary, TeacherPredictor, ValueMapConfig, policy_by_name};
+use gridnav_policies::{PolicySpec, Summary, ValueMapConfig};
 use gridnav_unet::checkpoint;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -115,16 +115,13 @@ pub fn run(args: Args) -> Result<()> {
     points.sort_by_key(|p| p.samples);
     // The references on the same maps: the teacher and the same controller with a flawless
     // predictor.
-    let names = ["weighted:1".to_owned(), format!("nn-perfect@{controller}")];
-    let references = episodes::run_grid("references", &suite.scenario, names.len(), &names, &seeds, |c| {
-        if c == 0 {
-            Driver::Policy(policy_by_name("weighted:1").expect("a built-in policy"))
-        } else {
-            Driver::Policy(Box::new(NnPolicy::with_config(
-                TeacherPredictor::new(1.0),
-                args.controller,
-            )))
-        }
+    let specs = [
+        PolicySpec::Weighted(1.0),
+        PolicySpec::NnPerfect(Some(args.controller)),
+    ];
+    let names: Vec<String> = specs.iter().map(|s| s.to_string()).collect();
+    let references = episodes::run_grid("references", &suite.scenario, &names, &seeds, |c| {
+        Driver::Policy(specs[c].build(args.controller).expect("no model needed"))
     })?;
     let teacher = Summary::of(&references[0]);
     let perfect = Summary::of(&references[1]);

@@ -1,20 +1,13 @@
 //! Running many episodes on both cores: the engine behind `sweep` and `eval`.
 
 use crate::util;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use gridnav_env::Scenario;
-use gridnav_policies::{EpisodeRecord, Policy, Runner, Suite};
+use gridnav_policies::{EpisodeRecord, Suite};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use std::path::Path;
 
-/// What drives the agent in one column of a grid of runs.
-pub enum Driver {
-    /// A policy that sees only the mental map.
-    Policy(Box<dyn Policy + Send>),
-    /// The oracle, which walks the shortest route on the true map.
-    Oracle,
-}
+pub use gridnav_policies::Driver;
 
 /// Loads a suite (a relative path is also looked up from the project root) and its first
 /// `episodes` seeds, saying so if the suite is shorter.
@@ -39,20 +32,16 @@ pub fn load_suite(path: &Path, episodes: usize) -> Result<(Suite, Vec<u64>)> {
     Ok((suite, seeds))
 }
 
-/// Runs every `(column, seed)` pair, spread over all cores with a progress bar; returns, per
-/// column, the records in seed order. `driver(column)` makes a fresh driver per episode.
+/// [`gridnav_policies::run_grid`] with a progress bar labelled `label`: every
+/// `(column, seed)` pair on all cores; per column, the records in seed order.
 pub fn run_grid(
     label: &str,
     scenario: &Scenario,
-    columns: usize,
     names: &[String],
     seeds: &[u64],
     driver: impl Fn(usize) -> Driver + Sync,
 ) -> Result<Vec<Vec<EpisodeRecord>>> {
-    let jobs: Vec<(usize, u64)> = (0..columns)
-        .flat_map(|c| seeds.iter().map(move |&s| (c, s)))
-        .collect();
-    let bar = ProgressBar::new(jobs.len() as u64).with_style(
+    let bar = ProgressBar::new((names.len() * seeds.len()) as u64).with_style(
         ProgressStyle::with_template(
             "{prefix} [{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, ETA {eta}",
         )
@@ -60,28 +49,9 @@ pub fn run_grid(
         .progress_chars("=> "),
     );
     bar.set_prefix(label.to_owned());
-    let results: Vec<(usize, EpisodeRecord)> = jobs
-        .par_iter()
-        .map_init(
-            || Runner::new(scenario.clone()),
-            |runner, &(c, seed)| {
-                let runner = runner.as_mut().map_err(|e| anyhow::anyhow!("{e}"))?;
-                let rec = match driver(c) {
-                    Driver::Policy(mut p) => runner.run(p.as_mut(), seed),
-                    Driver::Oracle => runner.run_oracle(seed),
-                }
-                .with_context(|| format!("{} on seed {seed}", names[c]))?;
-                bar.inc(1);
-                Ok((c, rec))
-            },
-        )
-        .collect::<Result<_>>()?;
+    let records = gridnav_policies::run_grid(scenario, names, seeds, driver, || bar.inc(1))?;
     bar.finish_and_clear();
-    let mut per_column: Vec<Vec<EpisodeRecord>> = vec![Vec::new(); columns];
-    for (c, rec) in results {
-        per_column[c].push(rec);
-    }
-    Ok(per_column)
+    Ok(records)
 }
 
 /// Writes one CSV line per episode: `{column},seed,steps,terminated,truncated,oracle_steps,

@@ -6,7 +6,7 @@ use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::lockstep::run_lockstep_controllers;
-use gridnav_policies::{EpisodeRecord, NnPolicy, Summary, TeacherPredictor, ValueMapConfig, policy_by_name};
+use gridnav_policies::{EpisodeRecord, PolicySpec, Summary, ValueMapConfig};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -54,39 +54,6 @@ pub struct Args {
     controller: ValueMapConfig,
 }
 
-/// A policy of the `--policies` list.
-enum Entry {
-    /// The NN policy with the trained U-Net and a controller.
-    Nn(ValueMapConfig),
-    /// The NN policy with the perfect predictor and a controller.
-    NnPerfect(ValueMapConfig),
-    /// The oracle.
-    Oracle,
-    /// A hand-written policy by name.
-    Other,
-}
-
-/// What a `--policies` name stands for; `default` is the controller of a bare `nn` or
-/// `nn-perfect`.
-fn entry(name: &str, default: ValueMapConfig) -> Result<Entry> {
-    let (base, controller) = match name.split_once('@') {
-        Some((base, spec)) => (
-            base,
-            spec.parse::<ValueMapConfig>()
-                .map_err(|e| anyhow::anyhow!("policy `{name}`: {e}"))?,
-        ),
-        None => (name, default),
-    };
-    Ok(match base {
-        "nn" => Entry::Nn(controller),
-        "nn-perfect" => Entry::NnPerfect(controller),
-        _ if name.contains('@') => bail!("policy `{name}`: only nn and nn-perfect take a controller"),
-        "oracle" => Entry::Oracle,
-        _ if policy_by_name(name).is_some() => Entry::Other,
-        _ => bail!("unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle"),
-    })
-}
-
 #[derive(Serialize)]
 struct PolicyRow {
     name: String,
@@ -124,12 +91,13 @@ pub fn run(args: Args) -> Result<()> {
     if names.is_empty() {
         bail!("--policies is empty");
     }
-    for n in &names {
-        entry(n, args.controller)?;
-    }
-    let is_nn = |n: &String| matches!(entry(n, args.controller), Ok(Entry::Nn(_)));
+    let mut specs: Vec<PolicySpec> = names
+        .iter()
+        .map(|n| n.parse::<PolicySpec>().map_err(anyhow::Error::msg))
+        .collect::<Result<_>>()?;
+    let is_nn = |spec: &PolicySpec| matches!(spec, PolicySpec::Nn(_));
     let mut checkpoint = None;
-    if names.iter().any(is_nn) {
+    if specs.iter().any(is_nn) {
         match args.checkpoint.clone().or_else(shipped_checkpoint) {
             Some(dir) => checkpoint = Some(dir),
             None => {
@@ -137,7 +105,10 @@ pub fn run(args: Args) -> Result<()> {
                     "note: no trained U-Net checkpoint in checkpoints/ yet; train one with `cargo xtask train` \
                      (then pass --checkpoint RUN/checkpoint): evaluating the other policies"
                 );
-                names.retain(|n| !is_nn(n));
+                let keep: Vec<bool> = specs.iter().map(|s| !is_nn(s)).collect();
+                let mut k = keep.iter();
+                names.retain(|_| *k.next().expect("one flag per name"));
+                specs.retain(|s| !is_nn(s));
             }
         }
     }
@@ -146,30 +117,25 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let start = std::time::Instant::now();
-    let others: Vec<String> = names.iter().filter(|n| !is_nn(n)).cloned().collect();
-    let mut other_records = episodes::run_grid(
-        "eval",
-        &suite.scenario,
-        others.len(),
-        &others,
-        &seeds,
-        |c| match entry(&others[c], args.controller).expect("checked above") {
-            Entry::Oracle => Driver::Oracle,
-            Entry::NnPerfect(controller) => Driver::Policy(Box::new(NnPolicy::with_config(
-                TeacherPredictor::new(1.0),
-                controller,
-            ))),
-            _ => Driver::Policy(policy_by_name(&others[c]).expect("checked above")),
-        },
-    )?
-    .into_iter();
-    // Every `nn` entry in one lockstep run: one U-Net batch per step for all of them.
-    let nn_controllers: Vec<ValueMapConfig> = names
+    let (others, other_specs): (Vec<String>, Vec<PolicySpec>) = names
         .iter()
-        .filter_map(|n| match entry(n, args.controller) {
-            Ok(Entry::Nn(controller)) => Some(controller),
-            _ => None,
-        })
+        .zip(&specs)
+        .filter(|(_, s)| !is_nn(s))
+        .map(|(n, s)| (n.clone(), *s))
+        .unzip();
+    let mut other_records =
+        episodes::run_grid("eval", &suite.scenario, &others, &seeds, |c| {
+            match other_specs[c] {
+                PolicySpec::Oracle => Driver::Oracle,
+                spec => Driver::Policy(spec.build(args.controller).expect("neither nn nor the oracle")),
+            }
+        })?
+        .into_iter();
+    // Every `nn` entry in one lockstep run: one U-Net batch per step for all of them.
+    let nn_controllers: Vec<ValueMapConfig> = specs
+        .iter()
+        .filter(|s| is_nn(s))
+        .filter_map(|s| s.controller(args.controller))
         .collect();
     let mut nn_records = match &checkpoint {
         Some(dir) if !nn_controllers.is_empty() => {
@@ -179,19 +145,18 @@ pub fn run(args: Args) -> Result<()> {
     }
     .into_iter();
     let mut records = Vec::with_capacity(names.len());
-    for n in &names {
-        records.push(if is_nn(n) {
+    for spec in &specs {
+        records.push(if is_nn(spec) {
             nn_records.next().expect("one run per nn entry")
         } else {
             other_records.next().expect("one column per policy")
         });
     }
     let wall = start.elapsed().as_secs_f64();
-    let reference = names.iter().position(is_nn).or_else(|| {
-        names
-            .iter()
-            .position(|n| matches!(entry(n, args.controller), Ok(Entry::NnPerfect(_))))
-    });
+    let reference = specs
+        .iter()
+        .position(is_nn)
+        .or_else(|| specs.iter().position(|s| matches!(s, PolicySpec::NnPerfect(_))));
     let rows: Vec<PolicyRow> = names
         .iter()
         .zip(&records)

@@ -6,8 +6,7 @@ use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::{Env, Pos};
 use gridnav_policies::{
-    EpisodeRecord, MentalMap, NnPolicy, Policy, Runner, TeacherPredictor, UNOBSERVED, ValueMapConfig,
-    policy_by_name,
+    EpisodeRecord, MentalMap, NnPolicy, Policy, PolicySpec, Runner, UNOBSERVED, ValueMapConfig,
 };
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
@@ -95,27 +94,29 @@ pub fn run(args: Args) -> Result<()> {
     }
     let scenario = util::scenario(&args.scenario)?;
     let mut runner = Runner::new(scenario)?;
-    let name = match args.policy {
-        PolicyKind::Greedy => "greedy".to_string(),
-        PolicyKind::Weighted => format!("weighted:{}", args.theta),
-        PolicyKind::Oracle => "oracle".to_string(),
-        PolicyKind::Nn => "nn".to_string(),
-        PolicyKind::NnPerfect => "nn-perfect".to_string(),
+    let spec = match args.policy {
+        PolicyKind::Greedy => PolicySpec::Greedy,
+        PolicyKind::Weighted => PolicySpec::Weighted(args.theta),
+        PolicyKind::Oracle => PolicySpec::Oracle,
+        PolicyKind::Nn => PolicySpec::Nn(Some(args.controller)),
+        PolicyKind::NnPerfect => PolicySpec::NnPerfect(Some(args.controller)),
+    };
+    let name = match spec {
+        PolicySpec::Nn(_) => "nn".to_string(),
+        PolicySpec::NnPerfect(_) => "nn-perfect".to_string(),
+        _ => spec.to_string(),
     };
     let make = || -> Result<Box<dyn Policy>> {
-        Ok(match args.policy {
-            PolicyKind::Nn => {
-                let Some(dir) = &args.checkpoint else {
-                    bail!("--policy nn needs --checkpoint DIR (a training run's checkpoint folder)");
-                };
-                let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
-                Box::new(NnPolicy::with_config(predictor, args.controller))
-            }
-            PolicyKind::NnPerfect => {
-                Box::new(NnPolicy::with_config(TeacherPredictor::new(1.0), args.controller))
-            }
-            _ => policy_by_name(&name).expect("a known policy name"),
-        })
+        if let PolicySpec::Nn(_) = spec {
+            let Some(dir) = &args.checkpoint else {
+                bail!("--policy nn needs --checkpoint DIR (a training run's checkpoint folder)");
+            };
+            let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
+            return Ok(Box::new(NnPolicy::with_config(predictor, args.controller)));
+        }
+        Ok(spec
+            .build(args.controller)
+            .expect("not the oracle, which has no policy"))
     };
     let record = match args.policy {
         PolicyKind::Oracle => runner.run_oracle(args.seed)?,

@@ -67,7 +67,7 @@ pub fn run(args: Args) -> Result<()> {
     let thetas = theta_grid(args.theta_min, args.theta_max, args.theta_step)?;
     let names: Vec<String> = thetas.iter().map(|t| format!("weighted:{t}")).collect();
     let start = std::time::Instant::now();
-    let per_theta = episodes::run_grid("sweep", &suite.scenario, thetas.len(), &names, &seeds, |t| {
+    let per_theta = episodes::run_grid("sweep", &suite.scenario, &names, &seeds, |t| {
         Driver::Policy(Box::new(Weighted::new(thetas[t])))
     })?;
     let wall = start.elapsed().as_secs_f64();

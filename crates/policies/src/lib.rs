@@ -4,7 +4,8 @@
 //! paper's Section III-A ([`MentalMap`]), the BFS distance maps of Section III-B
 //! ([`DistanceMap`]), the greedy and weighted policies of Section III-C ([`Greedy`],
 //! [`Weighted`], Eqs. 3-6) with the destination map of Eq. 7, oracle lower bounds
-//! ([`oracle`]), the episode [`Runner`] and evaluation [`Suite`]s.
+//! ([`oracle`]), the episode [`Runner`], evaluation [`Suite`]s, policies by name
+//! ([`PolicySpec`]) and the parallel evaluator ([`run_grid`]; [`lockstep`] for the NN policy).
 //!
 //! ```
 //! use gridnav_env::Scenario;
@@ -16,20 +17,24 @@
 
 pub mod controller;
 pub mod distance;
+pub mod grid;
 pub mod lockstep;
 pub mod mental_map;
 pub mod oracle;
 pub mod policy;
 pub mod runner;
+pub mod spec;
 pub mod stats;
 pub mod suite;
 pub mod value_map;
 
 pub use distance::{DistanceMap, UNREACHABLE};
+pub use grid::{Driver, GridError, run_grid};
 pub use mental_map::{INPUT_CHANNELS, INPUT_LAYERS, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED};
 pub use oracle::{OracleError, held_karp, oracle_path, oracle_steps};
 pub use policy::{Greedy, Policy, Weighted, Weights, best_neighbour, destination_value};
 pub use runner::{EpisodeRecord, RunError, Runner};
+pub use spec::PolicySpec;
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
 pub use value_map::{
@@ -37,13 +42,11 @@ pub use value_map::{
     ValueMapConfig,
 };
 
-/// A policy by its command-line name: `greedy`, or `weighted:THETA` (e.g. `weighted:-0.5`).
+/// A hand-written policy by its command-line name: `greedy` or `weighted:THETA` (e.g.
+/// `weighted:-0.5`); [`PolicySpec`] parses the name.
 pub fn policy_by_name(name: &str) -> Option<Box<dyn Policy + Send>> {
-    if name == "greedy" {
-        return Some(Box::new(Greedy::new()));
+    match name.parse::<PolicySpec>().ok()? {
+        spec @ (PolicySpec::Greedy | PolicySpec::Weighted(_)) => spec.build(ValueMapConfig::default()),
+        _ => None,
     }
-    let theta: f32 = name.strip_prefix("weighted:")?.parse().ok()?;
-    theta
-        .is_finite()
-        .then(|| Box::new(Weighted::new(theta)) as Box<dyn Policy + Send>)
 }

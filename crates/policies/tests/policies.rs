@@ -421,3 +421,56 @@ fn oracle_paths_are_walkable_and_as_long_as_the_bound() {
     );
     let _ = (sweep16(), world(&["A"]));
 }
+
+/// Every policy name survives a round trip through [`PolicySpec`], and bad names are clear
+/// errors, never panics.
+#[test]
+fn policy_names_round_trip() {
+    use gridnav_policies::{PolicySpec, ValueMapConfig};
+    for name in [
+        "greedy",
+        "oracle",
+        "weighted:1",
+        "weighted:-0.25",
+        "nn",
+        "nn-perfect",
+        "nn@paper",
+        "nn-perfect@paper/walk=128",
+        "nn@paper/gamma=0.5/waypoint=0.01",
+    ] {
+        let spec: PolicySpec = name.parse().unwrap();
+        assert_eq!(spec.to_string(), name, "{name}");
+    }
+    assert_eq!(
+        "nn-perfect"
+            .parse::<PolicySpec>()
+            .unwrap()
+            .controller(ValueMapConfig::paper()),
+        Some(ValueMapConfig::paper()),
+        "a bare name takes the default controller"
+    );
+    assert!(
+        "greedy"
+            .parse::<PolicySpec>()
+            .unwrap()
+            .build(ValueMapConfig::default())
+            .is_some()
+    );
+    assert!(
+        "nn".parse::<PolicySpec>()
+            .unwrap()
+            .build(ValueMapConfig::default())
+            .is_none()
+    );
+    for (bad, says) in [
+        ("weighted:x", "theta"),
+        ("weighted:inf", "theta"),
+        ("greedy@paper", "only nn"),
+        ("nn@tuned", "controller"),
+        ("random", "unknown policy"),
+        ("", "unknown policy"),
+    ] {
+        let e = bad.parse::<PolicySpec>().unwrap_err();
+        assert!(e.contains(says), "{bad}: {e}");
+    }
+}

@@ -1,0 +1,104 @@
+//! Policies by name: the one parser of `greedy`, `weighted:THETA`, `oracle`,
+//! `nn[@CONTROLLER]` and `nn-perfect[@CONTROLLER]`, for the command line, tables and the
+//! Python package.
+
+use crate::controller::ValueMapConfig;
+use crate::policy::{Greedy, Policy, Weighted};
+use crate::value_map::{NnPolicy, TeacherPredictor};
+
+/// A policy as it is named on the command line and in tables.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PolicySpec {
+    /// `greedy`: towards the nearest known target, else the nearest unobserved cell.
+    Greedy,
+    /// `weighted:THETA`: Eq. 3 with the weights of `theta` (Eqs. 4-6).
+    Weighted(f32),
+    /// `oracle`: the shortest route on the true map (it sees everything).
+    Oracle,
+    /// `nn[@CONTROLLER]`: Algorithm 1 with a trained model, which the caller loads; `None`:
+    /// the caller's default controller.
+    Nn(Option<ValueMapConfig>),
+    /// `nn-perfect[@CONTROLLER]`: Algorithm 1 fed the teacher's own destination map.
+    NnPerfect(Option<ValueMapConfig>),
+}
+
+impl PolicySpec {
+    /// The controller of `nn` and `nn-perfect` (`default` where the name gave none); `None`
+    /// for the other policies.
+    pub fn controller(&self, default: ValueMapConfig) -> Option<ValueMapConfig> {
+        match self {
+            PolicySpec::Nn(c) | PolicySpec::NnPerfect(c) => Some(c.unwrap_or(default)),
+            _ => None,
+        }
+    }
+
+    /// The policy, ready to run, for every spec that needs no trained model and no true map:
+    /// greedy, weighted and nn-perfect (with `default` as its controller where the name gave
+    /// none); `None` for the oracle and `nn`.
+    pub fn build(&self, default: ValueMapConfig) -> Option<Box<dyn Policy + Send>> {
+        match *self {
+            PolicySpec::Greedy => Some(Box::new(Greedy::new())),
+            PolicySpec::Weighted(theta) => Some(Box::new(Weighted::new(theta))),
+            PolicySpec::NnPerfect(c) => Some(Box::new(NnPolicy::with_config(
+                TeacherPredictor::new(1.0),
+                c.unwrap_or(default),
+            ))),
+            PolicySpec::Oracle | PolicySpec::Nn(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Display for PolicySpec {
+    /// The name [`std::str::FromStr`] reads back.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PolicySpec::Greedy => write!(f, "greedy"),
+            PolicySpec::Weighted(theta) => write!(f, "weighted:{theta}"),
+            PolicySpec::Oracle => write!(f, "oracle"),
+            PolicySpec::Nn(None) => write!(f, "nn"),
+            PolicySpec::Nn(Some(c)) => write!(f, "nn@{c}"),
+            PolicySpec::NnPerfect(None) => write!(f, "nn-perfect"),
+            PolicySpec::NnPerfect(Some(c)) => write!(f, "nn-perfect@{c}"),
+        }
+    }
+}
+
+impl std::str::FromStr for PolicySpec {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Self, String> {
+        let (base, controller) = match name.split_once('@') {
+            Some((base, spec)) => (
+                base,
+                Some(
+                    spec.parse::<ValueMapConfig>()
+                        .map_err(|e| format!("policy `{name}`: {e}"))?,
+                ),
+            ),
+            None => (name, None),
+        };
+        match base {
+            "nn" => return Ok(PolicySpec::Nn(controller)),
+            "nn-perfect" => return Ok(PolicySpec::NnPerfect(controller)),
+            _ if controller.is_some() => {
+                return Err(format!(
+                    "policy `{name}`: only nn and nn-perfect take a controller"
+                ));
+            }
+            "greedy" => return Ok(PolicySpec::Greedy),
+            "oracle" => return Ok(PolicySpec::Oracle),
+            _ => {}
+        }
+        if let Some(theta) = base.strip_prefix("weighted:") {
+            return theta
+                .parse::<f32>()
+                .ok()
+                .filter(|t| t.is_finite())
+                .map(PolicySpec::Weighted)
+                .ok_or_else(|| format!("policy `{name}`: theta must be a finite number"));
+        }
+        Err(format!(
+            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle"
+        ))
+    }
+}
