@@ -428,7 +428,7 @@ fn eval_runs_a_checkpoint_as_the_nn_policy() {
         "--suite",
         suite.to_str().unwrap(),
         "--policies",
-        "nn,weighted:1",
+        "nn,weighted:1,nn@paper",
         "--checkpoint",
         ck.to_str().unwrap(),
         "--out-dir",
@@ -438,16 +438,56 @@ fn eval_runs_a_checkpoint_as_the_nn_policy() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["reference"], "nn");
-    let nn = &v["policies"][0];
-    assert_eq!(nn["name"], "nn");
-    assert_eq!(nn["steps"].as_array().unwrap().len(), 2);
-    assert!(
-        nn["steps"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|s| s.as_u64().unwrap() <= 15)
-    );
+    for (k, name) in [(0, "nn"), (2, "nn@paper")] {
+        let nn = &v["policies"][k];
+        assert_eq!(nn["name"], name, "the table keeps the order asked for");
+        assert_eq!(nn["steps"].as_array().unwrap().len(), 2);
+        assert!(
+            nn["steps"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|s| s.as_u64().unwrap() <= 15)
+        );
+    }
+
+    // The learning curve: an imported model records no training samples, so it has no place
+    // on the curve; with them recorded it becomes a point, evaluated once and then cached.
+    let curve = |ck: &std::path::Path| {
+        xtask(&[
+            "curve",
+            "--checkpoints",
+            ck.to_str().unwrap(),
+            "--suite",
+            suite.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--out-dir",
+            dir.join("curve").to_str().unwrap(),
+        ])
+    };
+    assert_clean_failure(&curve(&ck), "samples");
+    let trained = dir.join("trained");
+    std::fs::create_dir_all(&trained).unwrap();
+    std::fs::copy(ck.join("model.bpk"), trained.join("model.bpk")).unwrap();
+    let mut manifest: Value =
+        serde_json::from_str(&std::fs::read_to_string(ck.join("manifest.json")).unwrap()).unwrap();
+    manifest["provenance"]["details"] = serde_json::json!({"samples_total": 4096});
+    std::fs::write(trained.join("manifest.json"), manifest.to_string()).unwrap();
+    for run in ["evaluated", "cached"] {
+        let out = curve(&trained);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("| 4096 |"), "{run}: {stdout}");
+        assert_eq!(
+            String::from_utf8_lossy(&out.stderr).contains("cached"),
+            run == "cached",
+            "{run}"
+        );
+    }
+    let csv = std::fs::read_to_string(dir.join("curve").join("curve.csv")).unwrap();
+    assert!(csv.starts_with("samples,mean,median"), "{csv}");
+    assert!(dir.join("curve").join("curve.png").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
