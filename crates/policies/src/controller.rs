@@ -209,7 +209,14 @@ impl std::str::FromStr for ValueMapConfig {
                 }
                 "reset" => c.reset = choice("reset", value, &[("on", true), ("off", false)])?,
                 "revisits" => c.revisits = count_or_off("revisits", value)?,
-                "walk" => c.walk = count_or_off("walk", value)?,
+                "walk" => {
+                    c.walk = count_or_off("walk", value)?;
+                    if c.walk.is_some_and(|k| k > MAX_WALK) {
+                        return Err(format!(
+                            "controller `walk` = `{value}`: at most {MAX_WALK} steps (each decision walks that far)"
+                        ));
+                    }
+                }
                 "hold" => c.hold = choice("hold", value, &[("on", true), ("off", false)])?,
                 "waypoint" => {
                     c.waypoint = if value == "off" {
@@ -242,6 +249,10 @@ impl std::str::FromStr for ValueMapConfig {
         Ok(c)
     }
 }
+
+/// The longest walk of [`ValueMapConfig::walk`] the text form accepts: every decision may
+/// walk that far, so a mistyped huge number would stall each step.
+pub const MAX_WALK: u32 = 65_536;
 
 /// A whole number `>= 1`, or `off` (`None`).
 fn count_or_off(key: &str, value: &str) -> Result<Option<u32>, String> {

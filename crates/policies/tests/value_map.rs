@@ -317,6 +317,7 @@ fn controller_specs_round_trip() {
         "paper/mu=2",
         "paper/revisits=0",
         "paper/walk=0",
+        "paper/walk=4000000000",
         "paper/walk=-3",
         "paper/hold=maybe",
         "paper/colour=red",
