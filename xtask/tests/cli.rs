@@ -394,7 +394,11 @@ fn eval_json_lists_every_policy_with_per_episode_steps() {
         }
     }
     assert!(dir.join("eval.png").exists() && dir.join("episodes.csv").exists());
-    assert_clean_failure(&xtask(&["eval", "--policies", "weighted:x"]), "unknown policy");
+    assert_clean_failure(
+        &xtask(&["eval", "--policies", "weighted:x"]),
+        "theta must be a finite number",
+    );
+    assert_clean_failure(&xtask(&["eval", "--policies", "wieghted:1"]), "unknown policy");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
