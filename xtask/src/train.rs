@@ -5,11 +5,11 @@ use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_generator::Generator;
 use gridnav_trainer::train::files;
-use gridnav_trainer::{TrainConfig, read_config, train};
+use gridnav_trainer::{TrainConfig, metrics, read_config, train};
 use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -219,37 +219,16 @@ pub struct PlotLossArgs {
     out: PathBuf,
 }
 
-/// One row of a metrics file: step, train loss, validation loss, validation loss of the
-/// weight average.
+/// What the loss plot draws of a metrics row: step, train loss, validation loss, validation
+/// loss of the weight average.
 type MetricsRow = (f64, f64, Option<f64>, Option<f64>);
-
-/// Reads `step, train_loss, val_loss, ..., val_loss_average` from a metrics file.
-fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (k, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        let parse = |s: &str| s.parse::<f64>().ok();
-        let (Some(step), Some(loss)) = (f.first().and_then(|s| parse(s)), f.get(1).and_then(|s| parse(s)))
-        else {
-            bail!("{}: line {} is not `step,train_loss,...`", path.display(), k + 1);
-        };
-        rows.push((
-            step,
-            loss,
-            f.get(2).and_then(|s| parse(s)),
-            f.get(6).and_then(|s| parse(s)),
-        ));
-    }
-    if rows.is_empty() {
-        bail!("{}: no metrics yet", path.display());
-    }
-    Ok(rows)
-}
 
 pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
-    let rows = read_metrics(&args.run.join(files::METRICS))?;
+    let rows: Vec<MetricsRow> = metrics::read(&args.run.join(files::METRICS))?
+        .into_iter()
+        .map(|r| (r.step as f64, r.train_loss, r.val_loss, r.val_loss_average))
+        .collect();
     draw::init_fonts();
     let xmax = rows.iter().map(|r| r.0).fold(1.0, f64::max);
     let ymax = rows

@@ -9,6 +9,7 @@ pub mod adam;
 pub mod average;
 pub mod batch;
 pub mod config;
+pub mod metrics;
 pub mod predictor;
 pub mod train;
 

@@ -402,11 +402,7 @@ pub fn train(
         .open(&metrics_path)
         .map_err(|e| io_err(&metrics_path, e))?;
     if metrics.metadata().map(|m| m.len() == 0).unwrap_or(true) {
-        writeln!(
-            metrics,
-            "step,train_loss,val_loss,samples_per_second,data_wait_fraction,lr,val_loss_average,grad_norm"
-        )
-        .map_err(|e| io_err(&metrics_path, e))?;
+        writeln!(metrics, "{}", crate::metrics::HEADER).map_err(|e| io_err(&metrics_path, e))?;
     }
     let validation = validation_set(config)?;
     let mut generator = Generator::start(&config.generator)?;
@@ -487,19 +483,7 @@ pub fn train(
                 lr,
                 grad_norm,
             };
-            writeln!(
-                metrics,
-                "{},{:.6},{},{:.3},{:.4},{:.3e},{},{:.4}",
-                p.step,
-                p.train_loss,
-                p.val_loss.map_or(String::new(), |v| format!("{v:.6}")),
-                p.samples_per_second,
-                p.data_wait_fraction,
-                p.lr,
-                p.val_loss_average.map_or(String::new(), |v| format!("{v:.6}")),
-                p.grad_norm,
-            )
-            .map_err(|e| io_err(&metrics_path, e))?;
+            writeln!(metrics, "{}", crate::metrics::line(&p)).map_err(|e| io_err(&metrics_path, e))?;
             metrics.flush().map_err(|e| io_err(&metrics_path, e))?;
             on_progress(&p);
             window_start = Instant::now();
