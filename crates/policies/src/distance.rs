@@ -5,9 +5,9 @@
 //! ring of blocked cells around it, where every cell holds [`UNREACHABLE`] if it may be
 //! walked through and [`BLOCKED`] otherwise. With the ring, a cell's four neighbours are
 //! `i - w`, `i + w`, `i - 1`, `i + 1` without bounds checks, and "not yet reached and
-//! passable" is one comparison. Recomputing allocates nothing.
-
-use crate::mental_map::MentalMap;
+//! passable" is one comparison. Recomputing allocates nothing. This module knows grids, not
+//! mental maps: [`crate::map_distances`] computes `D_T`, `D_U` and distances from a cell of
+//! a [`crate::MentalMap`] with it.
 
 /// Distance of a cell no source can reach.
 pub const UNREACHABLE: u32 = u32::MAX;
@@ -63,8 +63,9 @@ pub struct DistanceMap {
     dist: Vec<u32>,
     queue: Vec<u32>,
     sources: usize,
-    /// The mental-map versions this map was computed for, to skip identical recomputation.
-    key: Option<(u64, u64, u64)>,
+    /// The mental-map versions this map was computed for, to skip identical recomputation
+    /// (set by [`crate::map_distances`], cleared by every other computation).
+    pub(crate) key: Option<(u64, u64, u64)>,
 }
 
 impl DistanceMap {
@@ -135,38 +136,6 @@ impl DistanceMap {
             }
         }
         self.queue.truncate(tail);
-    }
-
-    /// `D_T`: distance to the nearest cell with `M_T > 0`. Skipped if neither `M_O` nor the
-    /// set of target cells changed since this map last computed it.
-    pub fn targets(&mut self, map: &MentalMap) {
-        let key = map.target_key();
-        if self.key == Some(key) {
-            return;
-        }
-        let t = map.targets();
-        self.compute(map.padded(), map.bfs_template(), |i| t[i] > 0.0);
-        self.key = Some(key);
-    }
-
-    /// `D_U`: distance to the nearest unobserved cell (`M_O = 0.5`). Skipped if `M_O` did not
-    /// change since this map last computed it.
-    pub fn unobserved(&mut self, map: &MentalMap) {
-        let (epoch, occupancy) = map.occupancy_key();
-        let key = (epoch, occupancy, u64::MAX);
-        if self.key == Some(key) {
-            return;
-        }
-        let o = map.occupancy();
-        self.compute(map.padded(), map.bfs_template(), |i| {
-            o[i] == crate::mental_map::UNOBSERVED
-        });
-        self.key = Some(key);
-    }
-
-    /// BFS from one cell through traversable cells of the mental map.
-    pub fn from_cell(&mut self, map: &MentalMap, start: usize) {
-        self.compute_from(map.padded(), map.bfs_template(), start);
     }
 
     /// Distance of an unpadded cell, [`UNREACHABLE`] if no source reaches it (blocked cells

@@ -19,6 +19,7 @@ pub mod controller;
 pub mod distance;
 pub mod grid;
 pub mod lockstep;
+pub mod map_distances;
 pub mod mental_map;
 pub mod oracle;
 pub mod policy;
