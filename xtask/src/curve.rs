@@ -86,7 +86,11 @@ pub fn run(args: Args) -> Result<()> {
         let point = match cached {
             Some(p) => {
                 eprintln!("{}: cached ({samples} samples)", dir.display());
-                p
+                // The same weights, wherever they are now.
+                Point {
+                    checkpoint: dir.display().to_string(),
+                    ..p
+                }
             }
             None => {
                 let records = eval_nn(dir, args.controller, &suite.scenario, &seeds)?;
