@@ -2,7 +2,7 @@
 //! from the observations of one episode.
 
 use crate::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
-use gridnav_env::{Cell, Observation, Pos};
+use gridnav_env::{Action, Cell, Observation, Pos};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// `M_O` of a cell never observed.
@@ -341,6 +341,18 @@ impl MentalMap {
     #[inline]
     pub fn traversable(&self, index: usize) -> bool {
         self.occupancy[index] > 0.0
+    }
+
+    /// The traversable (`M_O > 0`) 4-neighbours of `cell`, in action order, with the move
+    /// that reaches each.
+    pub fn neighbours(&self, cell: usize) -> impl Iterator<Item = (Action, usize)> + '_ {
+        let (r, c) = (cell / self.cols, cell % self.cols);
+        Action::ALL.into_iter().filter_map(move |action| {
+            let (dr, dc) = action.delta();
+            let (nr, nc) = (r.checked_add_signed(dr)?, c.checked_add_signed(dc)?);
+            let n = nr * self.cols + nc;
+            (nr < self.rows && nc < self.cols && self.traversable(n)).then_some((action, n))
+        })
     }
 
     /// Whether any cell has `M_T > 0`.

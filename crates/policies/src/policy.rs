@@ -32,21 +32,8 @@ pub trait Policy {
 /// walls are never chosen; if every neighbour is a known wall (impossible on a connected map),
 /// the first action is returned.
 pub fn best_neighbour(map: &MentalMap, score: impl Fn(usize) -> f32) -> Action {
-    let (rows, cols) = (map.rows(), map.cols());
-    let a = map.agent();
     let mut best: Option<(Action, f32)> = None;
-    for action in Action::ALL {
-        let (dr, dc) = action.delta();
-        let (Some(r), Some(c)) = (a.row.checked_add_signed(dr), a.col.checked_add_signed(dc)) else {
-            continue;
-        };
-        if r >= rows || c >= cols {
-            continue;
-        }
-        let i = r * cols + c;
-        if !map.traversable(i) {
-            continue;
-        }
+    for (action, i) in map.neighbours(map.agent_index()) {
         let s = score(i);
         if best.is_none_or(|(_, b)| s < b) {
             best = Some((action, s));

@@ -228,26 +228,13 @@ pub fn teacher_walk(
     visits: &mut Vec<u32>,
     trail: &mut Vec<usize>,
 ) -> Option<usize> {
-    let (rows, cols) = (map.rows(), map.cols());
     visits.resize(map.len(), 0);
     trail.clear();
     let mut at = map.agent_index();
     let mut found = None;
     for _ in 0..max_steps {
-        let (r, c) = (at / cols, at % cols);
         let mut best: Option<(usize, f32)> = None;
-        for action in Action::ALL {
-            let (dr, dc) = action.delta();
-            let (Some(nr), Some(nc)) = (r.checked_add_signed(dr), c.checked_add_signed(dc)) else {
-                continue;
-            };
-            if nr >= rows || nc >= cols {
-                continue;
-            }
-            let n = nr * cols + nc;
-            if !map.traversable(n) {
-                continue;
-            }
+        for (_, n) in map.neighbours(at) {
             let p = prediction[n];
             let distance = if p > 0.0 { 1.0 / p - 1.0 } else { f32::INFINITY };
             let d = distance + visits[n] as f32;
