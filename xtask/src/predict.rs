@@ -5,9 +5,12 @@ use crate::draw::{self, Panel};
 use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::{Env, Pos};
+use gridnav_generator::Sample;
 use gridnav_policies::{INPUT_LAYERS, MentalMap, Policy, Predictor, Weighted};
 use gridnav_trainer::UnetPredictor;
-use gridnav_unet::burn::prelude::Device;
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::burn::tensor::TensorData;
+use gridnav_unet::masked_rmse;
 use plotters::prelude::*;
 use std::path::PathBuf;
 
@@ -56,21 +59,14 @@ pub fn run(args: Args) -> Result<()> {
     }
     let n = rows * cols;
     let (ps, ts) = predictor.input_scaling();
-    let mut input = vec![0.0; gridnav_policies::INPUT_CHANNELS * n];
-    map.write_input(&mut input, ps, ts);
+    // This moment's training sample (SPEC 8), made as the label stream makes it.
+    let sample = gridnav_generator::label(&map, &mut teacher, ps, ts);
     let mut prediction = vec![0.0; n];
     predictor
-        .predict(&input, 1, rows, cols, &mut prediction)
+        .predict(&sample.input, 1, rows, cols, &mut prediction)
         .map_err(|e| anyhow::anyhow!("the U-Net failed: {e}"))?;
-    let mut target = vec![0.0; n];
-    teacher.compute(&map);
-    teacher.destination_map(&map, &mut target);
-    let masked: Vec<(f32, f32)> = (0..n)
-        .filter(|&i| map.occupancy()[i] != 0.0)
-        .map(|i| (prediction[i], target[i]))
-        .collect();
-    let rmse =
-        (masked.iter().map(|(p, t)| (p - t) * (p - t)).sum::<f32>() / masked.len().max(1) as f32).sqrt();
+    let rmse = sample_loss(&prediction, &sample, rows, cols)?;
+    let (input, target) = (&sample.input, &sample.target);
     draw::init_fonts();
     let cell = (256 / cols.max(rows)).max(2) as i32;
     let small = (cell / 2).max(1);
@@ -118,7 +114,7 @@ pub fn run(args: Args) -> Result<()> {
             })
             .collect();
         for (k, (title, values)) in [
-            ("teacher's D' (Eq. 7)", &target),
+            ("teacher's D' (Eq. 7)", target),
             ("U-Net prediction P", &prediction),
             ("|P - D'| on the mask", &diff),
         ]
@@ -141,4 +137,17 @@ pub fn run(args: Args) -> Result<()> {
     })?;
     println!("wrote {} (masked RMSE {rmse:.4})", args.out.display());
     Ok(())
+}
+
+/// The training loss (SPEC 8, `gridnav_unet::masked_rmse`) of `prediction` `[rows, cols]`
+/// against one sample.
+fn sample_loss(prediction: &[f32], sample: &Sample, rows: usize, cols: usize) -> Result<f32> {
+    let device = Device::flex();
+    let tensor = |v: &[f32]| Tensor::<4>::from_data(TensorData::new(v.to_vec(), [1, 1, rows, cols]), &device);
+    let loss = masked_rmse(tensor(prediction), tensor(&sample.target), tensor(&sample.mask));
+    loss.into_data()
+        .try_to_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .ok_or_else(|| anyhow::anyhow!("cannot read the loss back"))
 }
