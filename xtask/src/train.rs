@@ -219,6 +219,12 @@ pub struct PlotLossArgs {
     out: PathBuf,
 }
 
+/// A run folder's name for a caption: its last component (`RUN/` -> `RUN`).
+fn run_name(run: &std::path::Path) -> String {
+    run.file_name()
+        .map_or_else(|| run.display().to_string(), |n| n.to_string_lossy().into_owned())
+}
+
 /// What the loss plot draws of a metrics row: step, train loss, validation loss, validation
 /// loss of the weight average.
 type MetricsRow = (f64, f64, Option<f64>, Option<f64>);
@@ -241,7 +247,8 @@ pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
         area.fill(&WHITE).map_err(draw::de)?;
         let mut chart = ChartBuilder::on(&area)
             .caption(
-                format!("U-Net training: masked RMSE ({})", args.run.display()),
+                // The run's own name, not where this machine keeps it.
+                format!("U-Net training: masked RMSE ({})", run_name(&args.run)),
                 (FONT, 18),
             )
             .margin(14)
