@@ -48,16 +48,6 @@ struct Point {
     steps: Vec<usize>,
 }
 
-/// The samples a checkpoint's weights had seen: `samples_total` of its provenance (the
-/// trainer writes it), else its optimiser steps times the batch of its config.
-fn samples_of(manifest: &checkpoint::Manifest) -> Option<u64> {
-    let details = &manifest.provenance.details;
-    details["samples_total"].as_u64().or_else(|| {
-        let batch = details["config"]["batch"].as_u64()?;
-        Some(batch * manifest.provenance.steps)
-    })
-}
-
 pub fn run(args: Args) -> Result<()> {
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     std::fs::create_dir_all(&args.out_dir)
@@ -66,12 +56,13 @@ pub fn run(args: Args) -> Result<()> {
     let mut points = Vec::with_capacity(args.checkpoints.len());
     for dir in &args.checkpoints {
         let manifest = checkpoint::read_manifest(dir)?;
-        let Some(samples) = samples_of(&manifest) else {
+        let samples = gridnav_trainer::checkpoint_samples(&manifest);
+        if samples == 0 {
             bail!(
-                "{}: the manifest records neither samples_total nor a config batch, so the point has no place on the curve",
+                "{}: the manifest records no training samples (samples_total), so the point has no place on the curve",
                 dir.display()
             );
-        };
+        }
         let key = format!(
             "{}-{}-{}-{}",
             &manifest.weights_sha256[..16],
@@ -202,8 +193,7 @@ fn plot(
         .map(|p| p.summary.mean.max(p.summary.median))
         .fold(teacher.mean.max(perfect.mean), f64::max)
         * 1.15;
-    let path: PathBuf = path.to_owned();
-    util::with_atomic_path(&path, |tmp| {
+    util::with_atomic_path(path, |tmp| {
         let area = BitMapBackend::new(tmp, (900, 520)).into_drawing_area();
         area.fill(&WHITE).map_err(draw::de)?;
         let mut chart = ChartBuilder::on(&area)

@@ -82,22 +82,20 @@ fn shipped_checkpoint() -> Option<PathBuf> {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let mut names: Vec<String> = args
+    // Each name as the user wrote it (the tables keep it), with what it stands for.
+    let mut entries: Vec<(String, PolicySpec)> = args
         .policies
         .split(',')
-        .map(|s| s.trim().to_owned())
+        .map(str::trim)
         .filter(|s| !s.is_empty())
-        .collect();
-    if names.is_empty() {
+        .map(|n| Ok((n.to_owned(), n.parse::<PolicySpec>().map_err(anyhow::Error::msg)?)))
+        .collect::<Result<_>>()?;
+    if entries.is_empty() {
         bail!("--policies is empty");
     }
-    let mut specs: Vec<PolicySpec> = names
-        .iter()
-        .map(|n| n.parse::<PolicySpec>().map_err(anyhow::Error::msg))
-        .collect::<Result<_>>()?;
     let is_nn = |spec: &PolicySpec| matches!(spec, PolicySpec::Nn(_));
     let mut checkpoint = None;
-    if specs.iter().any(is_nn) {
+    if entries.iter().any(|(_, s)| is_nn(s)) {
         match args.checkpoint.clone().or_else(shipped_checkpoint) {
             Some(dir) => checkpoint = Some(dir),
             None => {
@@ -105,13 +103,11 @@ pub fn run(args: Args) -> Result<()> {
                     "note: no trained U-Net checkpoint in checkpoints/ yet; train one with `cargo xtask train` \
                      (then pass --checkpoint RUN/checkpoint): evaluating the other policies"
                 );
-                let keep: Vec<bool> = specs.iter().map(|s| !is_nn(s)).collect();
-                let mut k = keep.iter();
-                names.retain(|_| *k.next().expect("one flag per name"));
-                specs.retain(|s| !is_nn(s));
+                entries.retain(|(_, s)| !is_nn(s));
             }
         }
     }
+    let (names, specs): (Vec<String>, Vec<PolicySpec>) = entries.into_iter().unzip();
     if names.is_empty() {
         bail!("nothing left to evaluate");
     }
