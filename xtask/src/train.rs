@@ -31,6 +31,12 @@ pub struct TrainArgs {
     /// Label worker threads.
     #[arg(long)]
     workers: Option<usize>,
+    /// Draw this fraction of every batch from the NN policy's own states (DAgger-style
+    /// on-policy labels: every `on_policy.every` steps, default 200, the weight average drives
+    /// `on_policy.episodes` fresh episodes, default 16, and the teacher labels what it visited;
+    /// rollouts logged to rollouts.csv). E.g. 0.25; 0 or absent: the teacher's stream alone.
+    #[arg(long, value_name = "FRACTION")]
+    on_policy: Option<f64>,
     /// Seed of the label stream and of the initial weights.
     #[arg(long)]
     seed: Option<u64>,
@@ -85,6 +91,9 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         if let Some(w) = args.workers {
             config.generator.workers = w;
         }
+        if let Some(f) = args.on_policy {
+            config.on_policy.fraction = f;
+        }
         if let Some(s) = args.seed {
             config.generator.seed = s;
             config.init_seed = s;
@@ -94,7 +103,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
                 .with_context(|| format!("--init {} is not a U-Net checkpoint", init.display()))?;
             config.init = Some(init.clone());
         }
-    } else if args.batch.is_some() || args.lr.is_some() || args.workers.is_some() || args.seed.is_some() {
+    } else if args.batch.is_some()
+        || args.lr.is_some()
+        || args.workers.is_some()
+        || args.seed.is_some()
+        || args.on_policy.is_some()
+    {
         bail!("--resume continues the saved configuration; only --steps may change");
     }
     config.validate().map_err(anyhow::Error::msg)?;
@@ -112,12 +126,20 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     eprintln!(
-        "training into {} ({} steps of {} samples, lr {}, {} label workers){}",
+        "training into {} ({} steps of {} samples, lr {}, {} label workers{}){}",
         dir.display(),
         config.steps,
         config.batch,
         config.lr,
         config.generator.workers,
+        if config.on_policy.enabled() {
+            format!(
+                ", on-policy fraction {} from {} episodes every {} steps",
+                config.on_policy.fraction, config.on_policy.episodes, config.on_policy.every
+            )
+        } else {
+            String::new()
+        },
         if resume { ", resumed" } else { "" }
     );
     let mut last_val = None;
@@ -126,6 +148,19 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         if p.val_loss.is_some() {
             last_val = p.val_loss;
             last_average = p.val_loss_average;
+        }
+        if let Some(r) = &p.rollout {
+            bar.println(format!(
+                "on-policy rollout at step {}: NN policy {:.1} mean / {:.1} median steps over {} episodes \
+                 ({} cut), {} states, {} kept",
+                r.step,
+                r.summary.mean,
+                r.summary.median,
+                r.summary.episodes,
+                r.summary.truncated,
+                r.states,
+                r.kept
+            ));
         }
         bar.set_position(p.step);
         bar.set_message(format!(

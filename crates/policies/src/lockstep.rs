@@ -40,7 +40,33 @@ pub fn run_lockstep_controllers(
     seeds: &[u64],
     predictor: &mut dyn Predictor,
     controllers: &[ValueMapConfig],
+    on_step: impl FnMut(usize),
+) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
+    lockstep(scenario, seeds, predictor, controllers, on_step, |_, _| {})
+}
+
+/// [`run_lockstep`] that shows `visit(episode, map)` every state the NN policy decides in:
+/// the mental map of episode `episode` (an index into `seeds`) just before its move. This is
+/// how on-policy (DAgger-style) training data is collected: the states the learned policy
+/// itself reaches, to be labelled by the teacher. The records equal `run_lockstep`'s.
+pub fn run_lockstep_visiting(
+    scenario: &Scenario,
+    seeds: &[u64],
+    predictor: &mut dyn Predictor,
+    controller: ValueMapConfig,
+    visit: impl FnMut(usize, &MentalMap),
+) -> Result<Vec<EpisodeRecord>, RunError> {
+    let mut records = lockstep(scenario, seeds, predictor, &[controller], |_| {}, visit)?;
+    Ok(records.pop().expect("one controller"))
+}
+
+fn lockstep(
+    scenario: &Scenario,
+    seeds: &[u64],
+    predictor: &mut dyn Predictor,
+    controllers: &[ValueMapConfig],
     mut on_step: impl FnMut(usize),
+    mut visit: impl FnMut(usize, &MentalMap),
 ) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
     let (rows, cols) = (scenario.rows, scenario.cols);
     let n = rows * cols;
@@ -93,6 +119,7 @@ pub fn run_lockstep_controllers(
             .map_err(RunError::Predictor)?;
         for (j, &k) in active.iter().enumerate() {
             let e = &mut live[k];
+            visit(k, &e.map);
             let action = e.values.update(&e.map, &outputs[j * n..(j + 1) * n], &mut e.rng);
             let steps = e.env.steps() + 1;
             let step = e.env.step(action)?;

@@ -488,3 +488,29 @@ fn lockstep_with_several_controllers_equals_one_run_each() {
         "the two controllers differ on these maps"
     );
 }
+
+/// The visiting lockstep shows each episode's mental map once per decision, in the state the
+/// policy decided in (the agent on its recorded path), and its records equal the plain
+/// lockstep's.
+#[test]
+fn lockstep_visiting_shows_every_decision_state_once() {
+    use gridnav_policies::lockstep::{run_lockstep, run_lockstep_visiting};
+    let scenario = Scenario::detection();
+    let seeds: Vec<u64> = (2000..2003).collect();
+    let mut predictor = TeacherPredictor::new(1.0);
+    let mut seen: Vec<Vec<gridnav_env::Pos>> = vec![Vec::new(); seeds.len()];
+    let records = run_lockstep_visiting(
+        &scenario,
+        &seeds,
+        &mut predictor,
+        ValueMapConfig::tuned(),
+        |episode, map| seen[episode].push(map.agent()),
+    )
+    .unwrap();
+    let plain = run_lockstep(&scenario, &seeds, &mut predictor, ValueMapConfig::tuned(), |_| {}).unwrap();
+    assert_eq!(records, plain);
+    for (record, agents) in records.iter().zip(&seen) {
+        assert_eq!(agents.len(), record.steps, "one state per step, seed {}", record.seed);
+        assert_eq!(agents[..], record.path[..record.steps], "seed {}", record.seed);
+    }
+}

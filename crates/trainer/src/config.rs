@@ -1,5 +1,6 @@
 //! The training configuration: every knob with a default a new user can run as is.
 
+use crate::on_policy::OnPolicyConfig;
 use gridnav_generator::GeneratorConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -81,6 +82,9 @@ pub struct TrainConfig {
     /// Largest global L2 norm of a step's gradient: a larger one is scaled down to it before
     /// the Adam update (PyTorch's `clip_grad_norm_`). No clipping when absent.
     pub grad_clip: Option<f64>,
+    /// On-policy (DAgger-style) data mixed into every batch: the NN policy's own states,
+    /// labelled by the teacher (off by default).
+    pub on_policy: OnPolicyConfig,
 }
 
 impl Default for TrainConfig {
@@ -104,6 +108,7 @@ impl Default for TrainConfig {
             init: None,
             ema_decay: 0.999,
             grad_clip: None,
+            on_policy: OnPolicyConfig::default(),
         }
     }
 }
@@ -153,6 +158,7 @@ impl TrainConfig {
                 return Err(format!("`{field}` must be at least 1"));
             }
         }
+        self.on_policy.validate(self.checkpoint_every)?;
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());
         }

@@ -10,12 +10,14 @@ pub mod average;
 pub mod batch;
 pub mod config;
 pub mod metrics;
+pub mod on_policy;
 pub mod predictor;
 pub mod train;
 
 pub use adam::FusedAdam;
 pub use average::WeightAverage;
 pub use config::{LrSchedule, TrainConfig};
+pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, Rollout};
 pub use predictor::UnetPredictor;
 pub use train::{
     Outcome, Progress, TrainError, TrainState, checkpoint_samples, read_config, train, validation_loss,

@@ -4,7 +4,7 @@ use gridnav_policies::{INPUT_CHANNELS, PredictError, Predictor};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::checkpoint::{self, Manifest};
+use gridnav_unet::checkpoint::{self, InputScaling, Manifest};
 use std::path::Path;
 
 /// A trained U-Net answering prediction requests.
@@ -21,17 +21,20 @@ impl UnetPredictor {
     /// function, measured 6% faster per sample at batch 4 and no slower at 32).
     pub fn load(dir: &Path, device: &Device) -> Result<(Self, Manifest), gridnav_unet::UnetError> {
         let (model, manifest) = checkpoint::load(dir, device)?;
-        let model = model.fold_batch_norm();
-        let scaling = (manifest.input_scaling.path, manifest.input_scaling.targets);
-        Ok((
-            Self {
-                model,
-                device: device.clone(),
-                scaling,
-                name: "nn".into(),
-            },
-            manifest,
-        ))
+        let predictor = Self::from_model(model, manifest.input_scaling, device);
+        Ok((predictor, manifest))
+    }
+
+    /// The predictor of a model in memory (eval mode on the plain `device`, BatchNorm folded
+    /// as in [`UnetPredictor::load`]) that expects inputs scaled by `scaling`: how the trainer
+    /// rolls out the policy of the weights it is training.
+    pub fn from_model(model: Unet, scaling: InputScaling, device: &Device) -> Self {
+        Self {
+            model: model.fold_batch_norm(),
+            device: device.clone(),
+            scaling: (scaling.path, scaling.targets),
+            name: "nn".into(),
+        }
     }
 }
 

@@ -12,6 +12,7 @@ use crate::adam::{FusedAdam, clip_factor, gradient_norm};
 use crate::average::WeightAverage;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
+use crate::on_policy::{OnPolicyBuffer, ROLLOUTS_HEADER, Rollout};
 use gridnav_generator::{Generator, GeneratorError, LabelSource, Sample};
 use gridnav_unet::burn::optim::GradientsParams;
 use gridnav_unet::burn::prelude::*;
@@ -39,6 +40,11 @@ pub mod files {
     /// The weight average inside the checkpoint: a U-Net checkpoint folder of its own, the
     /// model to validate, select and ship.
     pub const AVERAGE: &str = "average";
+    /// The weights of the latest on-policy rollout inside the checkpoint (a U-Net checkpoint
+    /// folder; only with on-policy data), so a resumed run collects the same states again.
+    pub const ROLLOUT: &str = "rollout";
+    /// On-policy rollouts, one line each (only with on-policy data).
+    pub const ROLLOUTS: &str = "rollouts.csv";
 }
 
 /// Errors of a training run.
@@ -61,6 +67,9 @@ pub enum TrainError {
         /// What happened.
         reason: String,
     },
+    /// An on-policy rollout of the NN policy failed.
+    #[error("on-policy rollout: {0}")]
+    Rollout(#[from] gridnav_policies::RunError),
     /// The loss became NaN or infinite.
     #[error("the training loss is {loss} at step {step}; stopped, keeping the last checkpoint (step {kept})")]
     NonFinite {
@@ -87,6 +96,9 @@ pub struct TrainState {
     pub step: u64,
     /// Samples drawn from the label stream (its position).
     pub samples: u64,
+    /// Samples drawn from on-policy rollouts (beside the stream's).
+    #[serde(default)]
+    pub on_policy_samples: u64,
     /// Last validation loss.
     pub val_loss: Option<f64>,
     /// Last validation loss of the weight average.
@@ -106,9 +118,10 @@ pub struct TrainState {
 }
 
 impl TrainState {
-    /// Samples behind the current weights, those of the `init` checkpoint included.
+    /// Samples behind the current weights: the stream's, the rollouts' and those of the
+    /// `init` checkpoint.
     pub fn samples_total(&self) -> u64 {
-        self.samples + self.init_samples
+        self.samples + self.on_policy_samples + self.init_samples
     }
 }
 
@@ -133,6 +146,8 @@ pub struct Progress {
     pub lr: f64,
     /// Global L2 norm of the step's gradient, before clipping.
     pub grad_norm: f64,
+    /// The on-policy rollout made since the last line, if any.
+    pub rollout: Option<Rollout>,
 }
 
 /// How a run ended.
@@ -211,6 +226,7 @@ fn save_checkpoint(
     config: &TrainConfig,
     model: &Unet,
     average: &Unet,
+    rollout: Option<&Unet>,
     optim_bytes: &[u8],
     state: &TrainState,
 ) -> Result<(), TrainError> {
@@ -248,6 +264,21 @@ fn save_checkpoint(
         ),
         &fresh.join(files::AVERAGE),
     )?;
+    if let Some(rollout) = rollout {
+        checkpoint::save(
+            rollout,
+            &UnetConfig::new(),
+            scaling,
+            provenance(
+                &format!(
+                    " (weights of the on-policy rollout at step {})",
+                    config.on_policy.rollout_step(state.step)
+                ),
+                None,
+            ),
+            &fresh.join(files::ROLLOUT),
+        )?;
+    }
     checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
     write_json(&fresh.join(files::STATE), state)?;
     let current = dir.join(files::CHECKPOINT);
@@ -300,16 +331,17 @@ pub fn seeded_init(device: &Device, seed: u64) -> Unet {
     UnetConfig::new().init(device)
 }
 
-/// Drops the metric lines past `step` (written after the checkpoint a resumed run starts
-/// from, by a process that then died), so the resumed run writes each step once.
-fn truncate_metrics(path: &Path, step: u64) -> Result<(), TrainError> {
+/// Drops the lines of a CSV whose first column (a step) fails `keep` (written after the
+/// checkpoint a resumed run starts from, by a process that then died), so the resumed run
+/// writes each step once.
+fn truncate_csv(path: &Path, keep: impl Fn(u64) -> bool) -> Result<(), TrainError> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Ok(()); // no metrics yet: nothing to drop
     };
     let mut kept = String::with_capacity(text.len());
     for (k, line) in text.lines().enumerate() {
         let row_step = line.split(',').next().and_then(|f| f.parse::<u64>().ok());
-        if k == 0 || row_step.is_some_and(|s| s <= step) {
+        if k == 0 || row_step.is_some_and(&keep) {
             kept.push_str(line);
             kept.push('\n');
         }
@@ -394,7 +426,7 @@ pub fn train(
     write_json(&dir.join(files::CONFIG), config)?;
     let metrics_path: PathBuf = dir.join(files::METRICS);
     if resume {
-        truncate_metrics(&metrics_path, state.step)?;
+        truncate_csv(&metrics_path, |s| s <= state.step)?;
     }
     let mut metrics = std::fs::OpenOptions::new()
         .create(true)
@@ -407,6 +439,36 @@ pub fn train(
     let validation = validation_set(config)?;
     let mut generator = Generator::start(&config.generator)?;
     generator.skip(state.samples)?;
+    let on_policy = &config.on_policy;
+    let per_batch = on_policy.per_batch(config.batch);
+    let mut buffer = OnPolicyBuffer::default();
+    let mut rollout_policy: Option<Unet> = None;
+    let mut pending_rollout: Option<Rollout> = None;
+    let rollouts_path = dir.join(files::ROLLOUTS);
+    let mut rollouts = None;
+    if per_batch > 0 {
+        let last = on_policy.rollout_step(state.step);
+        if resume {
+            // The rollout at `last` is made again (below or at the loop's first step).
+            truncate_csv(&rollouts_path, |s| s < last)?;
+        }
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&rollouts_path)
+            .map_err(|e| io_err(&rollouts_path, e))?;
+        if file.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+            writeln!(file, "{ROLLOUTS_HEADER}").map_err(|e| io_err(&rollouts_path, e))?;
+        }
+        if resume && last < state.step {
+            // Mid-way between rollouts: the states of the last one, from its saved weights.
+            let (policy, _) = checkpoint::load(&dir.join(files::CHECKPOINT).join(files::ROLLOUT), &plain)?;
+            let (b, rollout) = OnPolicyBuffer::collect(on_policy, &config.generator, &policy, last, &plain)?;
+            writeln!(file, "{}", rollout.csv_line()).map_err(|e| io_err(&rollouts_path, e))?;
+            (buffer, rollout_policy, pending_rollout) = (b, Some(policy), Some(rollout));
+        }
+        rollouts = Some(file);
+    }
     let mut kept = state.step;
     let mut window_start = Instant::now();
     let mut window_wait = generator.waited();
@@ -414,10 +476,23 @@ pub fn train(
     let mut interrupted = false;
     while state.step < config.steps {
         let lr = config.schedule.rate(config.lr, state.step, config.steps);
-        let samples: Vec<Sample> = (0..config.batch)
+        if let Some(file) = rollouts.as_mut()
+            && state.step.is_multiple_of(on_policy.every)
+        {
+            let policy = average.model(&plain);
+            let (b, rollout) =
+                OnPolicyBuffer::collect(on_policy, &config.generator, &policy, state.step, &plain)?;
+            writeln!(file, "{}", rollout.csv_line()).map_err(|e| io_err(&rollouts_path, e))?;
+            file.flush().map_err(|e| io_err(&rollouts_path, e))?;
+            (buffer, rollout_policy, pending_rollout) = (b, Some(policy), Some(rollout));
+        }
+        let mut samples: Vec<Sample> = (0..config.batch - per_batch)
             .map(|_| generator.next_sample())
             .collect::<Result<_, _>>()?;
         state.samples += samples.len() as u64;
+        let drawn = buffer.draw(config.generator.seed, state.step, per_batch);
+        state.on_policy_samples += drawn.len() as u64;
+        samples.extend(drawn);
         window_samples += samples.len();
         let batch = Batch::from_samples(&samples, rows, cols, &device);
         let loss = masked_rmse(model.forward(batch.input), batch.target, batch.mask);
@@ -482,6 +557,7 @@ pub fn train(
                 data_wait_fraction: (waited.as_secs_f64() / elapsed).min(1.0),
                 lr,
                 grad_norm,
+                rollout: pending_rollout.take(),
             };
             writeln!(metrics, "{}", crate::metrics::line(&p)).map_err(|e| io_err(&metrics_path, e))?;
             metrics.flush().map_err(|e| io_err(&metrics_path, e))?;
@@ -495,7 +571,15 @@ pub fn train(
                 .into_bytes()
                 .map_err(|e| io_err(dir, format!("cannot encode the optimizer state: {e:?}")))?;
             let averaged = averaged.as_ref().expect("built for the checkpoint");
-            save_checkpoint(dir, config, &model, averaged, &bytes, &state)?;
+            save_checkpoint(
+                dir,
+                config,
+                &model,
+                averaged,
+                rollout_policy.as_ref(),
+                &bytes,
+                &state,
+            )?;
             kept = state.step;
         }
         if stop_now {

@@ -14,6 +14,7 @@ fn progress(step: u64, val: Option<f64>) -> Progress {
         data_wait_fraction: 0.0125,
         lr: 3e-4,
         grad_norm: 0.0731,
+        rollout: None,
     }
 }
 

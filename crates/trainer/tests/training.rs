@@ -464,3 +464,142 @@ fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
+
+/// A small on-policy setting: rollouts at steps 0 and 4 of a 6-step run, two 5-step
+/// episodes each, half of every batch of 2 from them.
+fn on_policy_config() -> TrainConfig {
+    TrainConfig {
+        batch: 2,
+        checkpoint_every: 2,
+        on_policy: gridnav_trainer::OnPolicyConfig {
+            fraction: 0.5,
+            every: 4,
+            episodes: 2,
+            buffer: 4,
+            max_episode_steps: 5,
+        },
+        ..small_config(6)
+    }
+}
+
+/// On-policy data: every rollout is logged, half of each batch comes from it (the run
+/// differs from the teacher's stream alone), and a run killed between two rollouts resumes
+/// as if never stopped (the rollout's weights are in the checkpoint, its states collected
+/// again): the same metrics rows, rollouts and weights.
+#[test]
+fn an_on_policy_run_mixes_rollout_states_and_resumes_as_if_never_stopped() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let config = on_policy_config();
+    let straight = scratch("op-straight");
+    let split = scratch("op-split");
+    let mut rollouts_seen = Vec::new();
+    let outcome = train(
+        &config,
+        &straight,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |p| {
+            if let Some(r) = &p.rollout {
+                rollouts_seen.push(r.step);
+            }
+            if p.step == 3 {
+                copy_dir(&straight, &split);
+            }
+        },
+    )
+    .unwrap();
+    assert_eq!(rollouts_seen, [0, 4]);
+    assert_eq!(outcome.state.samples, 6, "one teacher sample per step");
+    assert_eq!(outcome.state.on_policy_samples, 6, "one rollout sample per step");
+    assert_eq!(outcome.state.samples_total(), 12);
+    let rollouts = std::fs::read_to_string(straight.join(files::ROLLOUTS)).unwrap();
+    let lines: Vec<&str> = rollouts.lines().collect();
+    assert_eq!(lines.len(), 3, "{rollouts}");
+    // Each rollout: 2 episodes cut at 5 steps -> 10 states, 4 kept.
+    for (line, step) in lines[1..].iter().zip([0, 4]) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(
+            (f[0], f[1], f[5], f[6]),
+            (step.to_string().as_str(), "2", "10", "4"),
+            "{line}"
+        );
+    }
+    // The split copy holds the step-2 checkpoint: between the rollouts of steps 0 and 4.
+    let state = std::fs::read_to_string(split.join(files::CHECKPOINT).join(files::STATE)).unwrap();
+    assert!(state.contains("\"step\": 2"), "{state}");
+    assert!(
+        split
+            .join(files::CHECKPOINT)
+            .join(files::ROLLOUT)
+            .join("model.bpk")
+            .exists()
+    );
+    train(
+        &config,
+        &split,
+        true,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(metric_rows(&split), metric_rows(&straight));
+    assert_eq!(
+        std::fs::read_to_string(split.join(files::ROLLOUTS)).unwrap(),
+        rollouts
+    );
+    let device = Device::flex();
+    let weights = |dir: &std::path::Path| {
+        let (m, _) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &device).unwrap();
+        state_dict(&m).unwrap()
+    };
+    assert!(
+        weights(&split) == weights(&straight),
+        "the resumed run's weights differ"
+    );
+    // Without on-policy data the same run trains on other samples.
+    let teacher_only = scratch("op-off");
+    let off = TrainConfig {
+        on_policy: gridnav_trainer::OnPolicyConfig::default(),
+        ..config.clone()
+    };
+    train(
+        &off,
+        &teacher_only,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    assert_ne!(metric_rows(&teacher_only), metric_rows(&straight));
+    assert!(!teacher_only.join(files::ROLLOUTS).exists());
+    for d in [&straight, &split, &teacher_only] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// On-policy settings that cannot work are refused, naming the field.
+#[test]
+fn bad_on_policy_settings_name_the_field() {
+    for (text, field) in [
+        ("[on_policy]\nfraction = 1.0\n", "on_policy.fraction"),
+        ("[on_policy]\nfraction = -0.1\n", "on_policy.fraction"),
+        (
+            "[on_policy]\nfraction = 0.25\nepisodes = 0\n",
+            "on_policy.episodes",
+        ),
+        (
+            "checkpoint_every = 50\n[on_policy]\nfraction = 0.25\nevery = 120\n",
+            "on_policy.every",
+        ),
+    ] {
+        let e = TrainConfig::from_toml(text).unwrap_err();
+        assert!(e.contains(field), "{text}: {e}");
+    }
+    let c = TrainConfig::from_toml("[on_policy]\nfraction = 0.25\n").unwrap();
+    assert_eq!(c.on_policy.per_batch(c.batch), 8);
+    assert_eq!(c.on_policy.rollout_step(450), 400);
+}

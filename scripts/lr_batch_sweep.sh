@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# The learning-rate and batch-size sweep behind `train`'s defaults (issue: choose them by
+# measurement). Five short runs from the same fresh weights and label stream, each on the
+# same budget of samples (12,800 by default), cosine schedule with a warm-up of 1,600
+# samples; prints the validation loss (masked RMSE on 200 detection-val samples) of the
+# raw weights at every validation step and at the end, and writes summary.csv.
+#
+#   scripts/lr_batch_sweep.sh [OUT_DIR] [SAMPLES]
+#
+# Defaults: OUT_DIR = results/lr-sweep, SAMPLES = 12800. Each run is a normal run folder
+# (metrics.csv, train.json, checkpoint/); a run already finished is not run again.
+set -euo pipefail
+out=${1:-results/lr-sweep}
+samples=${2:-12800}
+mkdir -p "$out"
+cargo build --release -p xtask --quiet
+bin=target/release/xtask
+
+# name lr batch
+runs=(
+  "lr3e-4-b32 3e-4 32"
+  "lr1e-3-b32 1e-3 32"
+  "lr3e-3-b32 3e-3 32"
+  "lr1e-3-b16 1e-3 16"
+  "lr1e-3-b64 1e-3 64"
+)
+for r in "${runs[@]}"; do
+  read -r name lr batch <<<"$r"
+  steps=$((samples / batch))
+  warmup=$((1600 / batch))
+  every=$((3200 / batch))
+  dir="$out/$name"
+  if [ -f "$dir/checkpoint/state.json" ] && grep -q "\"step\": $steps," "$dir/checkpoint/state.json"; then
+    echo "$name: done already"
+    continue
+  fi
+  cat >"$out/$name.toml" <<EOF
+steps = $steps
+batch = $batch
+lr = $lr
+ema_decay = 0.98
+log_every = $((every / 4))
+validate_every = $every
+checkpoint_every = $every
+
+[schedule]
+kind = "cosine"
+warmup = $warmup
+final_fraction = 0.05
+
+[generator]
+seed = 0
+workers = 2
+EOF
+  echo "$name: $steps steps of $batch, lr $lr"
+  rm -rf "$dir"
+  "$bin" train --config "$out/$name.toml" --out "$dir" >"$out/$name.log" 2>&1
+done
+
+# summary: the raw weights' validation loss at each validation step, by samples seen
+python3 - "$out" "${runs[@]}" <<'EOF'
+import csv, sys
+out, runs = sys.argv[1], sys.argv[2:]
+rows = []
+for r in runs:
+    name, lr, batch = r.split()
+    with open(f"{out}/{name}/metrics.csv") as f:
+        m = list(csv.DictReader(f))
+    vals = [(int(x["step"]) * int(batch), float(x["val_loss"]), float(x["val_loss_average"]))
+            for x in m if x["val_loss"]]
+    rows.append((name, lr, batch, vals))
+with open(f"{out}/summary.csv", "w") as f:
+    f.write("run,lr,batch,samples,val_loss,val_loss_average\n")
+    for name, lr, batch, vals in rows:
+        for s, v, a in vals:
+            f.write(f"{name},{lr},{batch},{s},{v:.5f},{a:.5f}\n")
+print("run          lr     batch  " + "  ".join(f"{s:>7}" for s, _, _ in rows[0][3]))
+for name, lr, batch, vals in rows:
+    print(f"{name:12} {lr:6} {batch:>5}  " + "  ".join(f"{v:7.4f}" for _, v, _ in vals))
+EOF
