@@ -408,7 +408,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
             .map(|i| ((i * 7919) % 10 < 7) as u8 as f32)
             .collect();
         let t4 = |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [b, c, 64, 64]), device);
-        (t4(x, 6), t4(t, 1), t4(m, 1))
+        (t4(x, gridnav_policies::INPUT_CHANNELS), t4(t, 1), t4(m, 1))
     };
     let mut train = std::collections::BTreeMap::new();
     for &b in &args.batches {

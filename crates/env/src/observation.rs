@@ -137,7 +137,11 @@ impl Observation {
     /// `out` must hold `6 * rows * cols` values.
     pub fn write_layers(&self, out: &mut [f32]) {
         let n = self.rows * self.cols;
-        assert_eq!(out.len(), 6 * n, "layer buffer must hold 6 x rows x cols values");
+        assert_eq!(
+            out.len(),
+            Layer::ALL.len() * n,
+            "layer buffer must hold 6 x rows x cols values"
+        );
         out.fill(0.0);
         for &i in self.fov.cells() {
             let i = i as usize;

@@ -510,7 +510,12 @@ fn lockstep_visiting_shows_every_decision_state_once() {
     let plain = run_lockstep(&scenario, &seeds, &mut predictor, ValueMapConfig::tuned(), |_| {}).unwrap();
     assert_eq!(records, plain);
     for (record, agents) in records.iter().zip(&seen) {
-        assert_eq!(agents.len(), record.steps, "one state per step, seed {}", record.seed);
+        assert_eq!(
+            agents.len(),
+            record.steps,
+            "one state per step, seed {}",
+            record.seed
+        );
         assert_eq!(agents[..], record.path[..record.steps], "seed {}", record.seed);
     }
 }

@@ -30,7 +30,7 @@ impl Batch {
         let t =
             |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [b, c, rows, cols]), device);
         Self {
-            input: t(input, 6),
+            input: t(input, gridnav_policies::INPUT_CHANNELS),
             target: t(target, 1),
             mask: t(mask, 1),
         }

@@ -70,10 +70,15 @@ impl Unet {
     /// Trainable parameters (smp's `sum(p.numel() for p in model.parameters())`): every
     /// tensor but the BatchNorm running statistics. 24,445,777 for the default config.
     pub fn parameter_count(&self) -> usize {
-        crate::weights::state_dict_shapes(self)
+        // burn's own `num_params` counts the running statistics too (they are module state),
+        // so the count walks the named tensors instead.
+        burn_store::ModuleSnapshot::collect(self, None, None, true)
             .into_iter()
-            .filter(|(name, _)| !name.ends_with("running_mean") && !name.ends_with("running_var"))
-            .map(|(_, shape)| shape.iter().product::<usize>())
+            .filter(|t| {
+                let name = &t.name;
+                !name.ends_with("running_mean") && !name.ends_with("running_var")
+            })
+            .map(|t| t.shape.iter().product::<usize>())
             .sum()
     }
 

@@ -1,4 +1,4 @@
-//! The convolution of [`super::kernel`] as a burn backend extension: a forward for burn-flex
+//! The convolution of [`super::dispatch`] as a burn backend extension: a forward for burn-flex
 //! and a forward with a hand-written backward step for burn's autodiff over flex.
 
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
@@ -8,7 +8,8 @@ use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
 use burn::tensor::TensorData;
 
-use super::kernel::{self, ConvGeometry, Wanted};
+use super::dispatch;
+use super::geometry::{ConvGeometry, Wanted};
 
 /// A backend that runs this crate's im2col + GEMM convolution.
 #[backend_extension(Flex, Autodiff)]
@@ -36,7 +37,7 @@ impl GemmConvBackend for Flex {
     ) -> FlexTensor {
         let (x, weight, bias) = (x.to_contiguous(), weight.to_contiguous(), bias.to_contiguous());
         let g = geometry(&x, &weight, stride, padding);
-        let y = kernel::forward(f32s(&x), f32s(&weight), Some(f32s(&bias)), &g);
+        let y = dispatch::forward(f32s(&x), f32s(&weight), Some(f32s(&bias)), &g);
         flex_tensor(y, g.out_shape().to_vec())
     }
 }
@@ -89,7 +90,7 @@ impl Backward<Flex, 3> for ConvBackward {
             weight: node_w.is_some(),
             bias: node_b.is_some(),
         };
-        let d = kernel::backward(f32s(&x), f32s(&w), f32s(&dy), &g, wanted);
+        let d = dispatch::backward(f32s(&x), f32s(&w), f32s(&dy), &g, wanted);
         if let (Some(node), Some(dx)) = (node_x, d.input) {
             let shape = vec![g.batch, g.channels_in, g.height, g.width];
             grads.register::<Flex>(node.id, flex_tensor(dx, shape));

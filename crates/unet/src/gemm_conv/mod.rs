@@ -1,9 +1,9 @@
 //! This crate's own convolution for burn-flex, training and inference. The 3x3 stride-1
-//! layers (most of the U-Net's arithmetic) run Winograd's F(2x2, 3x3) ([`winograd`]):
+//! layers (most of the U-Net's arithmetic) run Winograd's F(2x2, 3x3) (`winograd.rs`):
 //! forward, input gradient and weight gradient, 2.25x fewer multiplications. The others
 //! (the 7x7 stem, the stride-2 and 1x1 layers, layers with too few tiles) run im2col and one
-//! well-shaped GEMM per chunk of samples ([`kernel`]). The backward pass is written by hand
-//! ([`extension`], a burn backend extension for `Flex` and `Autodiff<Flex>`).
+//! well-shaped GEMM per chunk of samples (`im2col.rs`; `dispatch.rs` picks the path). The backward pass is written by hand
+//! (`extension.rs`, a burn backend extension for `Flex` and `Autodiff<Flex>`).
 //!
 //! burn-flex 0.22's own convolution runs one small GEMM per sample and output tile, converts
 //! every input to NHWC and transposes every weight on one thread per call, and
@@ -11,18 +11,22 @@
 //! trains about twice as fast and infers about 2.1x as fast (BENCHMARKS.md, "What each
 //! change did").
 
-pub mod extension;
-pub mod kernel;
-pub mod matmul;
+mod dispatch;
+mod extension;
+mod geometry;
+mod im2col;
+mod matmul;
 mod scratch;
-pub mod winograd;
+#[cfg(test)]
+mod test_support;
+mod winograd;
 
 use burn::backend::{Dispatch, DispatchDevice};
 use burn::prelude::*;
 use burn::tensor::DType;
 
 pub use extension::GemmConvBackend;
-pub use kernel::ConvGeometry;
+pub use geometry::ConvGeometry;
 
 /// The widest instruction set the convolution GEMMs (the `gemm` crate, built with its
 /// `x86-v4` kernels) dispatch to on this machine, decided at run time: `"AVX-512"` where the

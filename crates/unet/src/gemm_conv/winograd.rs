@@ -18,7 +18,7 @@
 
 use rayon::prelude::*;
 
-use super::kernel::ConvGeometry;
+use super::geometry::ConvGeometry;
 use super::matmul::{Accumulate, MatMut, MatRef, matmul_serial};
 use super::scratch::{COLUMNS, PRODUCT, Scratch};
 
@@ -49,7 +49,7 @@ pub fn computes(g: &ConvGeometry) -> bool {
     g.kernel == 3 && g.stride == 1 && g.padding == 1
 }
 
-/// The convolution `y = W * x (+ b)`, as [`super::kernel::forward`] (same slices and shapes).
+/// The convolution `y = W * x (+ b)`, as [`super::dispatch::forward`] (same slices and shapes).
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     assert!(computes(g), "Winograd F(2x2, 3x3) of {g:?}");
     let u = transform_filters(weight, g.channels_out, g.channels_in, Orientation::AsStored);
@@ -484,116 +484,4 @@ fn transform_output(
         }
     };
     threads.for_each_chunk(out, h * w, 12 * tiles, run);
-}
-
-#[cfg(test)]
-mod tests {
-    use super::super::kernel;
-    use super::super::kernel::tests::values;
-    use super::*;
-
-    /// Even and odd sizes, a 2 x 2 and a 1 x 1 image (one tile, mostly padding), and a batch
-    /// split into chunks and over threads.
-    fn geometries() -> [ConvGeometry; 5] {
-        [
-            geometry(2, 5, 8, 8, 4),
-            geometry(3, 4, 7, 9, 6),
-            geometry(4, 16, 2, 2, 8),
-            geometry(2, 3, 1, 1, 2),
-            geometry(9, 64, 16, 16, 3),
-        ]
-    }
-
-    /// An input, filters and an output gradient for `g`, from `seed`.
-    fn data(g: &ConvGeometry, seed: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
-        let x = values(g.batch * g.channels_in * g.height * g.width, seed);
-        let wt = values(g.channels_out * g.channels_in * 9, seed + 1);
-        let dy = values(g.batch * g.channels_out * g.height * g.width, seed + 2);
-        (x, wt, dy)
-    }
-
-    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
-        a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max)
-    }
-
-    fn geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
-        ConvGeometry {
-            batch,
-            channels_in: ci,
-            height: h,
-            width: w,
-            channels_out: co,
-            kernel: 3,
-            stride: 1,
-            padding: 1,
-        }
-    }
-
-    /// Runs `check` inside rayon pools of 1 and 4 threads, so that both of `convolve`'s
-    /// branches (whole samples per thread when the batch holds two per thread, chunks on all
-    /// threads otherwise) run for the test geometries whatever this machine's core count.
-    fn on_pools(check: impl Fn() + Send + Sync) {
-        for threads in [1, 4] {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a thread pool")
-                .install(&check);
-        }
-    }
-
-    /// Both branches of `convolve` are reached by the geometries on the two pools.
-    #[test]
-    fn the_test_geometries_reach_both_branches() {
-        let per_sample = |threads: usize| geometries().iter().any(|g| g.batch >= 2 * threads);
-        let chunked = |threads: usize| geometries().iter().any(|g| g.batch < 2 * threads);
-        assert!(per_sample(1) && chunked(4));
-    }
-
-    /// Winograd's result equals the im2col + GEMM convolution's.
-    #[test]
-    fn winograd_equals_im2col() {
-        on_pools(winograd_equals_im2col_here);
-    }
-
-    fn winograd_equals_im2col_here() {
-        for g in geometries() {
-            let (x, wt, _) = data(&g, 1);
-            let b = values(g.channels_out, 3);
-            let want = kernel::im2col_forward(&x, &wt, Some(&b), &g);
-            let err = max_abs_diff(&forward(&x, &wt, Some(&b), &g), &want);
-            assert!(err < 1e-4, "{g:?}: differs by {err}");
-        }
-    }
-
-    /// The weight gradient in the Winograd domain equals im2col's (`dY' colsᵀ`).
-    #[test]
-    fn winograd_weight_gradient_equals_im2col() {
-        on_pools(winograd_weight_gradient_equals_im2col_here);
-    }
-
-    fn winograd_weight_gradient_equals_im2col_here() {
-        for g in geometries() {
-            let (x, wt, dy) = data(&g, 7);
-            let want = kernel::im2col_backward(&x, &wt, &dy, &g).weight.unwrap();
-            let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
-            let err = max_abs_diff(&weight_gradient(&x, &dy, &g), &want);
-            assert!(err < 1e-5 * scale, "{g:?}: differs by {err} (largest {scale})");
-        }
-    }
-
-    /// The input gradient through the rotated filters equals im2col's (col2im of `Wᵀ dY`).
-    #[test]
-    fn winograd_input_gradient_equals_im2col() {
-        on_pools(winograd_input_gradient_equals_im2col_here);
-    }
-
-    fn winograd_input_gradient_equals_im2col_here() {
-        for g in geometries() {
-            let (x, wt, dy) = data(&g, 4);
-            let want = kernel::im2col_backward(&x, &wt, &dy, &g).input.unwrap();
-            let err = max_abs_diff(&input_gradient(&dy, &wt, &g), &want);
-            assert!(err < 1e-4, "{g:?}: differs by {err}");
-        }
-    }
 }

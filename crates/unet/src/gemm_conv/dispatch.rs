@@ -1,0 +1,197 @@
+//! Which path computes a convolution: Winograd F(2 x 2, 3 x 3) for the 3 x 3 stride-1
+//! layers with enough tiles ([`winograd::applies`]), im2col and GEMM for everything else.
+
+use rayon::prelude::*;
+
+use super::geometry::{ConvGeometry, ConvGradients, Wanted, check_lengths};
+use super::{im2col, winograd};
+
+/// The convolution `y = W * x (+ b)`. Slices: `x` `[batch, channels_in, height, width]`,
+/// `weight` `[channels_out, channels_in, kernel, kernel]`, `bias` `[channels_out]`; the
+/// result is `[batch, channels_out, H', W']`.
+///
+/// # Panics
+/// If a slice's length disagrees with `g`.
+pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+    check_lengths(g, x, weight, bias);
+    if winograd::applies(g) {
+        winograd::forward(x, weight, bias, g)
+    } else {
+        im2col::forward(x, weight, bias, g)
+    }
+}
+
+/// The gradients of `y = W * x + b` given `dy = dL/dy` (`[batch, channels_out, H', W']`),
+/// for the inputs and weight of [`forward`].
+///
+/// # Panics
+/// If a slice's length disagrees with `g`.
+pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted: Wanted) -> ConvGradients {
+    check_lengths(g, x, weight, None);
+    let p = g.out_plane();
+    assert_eq!(dy.len(), g.batch * g.channels_out * p, "output gradient length");
+    if !winograd::applies(g) {
+        return im2col::backward(x, weight, dy, g, wanted);
+    }
+    // A 3 x 3 stride-1 convolution's input gradient is a Winograd convolution of dy, its
+    // weight gradient a sum of products in the Winograd domain, its bias gradient the
+    // channel sums of dy.
+    ConvGradients {
+        input: wanted.input.then(|| winograd::input_gradient(dy, weight, g)),
+        weight: wanted.weight.then(|| winograd::weight_gradient(x, dy, g)),
+        bias: wanted.bias.then(|| channel_sums(dy, g.channels_out, p)),
+    }
+}
+
+/// `Σ_b Σ_p dy[b, c, p]` for every channel `c` of `dy` (`[B, channels, plane]`).
+fn channel_sums(dy: &[f32], channels: usize, plane: usize) -> Vec<f32> {
+    let mut sums = vec![0.0f32; channels];
+    sums.par_iter_mut().enumerate().for_each(|(c, sum)| {
+        *sum = dy
+            .chunks_exact(plane)
+            .skip(c)
+            .step_by(channels)
+            .map(|row| row.iter().sum::<f32>())
+            .sum();
+    });
+    sums
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gemm_conv::test_support::{self, INPUT_AND_WEIGHT, values};
+    use crate::gemm_conv::{im2col, winograd};
+
+    /// The dispatch (Winograd where it applies, im2col elsewhere) against the definition.
+    #[test]
+    fn forward_matches_the_definition() {
+        on_pools(|| test_support::check_forward("dispatch", forward));
+    }
+
+    /// The dispatch's backward pass is the adjoint of its forward one, every gradient.
+    #[test]
+    fn backward_is_the_adjoint_of_forward() {
+        on_pools(|| test_support::check_adjoint("dispatch", backward));
+    }
+
+    /// Chunking on the path the dispatch picks for this 3 x 3 geometry (Winograd).
+    #[test]
+    fn a_batch_split_into_chunks_computes_the_same() {
+        assert!(winograd::applies(&test_support::chunk_geometry()));
+        test_support::chunked_equals_per_sample(
+            "dispatch",
+            |x, w, g| forward(x, w, None, g),
+            |x, w, dy, g| backward(x, w, dy, g, INPUT_AND_WEIGHT),
+        );
+    }
+
+    /// Winograd geometries: even and odd sizes, a 2 x 2 and a 1 x 1 image (one tile, mostly padding), and a batch
+    /// split into chunks and over threads.
+    fn winograd_geometries() -> [ConvGeometry; 5] {
+        [
+            geometry(2, 5, 8, 8, 4),
+            geometry(3, 4, 7, 9, 6),
+            geometry(4, 16, 2, 2, 8),
+            geometry(2, 3, 1, 1, 2),
+            geometry(9, 64, 16, 16, 3),
+        ]
+    }
+
+    /// An input, filters and an output gradient for `g`, from `seed`.
+    fn data(g: &ConvGeometry, seed: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let x = values(g.batch * g.channels_in * g.height * g.width, seed);
+        let wt = values(g.channels_out * g.channels_in * 9, seed + 1);
+        let dy = values(g.batch * g.channels_out * g.height * g.width, seed + 2);
+        (x, wt, dy)
+    }
+
+    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+        a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max)
+    }
+
+    fn geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
+        ConvGeometry {
+            batch,
+            channels_in: ci,
+            height: h,
+            width: w,
+            channels_out: co,
+            kernel: 3,
+            stride: 1,
+            padding: 1,
+        }
+    }
+
+    /// Runs `check` inside rayon pools of 1 and 4 threads, so that both of `convolve`'s
+    /// branches (whole samples per thread when the batch holds two per thread, chunks on all
+    /// threads otherwise) run for the test geometries whatever this machine's core count.
+    fn on_pools(check: impl Fn() + Send + Sync) {
+        for threads in [1, 4] {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool")
+                .install(&check);
+        }
+    }
+
+    /// Both branches of `convolve` are reached by the geometries on the two pools.
+    #[test]
+    fn the_test_geometries_reach_both_branches() {
+        let per_sample = |threads: usize| winograd_geometries().iter().any(|g| g.batch >= 2 * threads);
+        let chunked = |threads: usize| winograd_geometries().iter().any(|g| g.batch < 2 * threads);
+        assert!(per_sample(1) && chunked(4));
+    }
+
+    /// Winograd's result equals the im2col + GEMM convolution's.
+    #[test]
+    fn winograd_equals_im2col() {
+        on_pools(winograd_equals_im2col_here);
+    }
+
+    fn winograd_equals_im2col_here() {
+        for g in winograd_geometries() {
+            let (x, wt, _) = data(&g, 1);
+            let b = values(g.channels_out, 3);
+            let want = im2col::forward(&x, &wt, Some(&b), &g);
+            let err = max_abs_diff(&winograd::forward(&x, &wt, Some(&b), &g), &want);
+            assert!(err < 1e-4, "{g:?}: differs by {err}");
+        }
+    }
+
+    /// The weight gradient in the Winograd domain equals im2col's (`dY' colsᵀ`).
+    #[test]
+    fn winograd_weight_gradient_equals_im2col() {
+        on_pools(winograd_weight_gradient_equals_im2col_here);
+    }
+
+    fn winograd_weight_gradient_equals_im2col_here() {
+        for g in winograd_geometries() {
+            let (x, wt, dy) = data(&g, 7);
+            let want = im2col::backward(&x, &wt, &dy, &g, INPUT_AND_WEIGHT)
+                .weight
+                .unwrap();
+            let scale = want.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+            let err = max_abs_diff(&winograd::weight_gradient(&x, &dy, &g), &want);
+            assert!(err < 1e-5 * scale, "{g:?}: differs by {err} (largest {scale})");
+        }
+    }
+
+    /// The input gradient through the rotated filters equals im2col's (col2im of `Wᵀ dY`).
+    #[test]
+    fn winograd_input_gradient_equals_im2col() {
+        on_pools(winograd_input_gradient_equals_im2col_here);
+    }
+
+    fn winograd_input_gradient_equals_im2col_here() {
+        for g in winograd_geometries() {
+            let (x, wt, dy) = data(&g, 4);
+            let want = im2col::backward(&x, &wt, &dy, &g, INPUT_AND_WEIGHT)
+                .input
+                .unwrap();
+            let err = max_abs_diff(&winograd::input_gradient(&dy, &wt, &g), &want);
+            assert!(err < 1e-4, "{g:?}: differs by {err}");
+        }
+    }
+}
