@@ -1,33 +1,48 @@
 #!/usr/bin/env bash
-# The learning-rate and batch-size sweep behind `train`'s defaults (issue: choose them by
-# measurement). Five short runs from the same fresh weights and label stream, each on the
-# same budget of samples (12,800 by default), cosine schedule with a warm-up of 1,600
-# samples; prints the validation loss (masked RMSE on 200 detection-val samples) of the
-# raw weights at every validation step and at the end, and writes summary.csv.
+# The learning-rate and batch-size sweep behind the shipped model's second stage. Five short
+# runs from the same weights (INIT, by default the first stage's weight average) on the same
+# label stream, each on the same budget of samples (9,600 by default) with a cosine schedule
+# and a warm-up of 800 samples; prints the validation loss (masked RMSE on 200 detection-val
+# samples) of the raw weights and of their short moving average at every validation step,
+# and writes summary.csv. (From fresh weights, pass INIT = none: but every run then sits on
+# the plateau the U-Net leaves only after ~500-1,000 steps, validation loss ~0.3 for all;
+# such a sweep needs tens of thousands of samples per run.)
 #
-#   scripts/lr_batch_sweep.sh [OUT_DIR] [SAMPLES]
+#   scripts/lr_batch_sweep.sh [OUT_DIR] [SAMPLES] [INIT]
 #
-# Defaults: OUT_DIR = results/lr-sweep, SAMPLES = 12800. Each run is a normal run folder
-# (metrics.csv, train.json, checkpoint/); a run already finished is not run again.
+# Defaults: OUT_DIR = results/lr-sweep, SAMPLES = 9600, INIT = the stage-1 average of
+# `git show 2d011b9:checkpoints/unet` restored into results/lr-sweep/init. Each run is a
+# normal run folder (metrics.csv, train.json, checkpoint/); a finished run is not run again.
 set -euo pipefail
 out=${1:-results/lr-sweep}
-samples=${2:-12800}
+samples=${2:-9600}
+init=${3:-}
 mkdir -p "$out"
 cargo build --release -p xtask --quiet
 bin=target/release/xtask
+if [ -z "$init" ]; then
+  # The stage-1 weight average, as shipped at commit 2d011b9 (121,600 samples).
+  init="$out/init"
+  if [ ! -f "$init/manifest.json" ]; then
+    mkdir -p "$init"
+    for f in manifest.json model.bpk; do git show "2d011b9:checkpoints/unet/$f" >"$init/$f"; done
+  fi
+fi
+init_args=()
+[ "$init" != none ] && init_args=(--init "$init")
 
 # name lr batch
 runs=(
+  "lr1e-4-b32 1e-4 32"
   "lr3e-4-b32 3e-4 32"
   "lr1e-3-b32 1e-3 32"
-  "lr3e-3-b32 3e-3 32"
-  "lr1e-3-b16 1e-3 16"
-  "lr1e-3-b64 1e-3 64"
+  "lr3e-4-b16 3e-4 16"
+  "lr3e-4-b64 3e-4 64"
 )
 for r in "${runs[@]}"; do
   read -r name lr batch <<<"$r"
   steps=$((samples / batch))
-  warmup=$((1600 / batch))
+  warmup=$((800 / batch))
   every=$((3200 / batch))
   dir="$out/$name"
   if [ -f "$dir/checkpoint/state.json" ] && grep -q "\"step\": $steps," "$dir/checkpoint/state.json"; then
@@ -49,12 +64,12 @@ warmup = $warmup
 final_fraction = 0.05
 
 [generator]
-seed = 0
-workers = 2
+seed = 3
+workers = 16
 EOF
   echo "$name: $steps steps of $batch, lr $lr"
   rm -rf "$dir"
-  "$bin" train --config "$out/$name.toml" --out "$dir" >"$out/$name.log" 2>&1
+  "$bin" train --config "$out/$name.toml" "${init_args[@]}" --out "$dir" >"$out/$name.log" 2>&1
 done
 
 # summary: the raw weights' validation loss at each validation step, by samples seen

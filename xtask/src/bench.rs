@@ -364,7 +364,7 @@ fn bench_unet(args: &Args) -> Result<()> {
 fn time_torch(args: &Args) -> Option<UnetBench> {
     let script = crate::util::project_root().join("scripts/bench_torch.py");
     let list = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
     let output = std::process::Command::new(&args.python)
         .arg(&script)
         .args(["--batches", &list(&args.batches)])
@@ -395,7 +395,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
     use gridnav_unet::{UnetConfig, masked_rmse};
     let steps = args.unet_steps.max(1);
     let base = args.backend.device().map_err(anyhow::Error::msg)?;
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
     let inputs = |b: usize, device: &Device| {
         // Deterministic inputs shaped like mental-map layers (scripts/bench_torch.py makes
         // the same ones).

@@ -114,7 +114,7 @@ pub fn run(args: Args) -> Result<()> {
         PolicySpec::Weighted(1.0),
         PolicySpec::NnPerfect(Some(args.controller)),
     ];
-    let names: Vec<String> = specs.iter().map(|s| s.to_string()).collect();
+    let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
     let references = episodes::run_grid("references", &suite.scenario, &names, &seeds, |c| {
         Driver::Policy(specs[c].build(args.controller).expect("no model needed"))
     })?;

@@ -85,7 +85,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let labels: Vec<String> = thetas.iter().map(|t| t.to_string()).collect();
+    let labels: Vec<String> = thetas.iter().map(ToString::to_string).collect();
     episodes::write_episodes_csv(&args.out_dir.join("episodes.csv"), "theta", &labels, &per_theta)?;
     let json = serde_json::to_string_pretty(&summary)?;
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;

@@ -275,8 +275,8 @@ fn import_export_and_infer_move_weights_both_ways() {
         safetensors::SafeTensors::deserialize(&original).unwrap(),
         safetensors::SafeTensors::deserialize(&written).unwrap(),
     );
-    let mut ka: Vec<_> = a.names().into_iter().map(|s| s.to_owned()).collect();
-    let mut kb: Vec<_> = b.names().into_iter().map(|s| s.to_owned()).collect();
+    let mut ka: Vec<_> = a.names().into_iter().map(ToOwned::to_owned).collect();
+    let mut kb: Vec<_> = b.names().into_iter().map(ToOwned::to_owned).collect();
     ka.sort();
     kb.sort();
     assert_eq!(ka, kb);

@@ -336,7 +336,7 @@ impl Scenario {
     pub fn from_json(text: &str) -> Result<Self, ConfigError> {
         let mut de = serde_json::Deserializer::from_str(text);
         let s: Self = serde_path_to_error::deserialize(&mut de)
-            .map_err(|e| ConfigError::from_path(e, |e| e.to_string()))?;
+            .map_err(|e| ConfigError::from_path(e, ToString::to_string))?;
         s.validate()?;
         Ok(s)
     }

@@ -152,7 +152,7 @@ fn bad_configs_are_errors() {
 #[test]
 fn a_failing_worker_reports_its_cause() {
     // Maps must hit a narrow free fraction in one draw: some episodes can, most cannot.
-    let mut scenario = gridnav_env::Scenario::detection();
+    let mut scenario = Scenario::detection();
     // (Detection maps' free fractions spread over about 0.58-0.68.)
     scenario.caves.min_free_fraction = 0.60;
     scenario.caves.max_free_fraction = 0.65;

@@ -195,7 +195,7 @@ impl std::str::FromStr for ValueMapConfig {
                         "reduction",
                         value,
                         &[("recency", Reduction::Recency), ("off", Reduction::Off)],
-                    )?
+                    )?;
                 }
                 "sampling" => {
                     c.sampling = choice(
@@ -205,7 +205,7 @@ impl std::str::FromStr for ValueMapConfig {
                             ("proportional", Sampling::Proportional),
                             ("nearest", Sampling::Nearest),
                         ],
-                    )?
+                    )?;
                 }
                 "reset" => c.reset = choice("reset", value, &[("on", true), ("off", false)])?,
                 "revisits" => c.revisits = count_or_off("revisits", value)?,
@@ -230,7 +230,7 @@ impl std::str::FromStr for ValueMapConfig {
                         "steering",
                         value,
                         &[("value", Steering::Value), ("prediction", Steering::Prediction)],
-                    )?
+                    )?;
                 }
                 other => {
                     return Err(format!(

@@ -466,7 +466,7 @@ impl Predictor for TeacherPredictor {
             }
             self.targets.compute(shape, &self.template, |i| targets[i] > 0.0);
             self.unobserved.compute(shape, &self.template, |i| {
-                occupancy[i] == crate::mental_map::UNOBSERVED
+                occupancy[i] == UNOBSERVED
             });
             let terms = self.targets.terms().zip(self.unobserved.terms());
             for (i, (t, u)) in terms.enumerate() {

@@ -213,7 +213,7 @@ pub fn viridis(v: f32) -> RGBColor {
     if !v.is_finite() {
         return UNSEEN;
     }
-    let c = plotters::style::colors::colormaps::ViridisRGB::get_color_normalized(v.clamp(0.0, 1.0), 0.0, 1.0);
+    let c = ViridisRGB::get_color_normalized(v.clamp(0.0, 1.0), 0.0, 1.0);
     RGBColor(c.0, c.1, c.2)
 }
 

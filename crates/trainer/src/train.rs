@@ -326,7 +326,7 @@ pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// A fresh model whose initial weights depend only on `seed` (within this process, as long
 /// as nothing else draws from the device RNG at the same time; see [`INIT_LOCK`]).
 pub fn seeded_init(device: &Device, seed: u64) -> Unet {
-    let _guard = INIT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let _guard = INIT_LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     device.seed(seed);
     UnetConfig::new().init(device)
 }

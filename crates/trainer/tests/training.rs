@@ -36,7 +36,7 @@ fn small_config(steps: u64) -> TrainConfig {
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 fn scratch(name: &str) -> std::path::PathBuf {
@@ -50,7 +50,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 fn a_fixed_small_batch_is_learned() {
     let _turn = serial();
     let device = Device::flex().autodiff();
-    let mut model = gridnav_trainer::train::seeded_init(&device, 1);
+    let mut model = train::seeded_init(&device, 1);
     let mut source = LabelSource::new(&GeneratorConfig::default(), 0).unwrap();
     let samples: Vec<_> = (0..4).map(|_| source.next_sample().unwrap()).collect();
     let mut optim = AdamConfig::new().init();

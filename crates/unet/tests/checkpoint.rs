@@ -74,13 +74,32 @@ fn damaged_checkpoints_are_clear_errors() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The `ndarray` backend (`--backend ndarray`, burn's own kernels) computes what flex (this
+/// crate's convolutions) computes: the same weights give the same eval-mode output.
 #[cfg(feature = "ndarray")]
 #[test]
-fn ndarray_backend_smoke_test() {
-    let device = gridnav_unet::BackendKind::Ndarray.device().unwrap();
-    let model = UnetConfig::new().init(&device);
-    let y = model.forward(Tensor::<4>::zeros([1, 6, 32, 32], &device));
-    assert_eq!(y.dims(), [1, 1, 32, 32]);
+fn the_ndarray_backend_computes_what_flex_computes() {
+    use gridnav_unet::burn::tensor::TensorData;
+    let flex = Device::flex();
+    let ndarray = gridnav_unet::BackendKind::Ndarray.device().unwrap();
+    let model = UnetConfig::new().init(&flex);
+    let (b, h, w) = (2, 64, 64);
+    let values: Vec<f32> = (0..b * 6 * h * w).map(|i| ((i * 7919) % 5) as f32 * 0.25).collect();
+    let input = |device: &Device| Tensor::<4>::from_data(TensorData::new(values.clone(), [b, 6, h, w]), device);
+    let on_flex = model.forward(input(&flex)).into_data().to_vec::<f32>().unwrap();
+    let on_ndarray = model
+        .to_device(&ndarray)
+        .forward(input(&ndarray))
+        .into_data()
+        .to_vec::<f32>()
+        .unwrap();
+    assert_eq!(on_flex.len(), b * h * w);
+    let worst = on_flex
+        .iter()
+        .zip(&on_ndarray)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-4, "flex and ndarray differ by up to {worst}");
 }
 
 /// A manifest asking for an absurd architecture is refused before anything is built (it
