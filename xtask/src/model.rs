@@ -3,9 +3,10 @@
 
 use crate::util;
 use anyhow::{Context, Result, bail};
+use gridnav_policies::InputScaling;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::checkpoint::{self, InputScaling, Precision, Provenance};
+use gridnav_unet::checkpoint::{self, Precision, Provenance};
 use gridnav_unet::weights::{self, F32Tensors};
 use gridnav_unet::{BackendKind, UnetConfig};
 use std::collections::BTreeMap;
@@ -78,7 +79,7 @@ pub fn import(args: ImportArgs) -> Result<()> {
         details: serde_json::Value::Null,
         batches_tracked,
     };
-    let m = checkpoint::save(&model, &config, InputScaling::default(), provenance, &args.out)?;
+    let m = checkpoint::save(&model, &config, &InputScaling::RAW, provenance, &args.out)?;
     println!(
         "wrote {} ({} parameters, weights sha256 {})",
         args.out.display(),
@@ -105,7 +106,7 @@ pub fn convert(args: ConvertArgs) -> Result<()> {
     let m = checkpoint::save_as(
         &model,
         &manifest.architecture,
-        manifest.input_scaling,
+        &manifest.input_scaling,
         manifest.provenance,
         args.precision,
         &args.out,

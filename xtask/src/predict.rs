@@ -58,9 +58,8 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     let n = rows * cols;
-    let (ps, ts) = predictor.input_scaling();
     // This moment's training sample (SPEC 8), made as the label stream makes it.
-    let sample = gridnav_generator::label(&map, &mut teacher, ps, ts);
+    let sample = gridnav_generator::label(&map, &mut teacher, predictor.input_scaling());
     let mut prediction = vec![0.0; n];
     predictor
         .predict(&sample.input, 1, rows, cols, &mut prediction)

@@ -12,7 +12,7 @@
 //! workers.
 
 use gridnav_env::{Env, EnvError, Scenario, Stream, episode_rng};
-use gridnav_policies::{MentalMap, Policy, Weighted};
+use gridnav_policies::{InputScaling, MentalMap, Policy, Weighted};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -47,10 +47,9 @@ pub struct GeneratorConfig {
     pub shuffle_buffer: usize,
     /// Capacity of each worker's queue.
     pub queue: usize,
-    /// Multiplies `M_P` in the input (SPEC 6 allows a fixed scaling; recorded with the model).
-    pub path_scale: f32,
-    /// Multiplies `M_T` in the input.
-    pub target_scale: f32,
+    /// The scaling of `M_P` and `M_T` in the samples' input (recorded with the model trained
+    /// on them): `[generator.input_scaling]` with `path` and `targets`, 1 and 1 by default.
+    pub input_scaling: InputScaling,
     /// Teacher steps labelled per episode before a new one starts. The teacher's episodes
     /// take about 150 steps (median); the rare one that never finds the true target runs to
     /// the scenario's `max_steps` (4,000) in a regime seen nowhere else (everything
@@ -69,8 +68,7 @@ impl Default for GeneratorConfig {
             workers: 2,
             shuffle_buffer: 2048,
             queue: 64,
-            path_scale: 1.0,
-            target_scale: 1.0,
+            input_scaling: InputScaling::RAW,
             max_episode_steps: 1000,
         }
     }
@@ -183,12 +181,7 @@ impl LabelSource {
     /// The sample of the current step (label from the current mental map), then the teacher's
     /// move; a finished episode is replaced.
     pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
-        let sample = label(
-            &self.map,
-            &mut self.teacher,
-            self.config.path_scale,
-            self.config.target_scale,
-        );
+        let sample = label(&self.map, &mut self.teacher, self.config.input_scaling);
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
         let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
@@ -204,14 +197,14 @@ impl LabelSource {
 
 /// The sample of a mental map: its input layers (scaled), the teacher's `D'` (Eq. 7) and the
 /// mask `M_O != 0`.
-pub fn label(map: &MentalMap, teacher: &mut Weighted, path_scale: f32, target_scale: f32) -> Sample {
+pub fn label(map: &MentalMap, teacher: &mut Weighted, scaling: InputScaling) -> Sample {
     let n = map.len();
     let mut sample = Sample {
         input: vec![0.0; gridnav_policies::INPUT_CHANNELS * n],
         target: vec![0.0; n],
         mask: vec![0.0; n],
     };
-    map.write_input(&mut sample.input, path_scale, target_scale);
+    map.write_input(&mut sample.input, scaling);
     teacher.compute(map);
     teacher.destination_map(map, &mut sample.target);
     for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
@@ -255,8 +248,8 @@ impl Generator {
             });
         }
         for (field, v) in [
-            ("path_scale", config.path_scale),
-            ("target_scale", config.target_scale),
+            ("input_scaling.path", config.input_scaling.path),
+            ("input_scaling.targets", config.input_scaling.targets),
             ("theta", config.theta),
         ] {
             if !v.is_finite() {

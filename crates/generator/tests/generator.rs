@@ -37,7 +37,7 @@ fn the_label_of_a_hand_built_map_is_equation_7() {
     env.reset_world(world, 0).unwrap();
     let mut map = MentalMap::new(16, 16);
     map.reset(env.observation());
-    let sample = label(&map, &mut Weighted::new(1.0), 1.0, 1.0);
+    let sample = label(&map, &mut Weighted::new(1.0), gridnav_policies::InputScaling::RAW);
     let at = |c: usize| 16 + c;
     // D_T = 3, 2, 1, 0 and M_P = 1, 0, 0, 0 -> D = 7, 4, 2, 0.
     for (c, want) in [(1, 1.0 / 8.0), (2, 1.0 / 5.0), (3, 1.0 / 3.0), (4, 1.0)] {
@@ -137,13 +137,17 @@ fn bad_configs_are_errors() {
         })
         .is_err()
     );
-    assert!(
-        Generator::start(&GeneratorConfig {
-            path_scale: f32::NAN,
-            ..config()
-        })
-        .is_err()
-    );
+    let e = Generator::start(&GeneratorConfig {
+        input_scaling: gridnav_policies::InputScaling {
+            path: f32::NAN,
+            targets: 1.0,
+        },
+        ..config()
+    })
+    .err()
+    .expect("a NaN scaling is refused")
+    .to_string();
+    assert!(e.contains("input_scaling.path"), "{e}");
     assert!(LabelSource::on_seeds(&config(), vec![]).is_err());
 }
 

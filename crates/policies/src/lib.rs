@@ -31,7 +31,9 @@ pub mod value_map;
 
 pub use distance::{DistanceMap, UNREACHABLE};
 pub use grid::{Driver, GridError, run_grid};
-pub use mental_map::{INPUT_CHANNELS, INPUT_LAYERS, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED};
+pub use mental_map::{
+    INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED,
+};
 pub use oracle::{OracleError, held_karp, oracle_path, oracle_steps};
 pub use policy::{Greedy, Policy, Weighted, Weights, best_neighbour, destination_value};
 pub use runner::{EpisodeRecord, RunError, Runner};

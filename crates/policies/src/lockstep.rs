@@ -97,7 +97,7 @@ fn lockstep(
             done: false,
         });
     }
-    let (ps, ts) = predictor.input_scaling();
+    let scaling = predictor.input_scaling();
     let mut inputs = Vec::new();
     let mut outputs = Vec::new();
     loop {
@@ -110,8 +110,7 @@ fn lockstep(
         for (j, &k) in active.iter().enumerate() {
             live[k].map.write_input(
                 &mut inputs[j * INPUT_CHANNELS * n..(j + 1) * INPUT_CHANNELS * n],
-                ps,
-                ts,
+                scaling,
             );
         }
         predictor

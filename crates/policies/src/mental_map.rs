@@ -68,6 +68,33 @@ pub const INPUT_LAYERS: [&str; INPUT_CHANNELS] = ["M_O", "M_P", "M_t1", "M_t2", 
 /// M_t2, M_T, M_A]`.
 pub const INPUT_CHANNELS: usize = 6;
 
+/// The fixed scaling of `M_P` and `M_T` in the network input (SPEC 6 allows one for
+/// conditioning; the other layers are 0/1): chosen when a model is trained, recorded in its
+/// checkpoint, and applied by whoever feeds it ([`MentalMap::write_input`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputScaling {
+    /// Multiplies `M_P`.
+    pub path: f32,
+    /// Multiplies `M_T`.
+    pub targets: f32,
+}
+
+impl InputScaling {
+    /// No scaling: `M_P` and `M_T` as the map holds them.
+    pub const RAW: Self = Self {
+        path: 1.0,
+        targets: 1.0,
+    };
+}
+
+impl Default for InputScaling {
+    /// [`InputScaling::RAW`].
+    fn default() -> Self {
+        Self::RAW
+    }
+}
+
 impl MentalMap {
     /// An empty map for a `rows x cols` grid: everything unobserved.
     pub fn new(rows: usize, cols: usize) -> Self {
@@ -366,9 +393,8 @@ impl MentalMap {
     }
 
     /// Writes the network input `[M_O, M_P, M_t1, M_t2, M_T, M_A]`, shape `[6, rows, cols]`,
-    /// with `M_P` and `M_T` multiplied by `path_scale` and `target_scale` (SPEC 6 allows a
-    /// fixed scaling for conditioning; 1.0 leaves them raw). `out` holds `6 * rows * cols`.
-    pub fn write_input(&self, out: &mut [f32], path_scale: f32, target_scale: f32) {
+    /// with `M_P` and `M_T` multiplied as `scaling` says. `out` holds `6 * rows * cols`.
+    pub fn write_input(&self, out: &mut [f32], scaling: InputScaling) {
         let n = self.len();
         assert_eq!(
             out.len(),
@@ -377,12 +403,12 @@ impl MentalMap {
         );
         out[..n].copy_from_slice(&self.occupancy);
         for (o, &p) in out[n..2 * n].iter_mut().zip(&self.path) {
-            *o = p * path_scale;
+            *o = p * scaling.path;
         }
         out[2 * n..3 * n].copy_from_slice(&self.meadow);
         out[3 * n..4 * n].copy_from_slice(&self.forest);
         for (o, &t) in out[4 * n..5 * n].iter_mut().zip(&self.targets) {
-            *o = t * target_scale;
+            *o = t * scaling.targets;
         }
         out[5 * n..].fill(0.0);
         out[5 * n + self.agent_index()] = 1.0;
@@ -391,14 +417,14 @@ impl MentalMap {
     /// The network input of [`MentalMap::write_input`] in a new vector, written once
     /// without zeroing it first (for callers that hand each observation away, such as the
     /// Python environment).
-    pub fn input(&self, path_scale: f32, target_scale: f32) -> Vec<f32> {
+    pub fn input(&self, scaling: InputScaling) -> Vec<f32> {
         let n = self.len();
         let mut out = Vec::with_capacity(INPUT_CHANNELS * n);
         out.extend_from_slice(&self.occupancy);
-        out.extend(self.path.iter().map(|&p| p * path_scale));
+        out.extend(self.path.iter().map(|&p| p * scaling.path));
         out.extend_from_slice(&self.meadow);
         out.extend_from_slice(&self.forest);
-        out.extend(self.targets.iter().map(|&t| t * target_scale));
+        out.extend(self.targets.iter().map(|&t| t * scaling.targets));
         out.resize(INPUT_CHANNELS * n, 0.0);
         out[5 * n + self.agent_index()] = 1.0;
         out

@@ -4,7 +4,7 @@
 
 pub use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
-use crate::mental_map::{INPUT_CHANNELS, MentalMap, UNOBSERVED};
+use crate::mental_map::{INPUT_CHANNELS, InputScaling, MentalMap, UNOBSERVED};
 use crate::policy::{Policy, Weights, best_neighbour, combine_terms, destination_value};
 use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
 use rand::Rng;
@@ -29,8 +29,8 @@ pub trait Predictor {
         out: &mut [f32],
     ) -> Result<(), PredictError>;
     /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
-    fn input_scaling(&self) -> (f32, f32) {
-        (1.0, 1.0)
+    fn input_scaling(&self) -> InputScaling {
+        InputScaling::RAW
     }
 }
 
@@ -395,8 +395,7 @@ impl<P: Predictor> Policy for NnPolicy<P> {
         let n = map.len();
         self.input.resize(INPUT_CHANNELS * n, 0.0);
         self.prediction.resize(n, 0.0);
-        let (ps, ts) = self.predictor.input_scaling();
-        map.write_input(&mut self.input, ps, ts);
+        map.write_input(&mut self.input, self.predictor.input_scaling());
         let predicted = self
             .predictor
             .predict(&self.input, 1, map.rows(), map.cols(), &mut self.prediction);
@@ -465,9 +464,8 @@ impl Predictor for TeacherPredictor {
                 }
             }
             self.targets.compute(shape, &self.template, |i| targets[i] > 0.0);
-            self.unobserved.compute(shape, &self.template, |i| {
-                occupancy[i] == UNOBSERVED
-            });
+            self.unobserved
+                .compute(shape, &self.template, |i| occupancy[i] == UNOBSERVED);
             let terms = self.targets.terms().zip(self.unobserved.terms());
             for (i, (t, u)) in terms.enumerate() {
                 let d = combine_terms(self.weights, t, u, path[i]);

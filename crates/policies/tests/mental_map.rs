@@ -6,7 +6,7 @@ mod common;
 
 use common::{env_on, world};
 use gridnav_env::{Action, Env, Pos, Scenario, Stream, episode_rng};
-use gridnav_policies::{MentalMap, OBSERVED_FREE, OBSERVED_WALL, Policy, UNOBSERVED, Weighted};
+use gridnav_policies::{InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, Policy, UNOBSERVED, Weighted};
 use rand::Rng;
 
 const ROOM: [&str; 7] = [
@@ -51,7 +51,7 @@ fn first_observation_sets_every_layer() {
     assert_eq!(m.targets()[idx((3, 3))], 1.0, "the visible target is in M_T");
     assert_eq!(m.agent(), Pos::new(1, 1));
     let mut input = vec![0.0; 6 * 256];
-    m.write_input(&mut input, 1.0, 1.0);
+    m.write_input(&mut input, InputScaling::RAW);
     assert_eq!(&input[..256], m.occupancy());
     assert_eq!(&input[256..512], m.path());
     assert_eq!(input[5 * 256..].iter().sum::<f32>(), 1.0);
@@ -328,7 +328,7 @@ fn terrain_layers_keep_what_was_seen() {
         "but M_R decays once out of sight"
     );
     let mut input = vec![0.0; 6 * 256];
-    m.write_input(&mut input, 1.0, 1.0);
+    m.write_input(&mut input, InputScaling::RAW);
     assert_eq!(&input[2 * 256..3 * 256], m.meadow());
     assert_eq!(&input[3 * 256..4 * 256], m.forest());
     assert_eq!(&input[4 * 256..5 * 256], m.targets());
@@ -345,8 +345,12 @@ fn input_vector_equals_the_written_input_at_every_step_and_scaling() {
     let mut written = vec![7.0; 6 * 64 * 64];
     for step in 0..300 {
         for (ps, ts) in [(1.0, 1.0), (0.25, 0.5)] {
-            m.write_input(&mut written, ps, ts);
-            assert_eq!(m.input(ps, ts), written, "step {step}, scaling ({ps}, {ts})");
+            let scaling = InputScaling {
+                path: ps,
+                targets: ts,
+            };
+            m.write_input(&mut written, scaling);
+            assert_eq!(m.input(scaling), written, "step {step}, scaling ({ps}, {ts})");
         }
         let st = env.step(teacher.act(&m)).unwrap();
         let done = st.terminated || st.truncated;

@@ -2,7 +2,7 @@
 
 use crate::{action, env_error, scenario};
 use gridnav_env::{Env, Pos, Scenario};
-use gridnav_policies::MentalMap;
+use gridnav_policies::{InputScaling, MentalMap};
 use numpy::{PyArray1, PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::intern;
@@ -53,7 +53,7 @@ impl Core {
 
     fn observation_array<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let (rows, cols) = (self.map.rows(), self.map.cols());
-        PyArray1::from_vec(py, self.map.input(1.0, 1.0)).reshape([LAYERS, rows, cols])
+        PyArray1::from_vec(py, self.map.input(InputScaling::RAW)).reshape([LAYERS, rows, cols])
     }
 }
 

@@ -3,6 +3,7 @@
 use crate::env::{Core, LAYERS};
 use crate::{action, env_error, scenario};
 use gridnav_env::{Action, EnvError};
+use gridnav_policies::InputScaling;
 use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArray4};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -85,7 +86,7 @@ impl VectorCore {
                         *trunc = false;
                     }
                 }
-                slot.core.map.write_input(obs, 1.0, 1.0);
+                slot.core.map.write_input(obs, InputScaling::RAW);
                 let a = slot.core.env.agent();
                 agent.copy_from_slice(&[
                     a.row as i64,

@@ -144,7 +144,9 @@ impl WeightAverage {
         // Building a network draws its (here discarded) initial weights from the device RNG,
         // which `seeded_init` relies on: never at the same time.
         let fresh = {
-            let _guard = crate::train::INIT_LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            let _guard = crate::train::INIT_LOCK
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
             UnetConfig::new().init(device)
         };
         let model = fresh.map(&mut write);

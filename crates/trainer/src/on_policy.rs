@@ -16,7 +16,6 @@ use gridnav_generator::{Sample, episode_seed, label};
 use gridnav_policies::{MentalMap, Summary, ValueMapConfig, Weighted, lockstep::run_lockstep_visiting};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
-use gridnav_unet::checkpoint::InputScaling;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -163,10 +162,7 @@ impl OnPolicyBuffer {
         let seeds: Vec<u64> = (0..config.episodes as u64)
             .map(|j| episode_seed(stream, index as usize, j))
             .collect();
-        let scaling = InputScaling {
-            path: generator.path_scale,
-            targets: generator.target_scale,
-        };
+        let scaling = generator.input_scaling;
         let mut predictor = UnetPredictor::from_model(policy.clone(), scaling, device);
         let mut teacher = Weighted::new(generator.theta);
         let mut rng = ChaCha8Rng::seed_from_u64(stream);
@@ -184,7 +180,7 @@ impl OnPolicyBuffer {
             };
             visited += 1;
             if let Some(slot) = slot {
-                let s = label(map, &mut teacher, scaling.path, scaling.targets);
+                let s = label(map, &mut teacher, scaling);
                 if slot == samples.len() {
                     samples.push(s);
                 } else {

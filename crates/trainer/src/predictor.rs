@@ -1,17 +1,24 @@
 //! The U-Net as the NN policy's [`Predictor`]: eval mode, no autodiff, batched.
 
-use gridnav_policies::{INPUT_CHANNELS, PredictError, Predictor};
+use gridnav_policies::{INPUT_CHANNELS, InputScaling, PredictError, Predictor};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::checkpoint::{self, InputScaling, Manifest};
+use gridnav_unet::checkpoint::{self, Manifest};
 use std::path::Path;
+
+/// The input scaling a checkpoint's model was trained with (its manifest's
+/// `input_scaling`), or why it cannot be read.
+pub fn input_scaling(manifest: &Manifest) -> Result<InputScaling, String> {
+    serde_json::from_value(manifest.input_scaling.clone())
+        .map_err(|e| format!("`input_scaling` is not {{\"path\", \"targets\"}}: {e}"))
+}
 
 /// A trained U-Net answering prediction requests.
 pub struct UnetPredictor {
     model: Unet,
     device: Device,
-    scaling: (f32, f32),
+    scaling: InputScaling,
     name: String,
 }
 
@@ -21,7 +28,11 @@ impl UnetPredictor {
     /// function, measured 6% faster per sample at batch 4 and no slower at 32).
     pub fn load(dir: &Path, device: &Device) -> Result<(Self, Manifest), gridnav_unet::UnetError> {
         let (model, manifest) = checkpoint::load(dir, device)?;
-        let predictor = Self::from_model(model, manifest.input_scaling, device);
+        let scaling = input_scaling(&manifest).map_err(|reason| gridnav_unet::UnetError::Format {
+            path: dir.join(checkpoint::MANIFEST_FILE).display().to_string(),
+            reason,
+        })?;
+        let predictor = Self::from_model(model, scaling, device);
         Ok((predictor, manifest))
     }
 
@@ -32,7 +43,7 @@ impl UnetPredictor {
         Self {
             model: model.fold_batch_norm(),
             device: device.clone(),
-            scaling: (scaling.path, scaling.targets),
+            scaling,
             name: "nn".into(),
         }
     }
@@ -43,7 +54,7 @@ impl Predictor for UnetPredictor {
         self.name.clone()
     }
 
-    fn input_scaling(&self) -> (f32, f32) {
+    fn input_scaling(&self) -> InputScaling {
         self.scaling
     }
 

@@ -17,7 +17,7 @@ use gridnav_generator::{Generator, GeneratorError, LabelSource, Sample};
 use gridnav_unet::burn::optim::GradientsParams;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
-use gridnav_unet::checkpoint::{self, InputScaling, Provenance};
+use gridnav_unet::checkpoint::{self, Provenance};
 use gridnav_unet::{BackendKind, Unet, UnetConfig, UnetError, masked_rmse};
 use serde::{Deserialize, Serialize};
 use std::io::Write as _;
@@ -243,10 +243,7 @@ fn save_checkpoint(
         }),
         batches_tracked: state.init_batches_tracked.clone(),
     };
-    let scaling = InputScaling {
-        path: config.generator.path_scale,
-        targets: config.generator.target_scale,
-    };
+    let scaling = &config.generator.input_scaling;
     checkpoint::save(
         model,
         &UnetConfig::new(),
@@ -326,7 +323,9 @@ pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// A fresh model whose initial weights depend only on `seed` (within this process, as long
 /// as nothing else draws from the device RNG at the same time; see [`INIT_LOCK`]).
 pub fn seeded_init(device: &Device, seed: u64) -> Unet {
-    let _guard = INIT_LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _guard = INIT_LOCK
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     device.seed(seed);
     UnetConfig::new().init(device)
 }
@@ -362,7 +361,15 @@ pub fn checkpoint_samples(manifest: &checkpoint::Manifest) -> u64 {
 pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
     let path = dir.join(files::CONFIG);
     let text = std::fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
-    serde_json::from_str(&text).map_err(|e| io_err(&path, format!("not a training config: {e}")))
+    serde_json::from_str(&text).map_err(|e| {
+        let hint = if e.to_string().contains("path_scale") || e.to_string().contains("target_scale") {
+            " (written by an older gridnav: `generator.path_scale` and `target_scale` are now \
+             `generator.input_scaling.path` and `.targets`)"
+        } else {
+            ""
+        };
+        io_err(&path, format!("not a training config: {e}{hint}"))
+    })
 }
 
 /// Trains into the run folder `dir` on `backend`. With `resume`, continues the run saved

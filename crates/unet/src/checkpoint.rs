@@ -19,25 +19,6 @@ pub const MANIFEST_FILE: &str = "manifest.json";
 /// Version tag of the manifest format.
 pub const FORMAT: &str = "gridnav-unet-checkpoint/1";
 
-/// The fixed scaling applied to `M_P` and `M_T` before they enter the network (SPEC 6).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InputScaling {
-    /// Multiplies `M_P`.
-    pub path: f32,
-    /// Multiplies `M_T`.
-    pub targets: f32,
-}
-
-impl Default for InputScaling {
-    fn default() -> Self {
-        Self {
-            path: 1.0,
-            targets: 1.0,
-        }
-    }
-}
-
 /// What produced the weights.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -122,8 +103,10 @@ pub struct Manifest {
     pub format: String,
     /// The architecture (rebuilds the model before loading weights).
     pub architecture: UnetConfig,
-    /// Input scaling the model was trained with.
-    pub input_scaling: InputScaling,
+    /// How the model's inputs were prepared in training, for whoever feeds it: in gridnav,
+    /// the scaling of `M_P` and `M_T` (`gridnav_policies::InputScaling`, `{"path",
+    /// "targets"}`). The model knows nothing of grids and does not read it.
+    pub input_scaling: serde_json::Value,
     /// Where the weights came from.
     pub provenance: Provenance,
     /// Hex SHA-256 of `model.bpk`.
@@ -164,7 +147,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 pub fn save(
     model: &Unet,
     architecture: &UnetConfig,
-    input_scaling: InputScaling,
+    input_scaling: &impl Serialize,
     provenance: Provenance,
     dir: &Path,
 ) -> Result<Manifest, UnetError> {
@@ -183,7 +166,7 @@ pub fn save(
 pub fn save_as(
     model: &Unet,
     architecture: &UnetConfig,
-    input_scaling: InputScaling,
+    input_scaling: &impl Serialize,
     provenance: Provenance,
     precision: Precision,
     dir: &Path,
@@ -191,6 +174,14 @@ pub fn save_as(
     if model.is_folded() {
         return Err(UnetError::Folded);
     }
+    // Through text rather than `to_value`, which widens an `f32` to its exact `f64`
+    // (0.1 -> 0.10000000149011612): the manifest keeps the shortest form.
+    let input_scaling = serde_json::to_string(input_scaling)
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text))
+        .map_err(|e| UnetError::Format {
+            path: dir.display().to_string(),
+            reason: format!("cannot encode the input scaling: {e}"),
+        })?;
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut store = BurnpackStore::from_bytes(None);
     if precision == Precision::F16 {

@@ -2,7 +2,7 @@
 
 use burn::prelude::*;
 use gridnav_unet::UnetConfig;
-use gridnav_unet::checkpoint::{self, InputScaling, MANIFEST_FILE, Provenance, WEIGHTS_FILE};
+use gridnav_unet::checkpoint::{self, MANIFEST_FILE, Provenance, WEIGHTS_FILE};
 use gridnav_unet::weights::state_dict;
 
 fn scratch(name: &str) -> std::path::PathBuf {
@@ -11,23 +11,25 @@ fn scratch(name: &str) -> std::path::PathBuf {
     d
 }
 
+/// The input description gridnav's trainer records (no scaling), which the model only carries.
+fn raw_scaling() -> serde_json::Value {
+    serde_json::json!({"path": 1.0, "targets": 1.0})
+}
+
 #[test]
 fn save_then_load_gives_the_same_model() {
     let device = Device::flex();
     let config = UnetConfig::new();
     let model = config.init(&device);
     let dir = scratch("roundtrip");
-    let scaling = InputScaling {
-        path: 0.1,
-        targets: 0.5,
-    };
+    let scaling = serde_json::json!({"path": 0.1, "targets": 0.5});
     let provenance = Provenance {
         source: "init".into(),
         steps: 7,
         details: serde_json::json!({"seed": 1}),
         batches_tracked: [("encoder.bn1.num_batches_tracked".to_string(), 3)].into(),
     };
-    let written = checkpoint::save(&model, &config, scaling, provenance, &dir).unwrap();
+    let written = checkpoint::save(&model, &config, &scaling, provenance, &dir).unwrap();
     let (again, manifest) = checkpoint::load(&dir, &device).unwrap();
     assert_eq!(manifest, written);
     assert_eq!(manifest.input_scaling, scaling);
@@ -49,7 +51,7 @@ fn damaged_checkpoints_are_clear_errors() {
     checkpoint::save(
         &config.init(&device),
         &config,
-        InputScaling::default(),
+        &raw_scaling(),
         Provenance::default(),
         &dir,
     )
@@ -84,8 +86,11 @@ fn the_ndarray_backend_computes_what_flex_computes() {
     let ndarray = gridnav_unet::BackendKind::Ndarray.device().unwrap();
     let model = UnetConfig::new().init(&flex);
     let (b, h, w) = (2, 64, 64);
-    let values: Vec<f32> = (0..b * 6 * h * w).map(|i| ((i * 7919) % 5) as f32 * 0.25).collect();
-    let input = |device: &Device| Tensor::<4>::from_data(TensorData::new(values.clone(), [b, 6, h, w]), device);
+    let values: Vec<f32> = (0..b * 6 * h * w)
+        .map(|i| ((i * 7919) % 5) as f32 * 0.25)
+        .collect();
+    let input =
+        |device: &Device| Tensor::<4>::from_data(TensorData::new(values.clone(), [b, 6, h, w]), device);
     let on_flex = model.forward(input(&flex)).into_data().to_vec::<f32>().unwrap();
     let on_ndarray = model
         .to_device(&ndarray)
@@ -136,18 +141,11 @@ fn f16_checkpoints_halve_the_file_and_round_only_the_convolutions() {
     let config = UnetConfig::new();
     let model = config.init(&device);
     let (full, half) = (scratch("f32"), scratch("f16"));
-    checkpoint::save(
-        &model,
-        &config,
-        InputScaling::default(),
-        Provenance::default(),
-        &full,
-    )
-    .unwrap();
+    checkpoint::save(&model, &config, &raw_scaling(), Provenance::default(), &full).unwrap();
     let written = checkpoint::save_as(
         &model,
         &config,
-        InputScaling::default(),
+        &raw_scaling(),
         Provenance::default(),
         Precision::F16,
         &half,
