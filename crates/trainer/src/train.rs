@@ -351,6 +351,19 @@ fn truncate_csv(path: &Path, keep: impl Fn(u64) -> bool) -> Result<(), TrainErro
     Ok(())
 }
 
+/// Opens a run's CSV file for appending, writing `header` first into a new or empty one.
+fn open_csv(path: &Path, header: &str) -> Result<std::fs::File, TrainError> {
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| io_err(path, e))?;
+    if file.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+        writeln!(file, "{header}").map_err(|e| io_err(path, e))?;
+    }
+    Ok(file)
+}
+
 /// The samples behind a checkpoint, as its manifest records them (`samples_total` of a
 /// checkpoint written by [`train`]; 0 for imported or fresh weights).
 pub fn checkpoint_samples(manifest: &checkpoint::Manifest) -> u64 {
@@ -435,14 +448,7 @@ pub fn train(
     if resume {
         truncate_csv(&metrics_path, |s| s <= state.step)?;
     }
-    let mut metrics = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&metrics_path)
-        .map_err(|e| io_err(&metrics_path, e))?;
-    if metrics.metadata().map(|m| m.len() == 0).unwrap_or(true) {
-        writeln!(metrics, "{}", crate::metrics::HEADER).map_err(|e| io_err(&metrics_path, e))?;
-    }
+    let mut metrics = open_csv(&metrics_path, crate::metrics::HEADER)?;
     let validation = validation_set(config)?;
     let mut generator = Generator::start(&config.generator)?;
     generator.skip(state.samples)?;
@@ -459,14 +465,7 @@ pub fn train(
             // The rollout at `last` is made again (below or at the loop's first step).
             truncate_csv(&rollouts_path, |s| s < last)?;
         }
-        let mut file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&rollouts_path)
-            .map_err(|e| io_err(&rollouts_path, e))?;
-        if file.metadata().map(|m| m.len() == 0).unwrap_or(true) {
-            writeln!(file, "{ROLLOUTS_HEADER}").map_err(|e| io_err(&rollouts_path, e))?;
-        }
+        let mut file = open_csv(&rollouts_path, ROLLOUTS_HEADER)?;
         if resume && last < state.step {
             // Mid-way between rollouts: the states of the last one, from its saved weights.
             let (policy, _) = checkpoint::load(&dir.join(files::CHECKPOINT).join(files::ROLLOUT), &plain)?;
