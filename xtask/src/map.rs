@@ -2,21 +2,14 @@
 
 use crate::util;
 use anyhow::Result;
-use gridnav_env::{Env, Pos};
+use gridnav_env::Pos;
 use serde::Serialize;
 
 /// Arguments of `map`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Built-in scenario (`detection`, `sweep`) or a .toml/.json scenario file.
-    #[arg(long, default_value = "detection")]
-    scenario: String,
-    /// Episode seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Put the agent on this FREE cell, `ROW,COL`, to inspect line of sight from there.
-    #[arg(long, value_parser = util::parse_pos)]
-    agent: Option<Pos>,
+    #[command(flatten)]
+    moment: util::MapMoment,
     /// Print one JSON object instead of a drawing.
     #[arg(long)]
     json: bool,
@@ -38,9 +31,7 @@ fn rc(p: Pos) -> [usize; 2] {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let scenario = util::scenario(&args.scenario)?;
-    let mut env = Env::new(scenario)?;
-    env.reset_with_agent(args.seed, args.agent)?;
+    let env = args.moment.env()?;
     let world = env.world().expect("reset succeeded");
     let grid = &world.grid;
     let fov = env.field_of_view();
@@ -75,7 +66,7 @@ pub fn run(args: Args) -> Result<()> {
     println!(
         "scenario {} seed {}: {}x{}, {} free cells, agent {}, {} targets{}",
         env.scenario().name,
-        args.seed,
+        args.moment.seed,
         grid.rows(),
         grid.cols(),
         grid.free_count(),

@@ -3,22 +3,14 @@
 
 use crate::util;
 use anyhow::Result;
-use gridnav_env::{Env, Pos};
 use plotters::prelude::*;
 use std::path::PathBuf;
 
 /// Arguments of `render`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Built-in scenario (`detection`, `sweep`) or a .toml/.json scenario file.
-    #[arg(long, default_value = "detection")]
-    scenario: String,
-    /// Episode seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Put the agent on this FREE cell, `ROW,COL`.
-    #[arg(long, value_parser = util::parse_pos)]
-    agent: Option<Pos>,
+    #[command(flatten)]
+    moment: util::MapMoment,
     /// Output PNG.
     #[arg(long, default_value = "results/render/map.png")]
     out: PathBuf,
@@ -26,14 +18,12 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
-    let scenario = util::scenario(&args.scenario)?;
-    let mut env = Env::new(scenario)?;
-    env.reset_with_agent(args.seed, args.agent)?;
+    let env = args.moment.env()?;
     let (rows, cols) = (env.scenario().rows, env.scenario().cols);
     let size = gridnav_render::scene_size(rows, cols);
     util::with_atomic_path(&args.out, |tmp| {
         let area = BitMapBackend::new(tmp, size).into_drawing_area();
-        gridnav_render::draw_scene(&area, &env, args.seed)?;
+        gridnav_render::draw_scene(&area, &env, args.moment.seed)?;
         Ok(())
     })?;
     println!("wrote {}", args.out.display());

@@ -1,7 +1,7 @@
 //! Helpers shared by subcommands: argument parsing, atomic writes, the project root.
 
 use anyhow::{Context, Result, bail};
-use gridnav_env::{Pos, Scenario};
+use gridnav_env::{Env, Pos, Scenario};
 use std::path::{Path, PathBuf};
 
 /// The workspace root, found from this crate's manifest directory.
@@ -104,4 +104,28 @@ pub fn cpu_model() -> String {
                 .map(|(_, name)| name.trim().to_owned())
         })
         .unwrap_or_else(|| "unknown CPU".into())
+}
+
+/// A map at its first moment, as `map` and `render` choose it: scenario, seed, and where the
+/// agent stands.
+#[derive(clap::Args)]
+pub struct MapMoment {
+    /// Built-in scenario (`detection`, `sweep`) or a .toml/.json scenario file.
+    #[arg(long, default_value = "detection")]
+    pub scenario: String,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Put the agent on this FREE cell, `ROW,COL`, to inspect line of sight from there.
+    #[arg(long, value_parser = parse_pos)]
+    pub agent: Option<Pos>,
+}
+
+impl MapMoment {
+    /// The environment reset to this moment.
+    pub fn env(&self) -> Result<Env> {
+        let mut env = Env::new(scenario(&self.scenario)?)?;
+        env.reset_with_agent(self.seed, self.agent)?;
+        Ok(env)
+    }
 }
