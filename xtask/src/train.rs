@@ -174,7 +174,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     println!(
-        "{} at step {} ({} samples), validation loss {} (weight average {}); checkpoint in {}, \
+        "{} at step {} ({} samples{}), validation loss {} (weight average {}); checkpoint in {}, \
          the weight average in {}",
         if outcome.interrupted {
             "stopped"
@@ -182,7 +182,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             "finished"
         },
         outcome.state.step,
-        outcome.state.samples,
+        outcome.state.samples + outcome.state.on_policy_samples,
+        if outcome.state.on_policy_samples > 0 {
+            format!(", {} of them on-policy", outcome.state.on_policy_samples)
+        } else {
+            String::new()
+        },
         outcome.state.val_loss.map_or("-".into(), |v| format!("{v:.4}")),
         outcome
             .state
