@@ -195,8 +195,16 @@ pub fn run(args: Args) -> Result<()> {
         rayon::current_num_threads()
     );
     let refname = summary.reference.clone().unwrap_or_else(|| "-".into());
+    // The name column as wide as the longest name (`nn-perfect@paper/walk=128` and longer).
+    let w = summary
+        .policies
+        .iter()
+        .map(|r| r.name.len())
+        .max()
+        .unwrap_or(0)
+        .max(14);
     println!(
-        "{:<14} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}",
+        "{:<w$} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}",
         "policy",
         "mean",
         "median",
@@ -208,7 +216,7 @@ pub fn run(args: Args) -> Result<()> {
     for row in &summary.policies {
         let s = &row.summary;
         println!(
-            "{:<14} {:>8.1} {:>8.1} {:>8.1} {:>10} {:>10} {:>10.2}",
+            "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>10} {:>10} {:>10.2}",
             row.name,
             s.mean,
             s.median,
