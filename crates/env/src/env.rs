@@ -170,6 +170,7 @@ impl Env {
         self.steps = 0;
         self.done = false;
         self.world = Some(world);
+        self.observation.forget_views();
         self.observe();
     }
 

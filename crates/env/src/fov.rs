@@ -273,6 +273,24 @@ impl FieldOfView {
         }
     }
 
+    /// Makes `cells` the field of view, in that order: row-major indices on a grid of `len`
+    /// cells, as [`FieldOfView::cells`] returned them for some origin (how a field of view
+    /// computed once is reused).
+    pub fn set_cells(&mut self, len: usize, cells: &[u32]) {
+        if self.visible.len() != len {
+            self.visible = vec![false; len];
+        } else {
+            for &i in &self.cells {
+                self.visible[i as usize] = false;
+            }
+        }
+        self.cells.clear();
+        self.cells.extend_from_slice(cells);
+        for &i in cells {
+            self.visible[i as usize] = true;
+        }
+    }
+
     #[inline]
     fn mark(&mut self, index: usize) {
         if !self.visible[index] {

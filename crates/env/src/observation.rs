@@ -59,7 +59,26 @@ pub struct Observation {
     seen: Vec<Cell>,
     /// Cells where a target was detected this step.
     detections: Vec<Pos>,
+    /// Every field of view computed on this episode's grid, by agent cell.
+    views: ViewMemo,
 }
+
+/// The fields of view already computed on one grid, by origin: the grid does not change
+/// within an episode, so line of sight from a cell the agent returns to (or stays on) is
+/// computed once. Cleared with [`Observation::forget_views`] when the grid changes; its
+/// buffers are kept, so an episode allocates only while it meets new cells.
+#[derive(Clone, Debug, Default)]
+struct ViewMemo {
+    /// Per origin cell, `(start, len)` of its visible cells in `arena`; `start = u32::MAX`
+    /// for an origin not seen yet.
+    span: Vec<(u32, u32)>,
+    /// The visible cells of every origin seen, one run each, in discovery order.
+    arena: Vec<u32>,
+    /// The arithmetic they were computed with.
+    line_of_sight: LineOfSight,
+}
+
+const NOT_SEEN: (u32, u32) = (u32::MAX, 0);
 
 impl Observation {
     /// Computes line of sight from `agent` and records the visible cells of `grid`.
@@ -70,12 +89,37 @@ impl Observation {
         if self.seen.len() != grid.len() {
             self.seen = vec![Cell::Wall; grid.len()];
         }
-        self.fov.compute_with(grid, agent, line_of_sight);
+        let views = &mut self.views;
+        if views.span.len() != grid.len() || views.line_of_sight != line_of_sight {
+            views.span.clear();
+            views.span.resize(grid.len(), NOT_SEEN);
+            views.arena.clear();
+            views.line_of_sight = line_of_sight;
+        }
+        let origin = grid.index(agent);
+        match views.span[origin] {
+            NOT_SEEN => {
+                self.fov.compute_with(grid, agent, line_of_sight);
+                let start = views.arena.len() as u32;
+                views.arena.extend_from_slice(self.fov.cells());
+                views.span[origin] = (start, self.fov.cells().len() as u32);
+            }
+            (start, len) => {
+                let cells = &views.arena[start as usize..(start + len) as usize];
+                self.fov.set_cells(grid.len(), cells);
+            }
+        }
         let cells = grid.cells();
         for &i in self.fov.cells() {
             self.seen[i as usize] = cells[i as usize];
         }
         self.detections.clear();
+    }
+
+    /// Drops the remembered fields of view: the next [`Observation::look`] is on a new grid.
+    pub(crate) fn forget_views(&mut self) {
+        self.views.span.fill(NOT_SEEN);
+        self.views.arena.clear();
     }
 
     pub(crate) fn detect(&mut self, pos: Pos) {

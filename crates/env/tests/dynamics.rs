@@ -230,3 +230,41 @@ fn reset_world_rejects_bad_worlds() {
     assert!(matches!(env.step(Action::Up), Err(EnvError::EpisodeOver)));
     let _ = Goal::ClearAll;
 }
+
+/// The environment remembers each cell's field of view for the episode's grid: what it
+/// shows at every step, revisits and bumps into walls included, equals line of sight
+/// computed afresh from the agent's cell, over several episodes of one environment (a new
+/// grid each) and both line-of-sight variants.
+#[test]
+fn remembered_fields_of_view_equal_fresh_ones() {
+    use gridnav_env::{FieldOfView, LineOfSight};
+    for variant in [LineOfSight::Libtcod, LineOfSight::ExactSymmetric] {
+        let scenario = Scenario {
+            line_of_sight: variant,
+            ..Scenario::detection()
+        };
+        let mut env = Env::new(scenario).unwrap();
+        let mut fresh = FieldOfView::new();
+        let mut rng = episode_rng(7, Stream::Policy);
+        let mut revisits = 0;
+        for seed in [1, 2, 3] {
+            env.reset(seed).unwrap();
+            let mut seen = std::collections::HashSet::new();
+            for step in 0..400 {
+                let s = env.step(Action::ALL[rng.random_range(0..4)]).unwrap();
+                let (done, visible) = (s.terminated || s.truncated, s.observation.visible().to_vec());
+                let grid = env.grid().unwrap();
+                fresh.compute_with(grid, env.agent(), variant);
+                assert_eq!(visible, fresh.cells(), "{variant:?} seed {seed} step {step}");
+                revisits += usize::from(!seen.insert(env.agent()));
+                if done {
+                    break;
+                }
+            }
+        }
+        assert!(
+            revisits > 100,
+            "the walk returns to cells it has seen ({revisits})"
+        );
+    }
+}
