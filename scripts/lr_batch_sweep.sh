@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# The learning-rate and batch-size sweep behind the shipped model's second stage. Five short
+# The learning-rate and batch-size sweep behind the shipped model's second stage. Six short
 # runs from the same weights (INIT, by default the first stage's weight average) on the same
 # label stream, each on the same budget of samples (9,600 by default) with a cosine schedule
-# and a warm-up of 800 samples; prints the validation loss (masked RMSE on 200 detection-val
+# and a warm-up of 800 samples (one at a constant rate instead); prints the validation loss (masked RMSE on 200 detection-val
 # samples) of the raw weights and of their short moving average at every validation step,
 # and writes summary.csv. (From fresh weights, pass INIT = none: but every run then sits on
 # the plateau the U-Net leaves only after ~500-1,000 steps, validation loss ~0.3 for all;
@@ -31,16 +31,17 @@ fi
 init_args=()
 [ "$init" != none ] && init_args=(--init "$init")
 
-# name lr batch
+# name lr batch schedule
 runs=(
-  "lr1e-4-b32 1e-4 32"
-  "lr3e-4-b32 3e-4 32"
-  "lr1e-3-b32 1e-3 32"
-  "lr3e-4-b16 3e-4 16"
-  "lr3e-4-b64 3e-4 64"
+  "lr1e-4-b32 1e-4 32 cosine"
+  "lr3e-4-b32 3e-4 32 cosine"
+  "lr1e-3-b32 1e-3 32 cosine"
+  "lr3e-4-b16 3e-4 16 cosine"
+  "lr3e-4-b64 3e-4 64 cosine"
+  "const3e-4-b32 3e-4 32 constant"
 )
 for r in "${runs[@]}"; do
-  read -r name lr batch <<<"$r"
+  read -r name lr batch schedule <<<"$r"
   steps=$((samples / batch))
   warmup=$((800 / batch))
   every=$((3200 / batch))
@@ -59,15 +60,13 @@ validate_every = $every
 checkpoint_every = $every
 
 [schedule]
-kind = "cosine"
-warmup = $warmup
-final_fraction = 0.05
+$(if [ "$schedule" = cosine ]; then printf 'kind = "cosine"\nwarmup = %s\nfinal_fraction = 0.05' "$warmup"; else echo 'kind = "constant"'; fi)
 
 [generator]
 seed = 3
 workers = 16
 EOF
-  echo "$name: $steps steps of $batch, lr $lr"
+  echo "$name: $steps steps of $batch, lr $lr, $schedule"
   rm -rf "$dir"
   "$bin" train --config "$out/$name.toml" "${init_args[@]}" --out "$dir" >"$out/$name.log" 2>&1
 done
@@ -78,7 +77,7 @@ import csv, sys
 out, runs = sys.argv[1], sys.argv[2:]
 rows = []
 for r in runs:
-    name, lr, batch = r.split()
+    name, lr, batch, _ = r.split()
     with open(f"{out}/{name}/metrics.csv") as f:
         m = list(csv.DictReader(f))
     vals = [(int(x["step"]) * int(batch), float(x["val_loss"]), float(x["val_loss_average"]))
