@@ -351,6 +351,23 @@ fn truncate_csv(path: &Path, keep: impl Fn(u64) -> bool) -> Result<(), TrainErro
     Ok(())
 }
 
+/// The on-policy rollout of `policy` at `step`, logged as a line of `rollouts.csv` (`file`,
+/// at `path`).
+fn roll_out(
+    config: &TrainConfig,
+    policy: &Unet,
+    step: u64,
+    plain: &Device,
+    file: &mut std::fs::File,
+    path: &Path,
+) -> Result<(OnPolicyBuffer, Rollout), TrainError> {
+    let (buffer, rollout) =
+        OnPolicyBuffer::collect(&config.on_policy, &config.generator, policy, step, plain)?;
+    writeln!(file, "{}", rollout.csv_line()).map_err(|e| io_err(path, e))?;
+    file.flush().map_err(|e| io_err(path, e))?;
+    Ok((buffer, rollout))
+}
+
 /// Opens a run's CSV file for appending, writing `header` first into a new or empty one.
 fn open_csv(path: &Path, header: &str) -> Result<std::fs::File, TrainError> {
     let mut file = std::fs::OpenOptions::new()
@@ -469,8 +486,7 @@ pub fn train(
         if resume && last < state.step {
             // Mid-way between rollouts: the states of the last one, from its saved weights.
             let (policy, _) = checkpoint::load(&dir.join(files::CHECKPOINT).join(files::ROLLOUT), &plain)?;
-            let (b, rollout) = OnPolicyBuffer::collect(on_policy, &config.generator, &policy, last, &plain)?;
-            writeln!(file, "{}", rollout.csv_line()).map_err(|e| io_err(&rollouts_path, e))?;
+            let (b, rollout) = roll_out(config, &policy, last, &plain, &mut file, &rollouts_path)?;
             (buffer, rollout_policy, pending_rollout) = (b, Some(policy), Some(rollout));
         }
         rollouts = Some(file);
@@ -486,10 +502,7 @@ pub fn train(
             && state.step.is_multiple_of(on_policy.every)
         {
             let policy = average.model(&plain);
-            let (b, rollout) =
-                OnPolicyBuffer::collect(on_policy, &config.generator, &policy, state.step, &plain)?;
-            writeln!(file, "{}", rollout.csv_line()).map_err(|e| io_err(&rollouts_path, e))?;
-            file.flush().map_err(|e| io_err(&rollouts_path, e))?;
+            let (b, rollout) = roll_out(config, &policy, state.step, &plain, file, &rollouts_path)?;
             (buffer, rollout_policy, pending_rollout) = (b, Some(policy), Some(rollout));
         }
         let mut samples: Vec<Sample> = (0..config.batch - per_batch)
