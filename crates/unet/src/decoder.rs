@@ -1,9 +1,8 @@
 //! smp's U-Net decoder: five blocks of nearest x2 upsampling, concatenation with the skip
 //! connection, and two 3x3 convolution-BatchNorm-ReLU layers.
 
-use crate::layers::{SeqLayer, batch_norm, conv, decoder_init, fold_seq, forward_seq};
+use crate::layers::{SeqLayer, batch_norm, conv, decoder_init, fold_seq, forward_seq_relu};
 use burn::prelude::*;
-use burn::tensor::activation::relu;
 use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 
@@ -45,8 +44,8 @@ impl DecoderBlock {
             Some(s) => Tensor::cat(vec![x, s], 1),
             None => x,
         };
-        let x = relu(forward_seq(&self.conv1, x));
-        relu(forward_seq(&self.conv2, x))
+        let x = forward_seq_relu(&self.conv1, x);
+        forward_seq_relu(&self.conv2, x)
     }
 
     /// The block with its BatchNorms folded into the convolutions, for inference only.

@@ -5,7 +5,8 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Initializer, PaddingConfig2d};
 use burn::prelude::*;
 
-use crate::gemm_conv;
+use crate::{fused_norm, gemm_conv};
+use burn::tensor::activation::relu;
 
 /// One member of a PyTorch `nn.Sequential` that holds parameters. smp keeps some layers in
 /// sequentials (`downsample.0` is a convolution, `downsample.1` its BatchNorm); a `Vec` of
@@ -24,7 +25,7 @@ impl SeqLayer {
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         match self {
             SeqLayer::Conv(c) => conv_forward(c, x),
-            SeqLayer::Norm(n) => n.forward(x),
+            SeqLayer::Norm(n) => fused_norm::norm_relu(n, x, false),
         }
     }
 }
@@ -57,11 +58,28 @@ pub fn forward_seq(layers: &[SeqLayer], x: Tensor<4>) -> Tensor<4> {
     layers.iter().fold(x, |x, l| l.forward(x))
 }
 
+/// `relu(layers(x))`: every layer of a sequential in order and a ReLU, fused into the last
+/// layer where it is a BatchNorm ([`fused_norm::norm_relu`]).
+pub fn forward_seq_relu(layers: &[SeqLayer], x: Tensor<4>) -> Tensor<4> {
+    match layers.split_last() {
+        Some((SeqLayer::Norm(n), rest)) => fused_norm::norm_relu(n, forward_seq(rest, x), true),
+        _ => relu(forward_seq(layers, x)),
+    }
+}
+
 /// Applies a BatchNorm, or nothing where it has been folded into the convolution before it.
 pub fn forward_norm(norm: &Option<BatchNorm>, x: Tensor<4>) -> Tensor<4> {
     match norm {
-        Some(n) => n.forward(x),
+        Some(n) => fused_norm::norm_relu(n, x, false),
         None => x,
+    }
+}
+
+/// `relu(norm(x))`, the two fused where the BatchNorm is there (not folded away).
+pub fn forward_norm_relu(norm: &Option<BatchNorm>, x: Tensor<4>) -> Tensor<4> {
+    match norm {
+        Some(n) => fused_norm::norm_relu(n, x, true),
+        None => relu(x),
     }
 }
 

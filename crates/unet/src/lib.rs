@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod decoder;
 pub mod encoder;
 pub mod error;
+pub mod fused_norm;
 pub mod gemm_conv;
 pub mod layers;
 pub mod model;
