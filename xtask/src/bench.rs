@@ -16,7 +16,9 @@ pub enum Target {
     /// Decisions per second of the weighted policy (theta = 1): mental-map update, both
     /// BFS distance maps and the action choice, environment step excluded.
     Policy,
-    /// Label samples per second of one teacher on one core (no threads, no shuffle).
+    /// Label samples per second: one teacher on one core (no threads, no shuffle), or with
+    /// `--workers` the whole threaded stream that `train` consumes (workers, queues, shuffle
+    /// buffer), for sizing the workers against a fast device's training step.
     Generator,
     /// U-Net milliseconds per sample: training steps (forward, masked RMSE, backward, Adam)
     /// and eval-mode inference.
@@ -49,9 +51,9 @@ pub struct Args {
     /// unet: timed steps per configuration (after one warm-up step); the median is reported.
     #[arg(long, default_value_t = 5)]
     unet_steps: usize,
-    /// unet: CPU backend.
-    #[arg(long, default_value = "flex", value_parser = gridnav_unet::BackendKind::parse)]
-    backend: gridnav_unet::BackendKind,
+    /// unet: where the U-Net runs.
+    #[command(flatten)]
+    backend: crate::backend::BackendArgs,
     /// unet: also time PyTorch's smp U-Net (scripts/bench_torch.py) right before ours, with
     /// the same inputs, batch sizes, steps and thread count, and print the ratios. Without an
     /// importable torch and segmentation_models_pytorch it says so and times ours alone.
@@ -66,6 +68,10 @@ pub struct Args {
     /// what `train` uses).
     #[arg(long)]
     burn_adam: bool,
+    /// generator: time the threaded label stream with each of these worker counts (e.g.
+    /// 1,2,4,16) instead of one bare teacher.
+    #[arg(long, value_delimiter = ',')]
+    workers: Vec<usize>,
     /// unet: the Python interpreter for --compare-torch.
     #[arg(long, env = "GRIDNAV_PYTHON", default_value = "python3")]
     python: std::path::PathBuf,
@@ -394,7 +400,8 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
     use gridnav_unet::burn::prelude::*;
     use gridnav_unet::{UnetConfig, masked_rmse};
     let steps = args.unet_steps.max(1);
-    let base = args.backend.device().map_err(anyhow::Error::msg)?;
+    let base = args.backend.device("bench unet")?;
+    let on_cpu = gridnav_unet::is_cpu_device(&base);
     let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
     let inputs = |b: usize, device: &Device| {
         // Deterministic inputs shaped like mental-map layers (scripts/bench_torch.py makes
@@ -414,8 +421,9 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
     for &b in &args.batches {
         let device = base.clone().autodiff();
         let mut model = UnetConfig::new().init(&device);
-        // The optimizer `train` uses; `--burn-adam` times burn's own Adam instead.
-        let mut optim = if args.burn_adam {
+        // The optimizer `train` uses (the fused Adam on a CPU, burn's on a GPU); `--burn-adam`
+        // times burn's own Adam on a CPU too.
+        let mut optim = if args.burn_adam || !on_cpu {
             AdamConfig::new().init()
         } else {
             gridnav_trainer::FusedAdam::default().init()
@@ -455,7 +463,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
         infer.insert(b, median(&times));
     }
     Ok(UnetBench {
-        backend: args.backend.name().into(),
+        backend: args.backend.describe(),
         threads,
         cpu: crate::util::cpu_model(),
         simd: gridnav_unet::gemm_conv::simd_level().into(),
@@ -464,7 +472,63 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
     })
 }
 
+/// Samples per second of the threaded stream (`Generator`, as `train` starts it) with each
+/// worker count of `--workers`: the median of `--runs` runs of `--steps / 20` samples, after
+/// the shuffle buffer's fill (not timed).
+fn bench_stream(args: &Args) -> Result<()> {
+    let mut rows = Vec::new();
+    for &workers in &args.workers {
+        let config = gridnav_generator::GeneratorConfig {
+            workers,
+            ..gridnav_generator::GeneratorConfig::default()
+        };
+        let n = (args.steps / 20).max(100);
+        let mut rates = Vec::new();
+        for run in 0..args.runs {
+            let mut generator = gridnav_generator::Generator::start(&gridnav_generator::GeneratorConfig {
+                seed: run as u64,
+                ..config.clone()
+            })?;
+            for _ in 0..config.shuffle_buffer {
+                generator.next_sample()?;
+            }
+            let t = Instant::now();
+            for _ in 0..n {
+                generator.next_sample()?;
+            }
+            rates.push(n as f64 / t.elapsed().as_secs_f64());
+        }
+        rows.push(serde_json::json!({"workers": workers, "samples_per_second": median(&rates)}));
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({"stream": rows, "runs": args.runs, "cpu": crate::util::cpu_model()})
+        );
+    } else {
+        println!(
+            "bench generator: the threaded label stream (teachers, queues, shuffle buffer), {}, median of {} runs",
+            crate::util::cpu_model(),
+            args.runs
+        );
+        for r in &rows {
+            println!(
+                "{:>3} workers: {:>8.0} samples per second",
+                r["workers"],
+                r["samples_per_second"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
+    Ok(())
+}
+
 fn bench_generator(args: &Args) -> Result<()> {
+    if args.workers.contains(&0) {
+        anyhow::bail!("--workers must list worker counts of at least 1, e.g. 1,2,4");
+    }
+    if !args.workers.is_empty() {
+        return bench_stream(args);
+    }
     let runs = args.runs;
     let config = gridnav_generator::GeneratorConfig::default();
     let mut rates = Vec::new();

@@ -7,6 +7,7 @@ use crate::eval::eval_nn;
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::{PolicySpec, Summary, ValueMapConfig};
+use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::checkpoint;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -84,7 +85,7 @@ pub fn run(args: Args) -> Result<()> {
                 }
             }
             None => {
-                let records = eval_nn(dir, args.controller, &suite.scenario, &seeds)?;
+                let records = eval_nn(dir, args.controller, &suite.scenario, &seeds, &Device::flex())?;
                 let point = Point {
                     checkpoint: dir.display().to_string(),
                     weights_sha256: manifest.weights_sha256.clone(),

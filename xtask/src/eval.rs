@@ -52,6 +52,9 @@ pub struct Args {
     /// the walk's destination until it is reached or observed).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,
+    /// Where the U-Net of `nn` runs.
+    #[command(flatten)]
+    backend: crate::backend::BackendArgs,
 }
 
 #[derive(Serialize)]
@@ -135,7 +138,8 @@ pub fn run(args: Args) -> Result<()> {
         .collect();
     let mut nn_records = match &checkpoint {
         Some(dir) if !nn_controllers.is_empty() => {
-            eval_nn_controllers(dir, &nn_controllers, &suite.scenario, &seeds)?
+            let device = args.backend.device("eval")?;
+            eval_nn_controllers(dir, &nn_controllers, &suite.scenario, &seeds, &device)?
         }
         _ => Vec::new(),
     }
@@ -233,14 +237,16 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The NN policy with a trained checkpoint, all episodes in lockstep (one batch per step).
+/// The NN policy with a trained checkpoint on `device`, all episodes in lockstep (one batch
+/// per step).
 pub fn eval_nn(
     dir: &Path,
     controller: ValueMapConfig,
     scenario: &gridnav_env::Scenario,
     seeds: &[u64],
+    device: &Device,
 ) -> Result<Vec<EpisodeRecord>> {
-    let mut runs = eval_nn_controllers(dir, &[controller], scenario, seeds)?;
+    let mut runs = eval_nn_controllers(dir, &[controller], scenario, seeds, device)?;
     Ok(runs.pop().expect("one controller"))
 }
 
@@ -251,8 +257,9 @@ fn eval_nn_controllers(
     controllers: &[ValueMapConfig],
     scenario: &gridnav_env::Scenario,
     seeds: &[u64],
+    device: &Device,
 ) -> Result<Vec<Vec<EpisodeRecord>>> {
-    let (mut predictor, manifest) = UnetPredictor::load(dir, &Device::flex())?;
+    let (mut predictor, manifest) = UnetPredictor::load(dir, device)?;
     let names: Vec<String> = controllers.iter().map(|c| format!("nn@{c}")).collect();
     eprintln!(
         "{}: {} ({}, {} training steps)",

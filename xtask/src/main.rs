@@ -3,6 +3,7 @@
 //! Every subcommand prints one clear line and exits non-zero on bad input; outputs are
 //! written atomically (temporary file, then rename).
 
+mod backend;
 mod bench;
 mod curve;
 use gridnav_render::draw;

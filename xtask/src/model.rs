@@ -4,11 +4,11 @@
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::InputScaling;
+use gridnav_unet::UnetConfig;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
 use gridnav_unet::checkpoint::{self, Precision, Provenance};
 use gridnav_unet::weights::{self, F32Tensors};
-use gridnav_unet::{BackendKind, UnetConfig};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -64,9 +64,8 @@ pub struct InferArgs {
     /// Output safetensors file: `output` [B, 1, H, W], the model in eval mode.
     #[arg(long)]
     out: PathBuf,
-    /// CPU backend.
-    #[arg(long, default_value = "flex", value_parser = BackendKind::parse)]
-    backend: BackendKind,
+    #[command(flatten)]
+    backend: crate::backend::BackendArgs,
 }
 
 pub fn import(args: ImportArgs) -> Result<()> {
@@ -152,7 +151,7 @@ pub fn export(args: ExportArgs) -> Result<()> {
 }
 
 pub fn infer(args: InferArgs) -> Result<()> {
-    let device = args.backend.device().map_err(anyhow::Error::msg)?;
+    let device = args.backend.device("infer")?;
     let (model, _) = checkpoint::load(&args.checkpoint, &device)?;
     let model = model.fold_batch_norm();
     let tensors = weights::read_f32_tensors(&args.input)?;

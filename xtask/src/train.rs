@@ -5,7 +5,7 @@ use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_generator::Generator;
 use gridnav_trainer::train::files;
-use gridnav_trainer::{TrainConfig, metrics, read_config, train};
+use gridnav_trainer::{TrainConfig, metrics, read_config, train_on};
 use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
@@ -51,9 +51,8 @@ pub struct TrainArgs {
     /// made it, so it meets new episodes.
     #[arg(long, conflicts_with = "resume")]
     init: Option<PathBuf>,
-    /// CPU backend: flex, or ndarray (in a build with `--features gridnav-unet/ndarray`).
-    #[arg(long, default_value = "flex", value_parser = gridnav_unet::BackendKind::parse)]
-    backend: gridnav_unet::BackendKind,
+    #[command(flatten)]
+    backend: crate::backend::BackendArgs,
 }
 
 pub fn run_train(args: TrainArgs) -> Result<()> {
@@ -126,12 +125,13 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         .progress_chars("=> "),
     );
     eprintln!(
-        "training into {} ({} steps of {} samples, lr {}, {} label workers{}){}",
+        "training into {} ({} steps of {} samples, lr {}, {} label workers, on {}{}){}",
         dir.display(),
         config.steps,
         config.batch,
         config.lr,
         config.generator.workers,
+        args.backend.describe(),
         if config.on_policy.enabled() {
             format!(
                 ", on-policy fraction {} from {} episodes every {} steps",
@@ -144,7 +144,8 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     );
     let mut last_val = None;
     let mut last_average = None;
-    let outcome = train(&config, &dir, resume, args.backend, &stop, |p| {
+    let devices = args.backend.devices()?;
+    let outcome = train_on(&config, &dir, resume, &devices, &stop, |p| {
         if p.val_loss.is_some() {
             last_val = p.val_loss;
             last_average = p.val_loss_average;

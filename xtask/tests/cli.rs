@@ -358,6 +358,68 @@ fn bench_unet_json_has_the_documented_shape() {
     assert!(v["infer"]["1"].as_f64().unwrap() > 0.0);
 }
 
+/// The threaded label stream's rate for each `--workers` count, as `train` consumes it.
+#[test]
+fn bench_generator_times_the_stream_per_worker_count() {
+    let out = xtask(&[
+        "bench",
+        "generator",
+        "--workers",
+        "1,2",
+        "--runs",
+        "1",
+        "--steps",
+        "2000",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["stream"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, workers) in rows.iter().zip([1, 2]) {
+        assert_eq!(row["workers"], workers);
+        assert!(row["samples_per_second"].as_f64().unwrap() > 0.0);
+    }
+    assert_clean_failure(&xtask(&["bench", "generator", "--workers", "0"]), "--workers");
+}
+
+/// A GPU backend that this build lacks, and more devices than a CPU has, end in one line
+/// that says what to do.
+#[test]
+fn gpu_backends_and_devices_are_checked_before_any_work() {
+    for backend in ["wgpu", "cuda"] {
+        if cfg!(any(feature = "wgpu", feature = "cuda")) {
+            break;
+        }
+        let out = xtask(&[
+            "bench",
+            "unet",
+            "--backend",
+            backend,
+            "--batches",
+            "1",
+            "--infer-batches",
+            "1",
+        ]);
+        assert_clean_failure(&out, &format!("--features {backend}"));
+    }
+    let dir = scratch("devices");
+    let out = xtask(&[
+        "train",
+        "--devices",
+        "0,1",
+        "--steps",
+        "1",
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "--devices");
+    let out = xtask(&["eval", "--backend", "metal", "--episodes", "1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("wgpu"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn eval_json_lists_every_policy_with_per_episode_steps() {
     let dir = scratch("eval");

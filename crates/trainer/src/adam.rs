@@ -72,9 +72,9 @@ pub fn clip_factor(norm: f64, max_norm: Option<f64>) -> f32 {
     }
 }
 
-/// The global L2 norm of every float parameter's gradient in `grads`, taken together. The
-/// squares are summed per chunk in parallel and the chunks in order, so the result does not
-/// depend on the thread pool.
+/// The global L2 norm of every float parameter's gradient in `grads`, taken together. On a
+/// CPU the squares are summed per chunk in parallel and the chunks in order, so the result
+/// does not depend on the thread pool; on a GPU each gradient is reduced where it lies.
 pub fn gradient_norm<M: Module>(model: &M, grads: &GradientsParams) -> f64 {
     struct SquaredNorm<'a> {
         grads: &'a GradientsParams,
@@ -85,6 +85,12 @@ pub fn gradient_norm<M: Module>(model: &M, grads: &GradientsParams) -> f64 {
             let Some(grad) = self.grads.get::<D>(param.id) else {
                 return;
             };
+            if !gridnav_unet::is_cpu_device(&grad.device()) {
+                // On a GPU: one reduction on the device, one number back.
+                let squares = (grad.clone() * grad).sum().into_data().convert::<f32>();
+                self.sum += squares.try_to_vec::<f32>().map_or(f64::NAN, |v| f64::from(v[0]));
+                return;
+            }
             let data = values(grad);
             let Ok(g) = data.as_slice::<f32>() else {
                 return;

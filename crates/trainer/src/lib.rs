@@ -11,6 +11,7 @@ pub mod batch;
 pub mod config;
 pub mod metrics;
 pub mod on_policy;
+pub mod parallel;
 pub mod predictor;
 pub mod train;
 
@@ -20,6 +21,6 @@ pub use config::{LrSchedule, TrainConfig};
 pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, Rollout};
 pub use predictor::UnetPredictor;
 pub use train::{
-    Outcome, Progress, TrainError, TrainState, checkpoint_samples, read_config, train, validation_loss,
-    validation_set,
+    Outcome, Progress, TrainError, TrainState, checkpoint_samples, read_config, train, train_on,
+    validation_loss, validation_set,
 };

@@ -8,13 +8,12 @@
 //! batch, forward, masked RMSE, backward, Adam, and every so often metrics, validation and an
 //! atomic checkpoint.
 
-use crate::adam::{FusedAdam, clip_factor, gradient_norm};
 use crate::average::WeightAverage;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::on_policy::{OnPolicyBuffer, ROLLOUTS_HEADER, Rollout};
+use crate::parallel::{TrainOptimizer, forward_backward};
 use gridnav_generator::{Generator, GeneratorError, LabelSource, Sample};
-use gridnav_unet::burn::optim::GradientsParams;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
 use gridnav_unet::checkpoint::{self, Provenance};
@@ -402,24 +401,49 @@ pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
     })
 }
 
-/// Trains into the run folder `dir` on `backend`. With `resume`, continues the run saved
-/// there (same configuration, step, stream position, weights and optimizer state). `stop`
-/// ends the run early with a checkpoint.
+/// Trains into the run folder `dir` on `backend`'s default device. With `resume`, continues
+/// the run saved there (same configuration, step, stream position, weights and optimizer
+/// state). `stop` ends the run early with a checkpoint.
 pub fn train(
     config: &TrainConfig,
     dir: &Path,
     resume: bool,
     backend: BackendKind,
     stop: &AtomicBool,
+    on_progress: impl FnMut(&Progress),
+) -> Result<Outcome, TrainError> {
+    let devices = backend.devices(None).map_err(TrainError::Config)?;
+    train_on(config, dir, resume, &devices, stop, on_progress)
+}
+
+/// [`train`] on the given plain devices of one backend: the model, validation and rollouts
+/// on the first; every batch split over all of them where there are several
+/// ([`crate::parallel`]: data parallel, burn's multi-device gradients). A run may resume on
+/// other devices than it started on.
+pub fn train_on(
+    config: &TrainConfig,
+    dir: &Path,
+    resume: bool,
+    devices: &[Device],
+    stop: &AtomicBool,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<Outcome, TrainError> {
     config.validate().map_err(TrainError::Config)?;
-    let plain = backend.device().map_err(TrainError::Config)?;
+    let Some(plain) = devices.first().cloned() else {
+        return Err(TrainError::Config("no device to train on".into()));
+    };
+    if devices.len() > config.batch {
+        return Err(TrainError::Config(format!(
+            "{} devices for a batch of {}: each device needs at least one sample",
+            devices.len(),
+            config.batch
+        )));
+    }
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let device = plain.clone().autodiff();
+    let replicas: Vec<Device> = devices.iter().map(|d| d.clone().autodiff()).collect();
     let (rows, cols) = (config.generator.scenario.rows, config.generator.scenario.cols);
-    let adam = FusedAdam::default();
-    let mut optim = adam.init();
+    let mut optim = TrainOptimizer::new(&plain);
     let (mut model, mut state, mut average) = if resume {
         recover_checkpoint(dir)?;
         let ck = dir.join(files::CHECKPOINT);
@@ -427,8 +451,8 @@ pub fn train(
         let opt_path = ck.join(files::OPTIMIZER);
         let bytes = std::fs::read(&opt_path).map_err(|e| io_err(&opt_path, e))?;
         optim = optim
-            .from_bytes(Bytes::from_bytes_vec(bytes))
-            .map_err(|e| io_err(&opt_path, format!("cannot read the optimizer state: {e:?}")))?;
+            .with_state(Bytes::from_bytes_vec(bytes))
+            .map_err(|e| io_err(&opt_path, format!("cannot read the optimizer state: {e}")))?;
         let state_path = ck.join(files::STATE);
         let text = std::fs::read_to_string(&state_path).map_err(|e| io_err(&state_path, e))?;
         let state: TrainState = serde_json::from_str(&text).map_err(|e| io_err(&state_path, e))?;
@@ -513,13 +537,8 @@ pub fn train(
         state.on_policy_samples += drawn.len() as u64;
         samples.extend(drawn);
         window_samples += samples.len();
-        let batch = Batch::from_samples(&samples, rows, cols, &device);
-        let loss = masked_rmse(model.forward(batch.input), batch.target, batch.mask);
-        let loss_value = loss
-            .clone()
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_or(f64::NAN, |v| v[0] as f64);
+        let step = forward_backward(&model, &samples, rows, cols, &replicas);
+        let loss_value = step.loss;
         if !loss_value.is_finite() {
             return Err(TrainError::NonFinite {
                 step: state.step,
@@ -527,10 +546,8 @@ pub fn train(
                 kept,
             });
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        let grad_norm = gradient_norm(&model, &grads);
-        adam.scale_gradients(clip_factor(grad_norm, config.grad_clip));
-        model = optim.step(lr, model, grads);
+        let grad_norm;
+        (model, grad_norm) = optim.step(lr, model, step, config.grad_clip);
         // burn's BatchNorm keeps its newest running statistics in a per-thread slot and
         // publishes them only at its next training forward pass (or on a sync); whatever
         // reads them in between (the checkpoint, the weight average, eval-mode validation)
@@ -587,8 +604,8 @@ pub fn train(
         }
         if save {
             let bytes = optim
-                .into_bytes()
-                .map_err(|e| io_err(dir, format!("cannot encode the optimizer state: {e:?}")))?;
+                .state_bytes()
+                .map_err(|e| io_err(dir, format!("cannot encode the optimizer state: {e}")))?;
             let averaged = averaged.as_ref().expect("built for the checkpoint");
             save_checkpoint(
                 dir,

@@ -17,7 +17,7 @@ pub mod layers;
 pub mod model;
 pub mod weights;
 
-pub use backend::BackendKind;
+pub use backend::{BackendKind, is_cpu_device, parse_devices};
 pub use burn;
 pub use error::UnetError;
 pub use model::{SIZE_MULTIPLE, Unet, UnetConfig, masked_rmse};

@@ -60,16 +60,22 @@ fn parameter_count_and_keys_equal_smp() {
     assert_eq!(got, want);
 }
 
-#[test]
-fn eval_logits_and_output_match_pytorch() {
-    let device = Device::flex();
-    let model = loaded(&device);
+/// The largest differences of the eval-mode logits and output on `device` from PyTorch's.
+fn eval_errors(device: &Device) -> (f32, f32) {
+    let model = loaded(device);
     let io = io();
-    let x = tensor4(&io, "input", &device);
+    let x = tensor4(&io, "input", device);
     let logits = values(model.forward_logits(x.clone()));
     let output = values(model.forward(x));
-    let el = max_abs(&logits, &io["logits"].1);
-    let eo = max_abs(&output, &io["output"].1);
+    (
+        max_abs(&logits, &io["logits"].1),
+        max_abs(&output, &io["output"].1),
+    )
+}
+
+#[test]
+fn eval_logits_and_output_match_pytorch() {
+    let (el, eo) = eval_errors(&Device::flex());
     assert!(el <= 1e-4, "logits differ by {el}");
     assert!(eo <= 1e-4, "output differs by {eo}");
 }
@@ -95,10 +101,11 @@ fn folded_batch_norm_is_the_same_eval_network() {
     assert!(err.to_string().contains("folded"), "{err}");
 }
 
-/// A train-mode forward and backward on the reference weights and batch; returns the loss
-/// and the relative L2 error of each of the seven reference gradients.
-fn train_step_errors() -> (f32, f32, Vec<(&'static str, f32)>) {
-    let device = Device::flex().autodiff();
+/// A train-mode forward and backward on the reference weights and batch on the plain
+/// device `on`; returns the loss and the relative L2 error of each of the seven reference
+/// gradients.
+fn train_step_errors_on(on: &Device) -> (f32, f32, Vec<(&'static str, f32)>) {
+    let device = on.clone().autodiff();
     let model = loaded(&device);
     let io = io();
     let x = tensor4(&io, "input", &device);
@@ -169,6 +176,11 @@ fn train_step_errors() -> (f32, f32, Vec<(&'static str, f32)>) {
         })
         .collect();
     (got, want, errors)
+}
+
+/// [`train_step_errors_on`] flex.
+fn train_step_errors() -> (f32, f32, Vec<(&'static str, f32)>) {
+    train_step_errors_on(&Device::flex())
 }
 
 /// The train-mode loss (batch statistics) and the head's gradients match PyTorch to 1e-4
@@ -282,4 +294,101 @@ fn weights_round_trip_through_smp_files() {
     let (_, counted_again) = load_smp_counted(UnetConfig::new().init(&device), &path).unwrap();
     assert_eq!(counted_again, counts, "and so does every num_batches_tracked");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The same checks on a GPU backend, in a build with `--features wgpu` or `cuda`
+/// (`scripts/gpu_check.sh` runs them on Mesa's software Vulkan driver, lavapipe): burn's own
+/// kernels there, this crate's convolutions on flex, PyTorch's reference for both. The
+/// backend is `GRIDNAV_TEST_BACKEND` (wgpu or cuda; default: wgpu where compiled in).
+#[cfg(any(feature = "wgpu", feature = "cuda"))]
+mod gpu {
+    use super::*;
+    use burn::optim::{AdamConfig, GradientsParams};
+    use gridnav_unet::BackendKind;
+
+    fn gpu() -> Device {
+        let name = std::env::var("GRIDNAV_TEST_BACKEND")
+            .unwrap_or_else(|_| if cfg!(feature = "wgpu") { "wgpu" } else { "cuda" }.into());
+        let backend = BackendKind::parse(&name).unwrap();
+        assert!(
+            !backend.is_cpu(),
+            "GRIDNAV_TEST_BACKEND names a CPU backend: {name}"
+        );
+        backend.device().unwrap()
+    }
+
+    /// burn's GPU convolutions sum in another order than PyTorch's and this crate's CPU
+    /// kernels: measured on lavapipe, the logits differ from PyTorch's by up to 1.2e-4 (flex:
+    /// under 1e-4), float32 rounding through 36 layers; a wrong layer is off by order 1.
+    #[test]
+    fn gpu_eval_logits_and_output_match_pytorch() {
+        let (el, eo) = eval_errors(&gpu());
+        assert!(el <= 5e-4, "logits differ by {el}");
+        assert!(eo <= 5e-4, "output differs by {eo}");
+    }
+
+    #[test]
+    fn gpu_folded_eval_network_matches_flex() {
+        let io = io();
+        let run = |device: &Device| {
+            let model = loaded(device).fold_batch_norm();
+            values(model.forward_logits(tensor4(&io, "input", device)))
+        };
+        let diff = max_abs(&run(&gpu()), &run(&Device::flex()));
+        assert!(diff <= 5e-4, "folded logits differ from flex's by {diff}");
+    }
+
+    #[test]
+    fn gpu_train_loss_and_gradients_match_pytorch() {
+        let (got, want, errors) = train_step_errors_on(&gpu());
+        assert!(((got - want) / want).abs() <= 1e-4, "train loss {got} vs {want}");
+        for (name, err) in &errors[..2] {
+            assert!(*err <= 1e-3, "{name}: relative error {err}");
+        }
+        for (name, err) in &errors[2..] {
+            assert!(*err <= 3e-2, "{name}: relative error {err} (all: {errors:?})");
+        }
+    }
+
+    /// One whole training step (train-mode forward, masked RMSE, backward, burn's Adam at the
+    /// trainer's stage-2 rate) from the reference weights gives the same network on the GPU as
+    /// on flex: the reference batch's loss after the step agrees to float32 tolerance, and the
+    /// step moved it by far more than that.
+    #[test]
+    fn gpu_training_step_matches_flex() {
+        let io = io();
+        let step = |plain: &Device| {
+            let device = plain.clone().autodiff();
+            let model = loaded(&device);
+            let batch = |name: &str| tensor4(&io, name, &device);
+            let loss = |m: &Unet| masked_rmse(m.forward(batch("input")), batch("target"), batch("mask"));
+            let before = loss(&model);
+            let before_value = values(before.clone())[0];
+            let grads = GradientsParams::from_grads(before.backward(), &model);
+            let mut optim = AdamConfig::new().init();
+            let model = optim.step(3e-4, model, grads);
+            let after = values(loss(&model).detach())[0];
+            (before_value, after)
+        };
+        let (gpu_before, gpu_after) = step(&gpu());
+        let (flex_before, flex_after) = step(&Device::flex());
+        assert!(
+            ((gpu_before - flex_before) / flex_before).abs() <= 1e-4,
+            "{gpu_before} vs {flex_before}"
+        );
+        let moved = (flex_after - flex_before).abs();
+        let differ = (gpu_after - flex_after).abs();
+        assert!(
+            moved > 1e-3 * flex_before,
+            "the step barely moved the loss: {flex_before} -> {flex_after}"
+        );
+        assert!(
+            differ <= 1e-3 * flex_after,
+            "after one step: gpu {gpu_after}, flex {flex_after}"
+        );
+        assert!(
+            differ * 20.0 <= moved,
+            "gpu and flex differ by {differ}, the step moved {moved}"
+        );
+    }
 }
