@@ -26,6 +26,8 @@ fi
 if [ "$backend" = wgpu ] && [ -z "${CUBECL_WGPU_DEFAULT_DEVICE:-}" ] && ! command -v nvidia-smi >/dev/null; then
     export CUBECL_WGPU_DEFAULT_DEVICE=Cpu
 fi
+# A software GPU spends minutes autotuning kernels nobody will time: keep the defaults.
+export CUBECL_AUTOTUNE_LEVEL=${CUBECL_AUTOTUNE_LEVEL:-minimal}
 # The Vulkan loader complains on every start where no session set this (a headless machine).
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
     XDG_RUNTIME_DIR=$(mktemp -d)

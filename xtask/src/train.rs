@@ -111,6 +111,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         bail!("--resume continues the saved configuration; only --steps may change");
     }
     config.validate().map_err(anyhow::Error::msg)?;
+    let devices = args.backend.devices()?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -144,7 +145,6 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     );
     let mut last_val = None;
     let mut last_average = None;
-    let devices = args.backend.devices()?;
     let outcome = train_on(&config, &dir, resume, &devices, &stop, |p| {
         if p.val_loss.is_some() {
             last_val = p.val_loss;
