@@ -140,15 +140,25 @@ impl BackendKind {
     }
 }
 
+/// Whether `device` (plain or autodiff) is burn-flex's: where this crate's own CPU kernels
+/// (`gemm_conv`, `fused_norm`) run.
+pub fn is_flex_device(device: &Device) -> bool {
+    matches!(
+        device.clone().without_autodiff().as_dispatch(),
+        burn::backend::DispatchDevice::Flex(_)
+    )
+}
+
 /// Whether `device` (plain or autodiff) computes on the CPU: flex or ndarray.
 pub fn is_cpu_device(device: &Device) -> bool {
-    match device.clone().without_autodiff().as_dispatch() {
-        burn::backend::DispatchDevice::Flex(_) => true,
-        #[cfg(feature = "ndarray")]
-        burn::backend::DispatchDevice::NdArray(_) => true,
-        #[allow(unreachable_patterns)]
-        _ => false,
+    #[cfg(feature = "ndarray")]
+    if matches!(
+        device.clone().without_autodiff().as_dispatch(),
+        burn::backend::DispatchDevice::NdArray(_)
+    ) {
+        return true;
     }
+    is_flex_device(device)
 }
 
 /// Parses `--devices`: comma-separated device indices (`0,1,2,3`), or a count (`4` is

@@ -11,13 +11,14 @@ pub mod checkpoint;
 pub mod decoder;
 pub mod encoder;
 pub mod error;
+mod flex_data;
 pub mod fused_norm;
 pub mod gemm_conv;
 pub mod layers;
 pub mod model;
 pub mod weights;
 
-pub use backend::{BackendKind, is_cpu_device, parse_devices};
+pub use backend::{BackendKind, is_cpu_device, is_flex_device, parse_devices};
 pub use burn;
 pub use error::UnetError;
 pub use model::{SIZE_MULTIPLE, Unet, UnetConfig, masked_rmse};

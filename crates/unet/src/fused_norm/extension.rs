@@ -2,14 +2,17 @@
 //! the normalisation (with its ReLU) on burn-flex and on burn's autodiff over flex, with a
 //! hand-written backward step.
 
+use crate::flex_data::{f32s, flex_tensor};
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
-use burn::tensor::TensorData;
 
 use super::kernel::{self, Layout};
+
+/// This extension's name in its panics.
+const OP: &str = "batch norm";
 
 /// A backend that computes train-mode BatchNorm statistics in one pass per channel.
 #[backend_extension(Flex)]
@@ -41,7 +44,7 @@ impl NormStatsBackend for Flex {
     fn batch_norm_stats(x: FlexTensor) -> FlexTensor {
         let x = x.to_contiguous();
         let layout = layout(&x);
-        let stats = kernel::channel_stats(f32s(&x), layout);
+        let stats = kernel::channel_stats(f32s(&x, OP), layout);
         flex_tensor(stats, vec![2, layout.channels])
     }
 }
@@ -63,11 +66,11 @@ impl FusedNormBackend for Flex {
         );
         let layout = layout(&x);
         let y = kernel::forward(
-            f32s(&x),
+            f32s(&x, OP),
             layout,
-            f32s(&stats),
-            f32s(&gamma),
-            f32s(&beta),
+            f32s(&stats, OP),
+            f32s(&gamma, OP),
+            f32s(&beta, OP),
             epsilon,
             relu,
         );
@@ -146,12 +149,12 @@ impl Backward<Flex, 3> for NormBackward {
         let s = ops.state;
         let layout = layout(&s.x);
         let (dx, dgamma, dbeta) = kernel::backward(
-            f32s(&s.x),
-            f32s(&dy),
+            f32s(&s.x, OP),
+            f32s(&dy, OP),
             layout,
-            f32s(&s.stats),
-            f32s(&s.gamma),
-            f32s(&s.beta),
+            f32s(&s.stats, OP),
+            f32s(&s.gamma, OP),
+            f32s(&s.beta, OP),
             s.epsilon,
             s.relu,
         );
@@ -174,12 +177,4 @@ fn layout(x: &FlexTensor) -> Layout {
         .try_into()
         .unwrap_or_else(|_| panic!("batch norm: a [B, C, H, W] tensor expected, got {shape:?}"));
     Layout::of(dims)
-}
-
-fn f32s(t: &FlexTensor) -> &[f32] {
-    t.as_slice::<f32>().expect("batch norm: a contiguous f32 tensor")
-}
-
-fn flex_tensor(values: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
-    FlexTensor::from_data(TensorData::new(values, shape))
 }

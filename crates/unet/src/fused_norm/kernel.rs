@@ -170,6 +170,13 @@ pub fn forward(
     y
 }
 
+/// The gradient `d` of the ReLU's output carried back to its input `z` (none where `z <= 0`);
+/// `d` itself where there is no ReLU.
+#[inline]
+fn before_relu(d: f32, z: f32, relu: bool) -> f32 {
+    if relu && z <= 0.0 { 0.0 } else { d }
+}
+
 /// Gradients of [`forward`] with respect to its input, `gamma` and `beta`, given the
 /// gradient `dy` of its output (with `relu`, of the ReLU's output: the pre-activation's sign
 /// is recomputed from `x`, nothing else kept). Returns `(dx, dgamma, dbeta)`.
@@ -203,7 +210,7 @@ pub fn backward(
             for (xp, dp) in layout.planes(x, c).zip(layout.planes(dy, c)) {
                 let (mut a, mut b) = (0.0f32, 0.0f32);
                 for (&x, &d) in xp.iter().zip(dp) {
-                    let dz = if relu && s * x + t <= 0.0 { 0.0 } else { d };
+                    let dz = before_relu(d, s * x + t, relu);
                     a += dz;
                     b += dz * (x - m) * inv;
                 }
@@ -229,7 +236,7 @@ pub fn backward(
             let mean_dz = (sums[c].0 / n) as f32;
             let mean_dz_xhat = (sums[c].1 / n) as f32;
             for ((dx, &x), &d) in dx.iter_mut().zip(x).zip(dy) {
-                let dz = if relu && s * x + t <= 0.0 { 0.0 } else { d };
+                let dz = before_relu(d, s * x + t, relu);
                 let x_hat = (x - m) * inv;
                 *dx = s * (dz - mean_dz - x_hat * mean_dz_xhat);
             }

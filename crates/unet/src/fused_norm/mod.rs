@@ -8,7 +8,7 @@
 mod extension;
 pub mod kernel;
 
-use burn::backend::{Dispatch, DispatchDevice};
+use burn::backend::Dispatch;
 use burn::nn::BatchNorm;
 use burn::prelude::*;
 use burn::tensor::DType;
@@ -24,7 +24,7 @@ fn fused_applies(norm: &BatchNorm, x: &Tensor<4>) -> bool {
     device.is_autodiff()
         && norm.training.is_enabled()
         && x.dtype() == DType::F32
-        && matches!(device.without_autodiff().as_dispatch(), DispatchDevice::Flex(_))
+        && crate::is_flex_device(&device)
 }
 
 /// `relu(norm(x))` where `relu`, else `norm(x)`: the BatchNorm layer as burn computes it

@@ -1,15 +1,18 @@
 //! The convolution of [`super::dispatch`] as a burn backend extension: a forward for burn-flex
 //! and a forward with a hand-written backward step for burn's autodiff over flex.
 
+use crate::flex_data::{f32s, flex_tensor};
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
-use burn::tensor::TensorData;
 
 use super::dispatch;
 use super::geometry::{ConvGeometry, Wanted};
+
+/// This extension's name in its panics.
+const OP: &str = "gemm_conv2d";
 
 /// A backend that runs this crate's im2col + GEMM convolution.
 #[backend_extension(Flex, Autodiff)]
@@ -37,7 +40,7 @@ impl GemmConvBackend for Flex {
     ) -> FlexTensor {
         let (x, weight, bias) = (x.to_contiguous(), weight.to_contiguous(), bias.to_contiguous());
         let g = geometry(&x, &weight, stride, padding);
-        let y = dispatch::forward(f32s(&x), f32s(&weight), Some(f32s(&bias)), &g);
+        let y = dispatch::forward(f32s(&x, OP), f32s(&weight, OP), Some(f32s(&bias, OP)), &g);
         flex_tensor(y, g.out_shape().to_vec())
     }
 }
@@ -90,7 +93,7 @@ impl Backward<Flex, 3> for ConvBackward {
             weight: node_w.is_some(),
             bias: node_b.is_some(),
         };
-        let d = dispatch::backward(f32s(&x), f32s(&w), f32s(&dy), &g, wanted);
+        let d = dispatch::backward(f32s(&x, OP), f32s(&w, OP), f32s(&dy, OP), &g, wanted);
         if let (Some(node), Some(dx)) = (node_x, d.input) {
             let shape = vec![g.batch, g.channels_in, g.height, g.width];
             grads.register::<Flex>(node.id, flex_tensor(dx, shape));
@@ -109,12 +112,4 @@ fn geometry(x: &FlexTensor, weight: &FlexTensor, stride: usize, padding: usize) 
     let (xs, ws): (&[usize], &[usize]) = (x.layout().shape(), weight.layout().shape());
     ConvGeometry::from_shapes(xs, ws, stride, padding)
         .unwrap_or_else(|| panic!("gemm_conv2d: no convolution of {xs:?} by {ws:?}"))
-}
-
-fn f32s(t: &FlexTensor) -> &[f32] {
-    t.as_slice::<f32>().expect("gemm_conv2d: a contiguous f32 tensor")
-}
-
-fn flex_tensor(values: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
-    FlexTensor::from_data(TensorData::new(values, shape))
 }

@@ -21,7 +21,7 @@ mod scratch;
 mod test_support;
 mod winograd;
 
-use burn::backend::{Dispatch, DispatchDevice};
+use burn::backend::Dispatch;
 use burn::prelude::*;
 use burn::tensor::DType;
 
@@ -52,11 +52,8 @@ pub fn simd_level() -> &'static str {
 /// Whether [`conv2d`] computes this convolution: an `f32` input on a flex device (with or
 /// without autodiff) and shapes [`ConvGeometry::from_shapes`] accepts.
 pub fn supports(x: &Tensor<4>, weight: &Tensor<4>, stride: usize, padding: usize) -> bool {
-    let flex = matches!(
-        x.device().without_autodiff().as_dispatch(),
-        DispatchDevice::Flex(_)
-    );
-    flex && x.dtype() == DType::F32
+    crate::is_flex_device(&x.device())
+        && x.dtype() == DType::F32
         && weight.dtype() == DType::F32
         && ConvGeometry::from_shapes(&x.dims(), &weight.dims(), stride, padding).is_some()
 }
