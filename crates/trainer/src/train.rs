@@ -187,8 +187,9 @@ pub fn validation_set(config: &TrainConfig) -> Result<Vec<Sample>, TrainError> {
     Ok(out)
 }
 
-/// Mean masked RMSE of `model` (eval mode, on the plain `device`) over `samples`, in
-/// batches of `batch`.
+/// Mean masked RMSE of `model` in eval mode (BatchNorm on its running statistics), on the
+/// plain `device`, over `samples` in batches of `batch`. `model` may be the one in training,
+/// on an autodiff device: it is left as it was (its running statistics included).
 pub fn validation_loss(
     model: &Unet,
     samples: &[Sample],
@@ -198,7 +199,11 @@ pub fn validation_loss(
     device: &Device,
 ) -> f64 {
     let device = device.clone();
-    let model = model.clone().to_device(&device);
+    // `valid()`, not `to_device` alone: moving an autodiff model to the plain device keeps its
+    // parameters autodiff tensors, so BatchNorm would run in training mode (normalising by
+    // each validation batch's own statistics) and fold those batches into the model's running
+    // statistics. `valid()` gives plain tensors and turns training mode off.
+    let model = model.valid().to_device(&device);
     let mut total = 0.0;
     let mut count = 0;
     for chunk in samples.chunks(batch.max(1)) {

@@ -67,6 +67,42 @@ fn a_fixed_small_batch_is_learned() {
 }
 
 /// 2 steps straight against 1 step, a stop, a resume and 1 more step: identical weights.
+/// Validation measures the model in eval mode, as inference will run it: the model in
+/// training (on the autodiff device) scores as its folded eval-mode copy does, and
+/// validating it leaves its BatchNorm running statistics alone (the validation set is never
+/// folded into the model).
+#[test]
+fn validation_is_eval_mode_and_leaves_the_trained_model_alone() {
+    let _turn = serial();
+    let plain = Device::flex();
+    let device = plain.clone().autodiff();
+    let model = train::seeded_init(&device, 1);
+    let mut source = LabelSource::new(&GeneratorConfig::default(), 0).unwrap();
+    let samples: Vec<_> = (0..6).map(|_| source.next_sample().unwrap()).collect();
+    // Two training-mode passes move the running statistics off their initial 0 and 1.
+    for pair in samples[..4].chunks(2) {
+        let b = Batch::from_samples(pair, 64, 64, &device);
+        let _ = model.forward(b.input);
+    }
+    let before = state_dict(&model.valid()).unwrap();
+    let validation = &samples[4..];
+    let loss = train::validation_loss(&model, validation, 2, 64, 64, &plain);
+    let folded = model.valid().fold_batch_norm();
+    let want = train::validation_loss(&folded, validation, 2, 64, 64, &plain);
+    assert!(
+        (loss - want).abs() < 1e-4 * want,
+        "validation loss {loss} but the folded eval-mode network's is {want}"
+    );
+    let after = state_dict(&model.valid()).unwrap();
+    let changed: Vec<&str> = before
+        .iter()
+        .zip(&after)
+        .filter(|(x, y)| x != y)
+        .map(|(x, _)| x.0.as_str())
+        .collect();
+    assert!(changed.is_empty(), "validation changed {changed:?}");
+}
+
 #[test]
 fn a_resumed_run_equals_an_uninterrupted_one() {
     let _turn = serial();
