@@ -4,8 +4,9 @@ library only):
     python3 scripts/compare_backends.py losses A/metrics.csv B/metrics.csv
     python3 scripts/compare_backends.py outputs A.safetensors B.safetensors
 
-`losses`: two training runs of one config, step by step. `outputs`: two `infer` outputs
-(the f32 tensor `output`), element by element.
+`losses`: two training runs of one config, step by step: the training loss and, where
+validated, the validation losses of the weights and of their average. `outputs`: two `infer`
+outputs (the f32 tensor `output`), element by element.
 """
 
 import array
@@ -15,9 +16,16 @@ import struct
 import sys
 
 
+COLUMNS = ("train_loss", "val_loss", "val_loss_average")
+
+
 def losses(path):
+    """Per logged step, its step number and the losses of COLUMNS (None where not logged)."""
     with open(path, newline="") as f:
-        return [(int(r["step"]), float(r["train_loss"])) for r in csv.DictReader(f)]
+        return [
+            (int(r["step"]), [float(r[c]) if r.get(c) else None for c in COLUMNS])
+            for r in csv.DictReader(f)
+        ]
 
 
 def compare_losses(a_path, b_path):
@@ -25,12 +33,18 @@ def compare_losses(a_path, b_path):
     if not a or len(a) != len(b):
         sys.exit(f"error: {a_path} has {len(a)} steps, {b_path} {len(b)}")
     for i, ((step, la), (_, lb)) in enumerate(zip(a, b)):
-        # The first loss is one forward pass from the same weights; after an Adam step the
-        # weights differ by float32 rounding, amplified where a gradient is near zero.
-        tolerance = 1e-4 if i == 0 else 1e-2
-        print(f"step {step}: train loss {la:.6f} and {lb:.6f}")
-        if abs(la - lb) > tolerance * abs(la):
-            sys.exit(f"error: step {step}: the losses differ by more than {tolerance:g} relative")
+        for column, x, y in zip(COLUMNS, la, lb):
+            if x is None and y is None:
+                continue
+            if x is None or y is None:
+                sys.exit(f"error: step {step}: {column} logged by one run only")
+            # The first training loss is one forward pass from the same weights; after an
+            # Adam step the weights differ by float32 rounding, amplified where a gradient is
+            # near zero.
+            tolerance = 1e-4 if i == 0 else 1e-2
+            print(f"step {step}: {column} {x:.6f} and {y:.6f}")
+            if abs(x - y) > tolerance * abs(x):
+                sys.exit(f"error: step {step}: {column} differs by more than {tolerance:g} relative")
     print("the same losses step by step")
 
 

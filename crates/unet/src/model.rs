@@ -90,7 +90,8 @@ impl Unet {
     /// Pre-sigmoid output: `[B, C, H, W]` to `[B, classes, H, W]`.
     pub fn forward_logits(&self, x: Tensor<4>) -> Tensor<4> {
         let features = self.encoder.forward(x);
-        forward_seq(&self.segmentation_head, self.decoder.forward(features))
+        let logits = forward_seq(&self.segmentation_head, self.decoder.forward(features));
+        with_plain_strides(logits)
     }
 
     /// The prediction in `[0, 1]`: `[B, C, H, W]` to `[B, classes, H, W]`. Panics on a wrong
@@ -122,6 +123,21 @@ impl Unet {
         self.check_input(x.dims())?;
         Ok(self.forward(x))
     }
+}
+
+/// `x` as a tensor of plain row-major strides, the same values.
+///
+/// burn 0.22.1's GPU fusion (burn-cubecl-fusion, measured on wgpu with Mesa's lavapipe)
+/// computes wrong values, differently from run to run, in elementwise operations that take a
+/// one-channel convolution's output in place: `(conv(x) - t)^2` came out off by up to 1e11,
+/// so a loss on the network's output was wrong outside training (in training, autodiff keeps
+/// the output alive and nothing is done in place). The convolution's output carries the
+/// strides of its channels-last result; a reshape round trip gives it plain ones, after which
+/// the same operations are right (`crates/unet/tests/parity.rs`, `gpu_eval_loss_...`). On the
+/// CPU backends the output is already plain and this changes only the shape's metadata.
+fn with_plain_strides(x: Tensor<4>) -> Tensor<4> {
+    let [b, c, h, w] = x.dims();
+    x.reshape([b, c * h, w]).reshape([b, c, h, w])
 }
 
 /// The loss of SPEC 8: RMSE between `prediction` and `target` over the cells where `mask`

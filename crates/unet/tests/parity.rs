@@ -327,6 +327,39 @@ mod gpu {
         assert!(eo <= 5e-4, "output differs by {eo}");
     }
 
+    /// The masked RMSE of the eval-mode output (validation's loss), every tensor handed on
+    /// by value as validation does, equals the one PyTorch's reference output gives: burn's
+    /// GPU fusion, taking the one-channel head's output in place, once made this loss wrong
+    /// at random (see `Unet::forward_logits`). Three runs, as a wrong one varied between runs.
+    #[test]
+    fn gpu_eval_loss_matches_the_reference_output() {
+        let io = io();
+        let (output, target, mask) = (&io["output"].1, &io["target"].1, &io["mask"].1);
+        let (mut sq, mut count) = (0.0f64, 0.0f64);
+        for ((p, t), m) in output.iter().zip(target).zip(mask) {
+            sq += f64::from(m * (p - t) * (p - t));
+            count += f64::from(*m);
+        }
+        let want = (sq / count).sqrt() as f32;
+        let device = gpu();
+        for folded in [false, true] {
+            let model = if folded {
+                loaded(&device).fold_batch_norm()
+            } else {
+                loaded(&device)
+            };
+            for run in 0..3 {
+                let batch = |name: &str| tensor4(&io, name, &device);
+                let loss = masked_rmse(model.forward(batch("input")), batch("target"), batch("mask"));
+                let got = values(loss)[0];
+                assert!(
+                    ((got - want) / want).abs() <= 1e-4,
+                    "folded {folded}, run {run}: loss {got}, the reference output's {want}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn gpu_folded_eval_network_matches_flex() {
         let io = io();
