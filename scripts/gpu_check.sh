@@ -3,15 +3,16 @@
 # Vulkan driver is installed, then runs the U-Net's GPU checks on burn's wgpu backend (eval
 # output and gradients against PyTorch's reference, the folded network and one training step
 # against burn-flex; crates/unet/tests/parity.rs, module `gpu`), a short `train` on wgpu
-# against the same run on flex, `infer` with the shipped model against flex, and type-checks
-# the `cuda` backend. On a machine
+# against the same run on flex, `infer` with the shipped model against flex, and compiles
+# the `cuda` backend's libraries. On a machine
 # with a GPU the same script runs the checks there: GRIDNAV_TEST_BACKEND=cuda for CUDA, or a
 # wgpu adapter picked by CUBECL_WGPU_DEFAULT_DEVICE (without a GPU it is set to Cpu, which
 # wgpu's adapter list gives to lavapipe).
 #
 #   scripts/gpu_check.sh
 #
-# About 25 minutes on 2 CPU cores with lavapipe, most of it building wgpu and CUDA's crates.
+# On 2 CPU cores: about 20 minutes once the crates are built (lavapipe runs the five GPU tests
+# in about 10); building wgpu's crates, and CUDA's, takes about 15 minutes each the first time.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -61,9 +62,10 @@ done
 python3 scripts/compare_backends.py outputs "$out/infer-flex.safetensors" "$out/infer-$backend.safetensors"
 
 if [ "$backend" != cuda ]; then
-    # A type check: building cubecl's CUDA runtime needs its LLVM bundle, which its build
-    # script downloads from GitHub (DOCS_RS skips that download and the native build).
-    echo "== the cuda backend type-checks"
-    DOCS_RS=1 cargo check --release -p xtask --features cuda
+    # Every crate of the cuda build compiled to machine code, the libraries only: linking an
+    # executable needs cubecl-llvm's LLVM bundle, which its build script downloads from
+    # GitHub (DOCS_RS skips that download and the native part).
+    echo "== the cuda backend compiles"
+    DOCS_RS=1 cargo build --release -p gridnav-trainer --features cuda --lib
 fi
 echo "gpu_check: all passed on $backend"

@@ -7,7 +7,7 @@ use gridnav_trainer::{LrSchedule, TrainConfig, train};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::masked_rmse;
-use gridnav_unet::weights::state_dict;
+use gridnav_unet::weights::{NamedBytes, state_dict};
 use std::sync::atomic::AtomicBool;
 
 fn small_config(steps: u64) -> TrainConfig {
@@ -37,6 +37,15 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The names of the tensors whose bytes differ between two state dicts of one architecture.
+fn differing_tensors(a: &[NamedBytes], b: &[NamedBytes]) -> Vec<String> {
+    a.iter()
+        .zip(b)
+        .filter(|(x, y)| x != y)
+        .map(|(x, _)| x.0.clone())
+        .collect()
 }
 
 fn scratch(name: &str) -> std::path::PathBuf {
@@ -93,13 +102,7 @@ fn validation_is_eval_mode_and_leaves_the_trained_model_alone() {
         (loss - want).abs() < 1e-4 * want,
         "validation loss {loss} but the folded eval-mode network's is {want}"
     );
-    let after = state_dict(&model.valid()).unwrap();
-    let changed: Vec<&str> = before
-        .iter()
-        .zip(&after)
-        .filter(|(x, y)| x != y)
-        .map(|(x, _)| x.0.as_str())
-        .collect();
+    let changed = differing_tensors(&before, &state_dict(&model.valid()).unwrap());
     assert!(changed.is_empty(), "validation changed {changed:?}");
 }
 
@@ -141,13 +144,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     let device = Device::flex();
     let (a, _) = gridnav_unet::checkpoint::load(&straight.join(files::CHECKPOINT), &device).unwrap();
     let (b, mb) = gridnav_unet::checkpoint::load(&split.join(files::CHECKPOINT), &device).unwrap();
-    let (sa, sb) = (state_dict(&a).unwrap(), state_dict(&b).unwrap());
-    let differing: Vec<&str> = sa
-        .iter()
-        .zip(&sb)
-        .filter(|(x, y)| x != y)
-        .map(|(x, _)| x.0.as_str())
-        .collect();
+    let differing = differing_tensors(&state_dict(&a).unwrap(), &state_dict(&b).unwrap());
     assert!(
         differing.is_empty(),
         "{} tensors differ after resume, first: {:?}",
@@ -355,12 +352,7 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
     // The metrics rows (step, train loss, validation loss): each step once, as if never
     // stopped.
     assert_eq!(metric_rows(&split), metric_rows(&straight));
-    let differing: Vec<&str> = a
-        .iter()
-        .zip(&b)
-        .filter(|(x, y)| x != y)
-        .map(|(x, _)| x.0.as_str())
-        .collect();
+    let differing = differing_tensors(&a, &b);
     assert!(
         differing.is_empty(),
         "{} of {} running statistics differ after resume, first: {:?}",
