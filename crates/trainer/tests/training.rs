@@ -75,7 +75,6 @@ fn a_fixed_small_batch_is_learned() {
     assert!(last * 5.0 <= first, "loss {first} -> {last}: {losses:?}");
 }
 
-/// 2 steps straight against 1 step, a stop, a resume and 1 more step: identical weights.
 /// Validation measures the model in eval mode, as inference will run it: the model in
 /// training (on the autodiff device) scores as its folded eval-mode copy does, and
 /// validating it leaves its BatchNorm running statistics alone (the validation set is never
@@ -106,6 +105,7 @@ fn validation_is_eval_mode_and_leaves_the_trained_model_alone() {
     assert!(changed.is_empty(), "validation changed {changed:?}");
 }
 
+/// 2 steps straight against 1 step, a stop, a resume and 1 more step: identical weights.
 #[test]
 fn a_resumed_run_equals_an_uninterrupted_one() {
     let _turn = serial();
