@@ -334,13 +334,8 @@ mod gpu {
     #[test]
     fn gpu_eval_loss_matches_the_reference_output() {
         let io = io();
-        let (output, target, mask) = (&io["output"].1, &io["target"].1, &io["mask"].1);
-        let (mut sq, mut count) = (0.0f64, 0.0f64);
-        for ((p, t), m) in output.iter().zip(target).zip(mask) {
-            sq += f64::from(m * (p - t) * (p - t));
-            count += f64::from(*m);
-        }
-        let want = (sq / count).sqrt() as f32;
+        let flex = |name: &str| tensor4(&io, name, &Device::flex());
+        let want = values(masked_rmse(flex("output"), flex("target"), flex("mask")))[0];
         let device = gpu();
         for folded in [false, true] {
             let model = if folded {
