@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """How far PyTorch's own float32 reference gradients are from PyTorch's float64 ones.
 
-Loads ../shared/reference/smp-unet-resnet34/ (weights and io), recomputes the train-mode
+Loads the U-Net's parity fixture (crates/unet/tests/fixtures/smp-seeded/, its seeded weights
+rebuilt by scripts/make_smp_fixture.py's generator) or another reference folder with smp's
+weights.safetensors and io.safetensors, recomputes the train-mode
 masked RMSE and its gradients with smp's model in float32 and in float64, and prints the
 relative L2 distance of the stored float32 reference gradients to each. Needs torch,
 segmentation_models_pytorch and safetensors; a diagnostic, not part of the test suite.
@@ -9,15 +11,27 @@ Compare the float64 column with what crates/unet/tests/gradients_f64.rs prints f
 gridnav's float64 gradients against the same reference.
 Usage: python scripts/grad_check_torch.py [REFERENCE_DIR]
 """
+import os
 import sys
 import torch
 import segmentation_models_pytorch as smp
 from safetensors.torch import load_file
 
-ref = sys.argv[1] if len(sys.argv) > 1 else "../shared/reference/smp-unet-resnet34"
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import make_smp_fixture  # noqa: E402
+
+FIXTURE = "crates/unet/tests/fixtures/smp-seeded"
+ref = sys.argv[1] if len(sys.argv) > 1 else FIXTURE
 torch.set_num_threads(2)
-weights = load_file(f"{ref}/weights.safetensors")
 io = load_file(f"{ref}/io.safetensors")
+if os.path.exists(f"{ref}/weights.safetensors"):
+    weights = load_file(f"{ref}/weights.safetensors")
+else:
+    model = smp.Unet(encoder_name="resnet34", encoder_weights=None, in_channels=6, classes=1, activation="sigmoid")
+    shapes = [(k, list(v.shape)) for k, v in model.state_dict().items()]
+    seeded = make_smp_fixture.seeded_state_dict(shapes, make_smp_fixture.FIXTURE_SEED)
+    weights = {k: (torch.tensor(make_smp_fixture.BATCHES_TRACKED) if k.endswith("num_batches_tracked")
+                   else torch.from_numpy(seeded[k].copy())) for k, _ in shapes}
 keys = [k[5:] for k in io if k.startswith("grad.")]
 
 

@@ -232,15 +232,34 @@ fn sweep_json_summarises_every_theta() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A file of the U-Net's PyTorch fixture: `weights.safetensors` (the seeded smp weights of
+/// `gridnav_unet::seeded`, written once per test process) or `io.safetensors` (a batch).
 fn reference(file: &str) -> String {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/reference/smp-unet-resnet34")
-        .join(file);
-    assert!(p.exists(), "reference data missing: {}", p.display());
+    static WEIGHTS: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    let p = if file == "weights.safetensors" {
+        WEIGHTS
+            .get_or_init(|| {
+                // One file for every test process (98 MB, the same bytes each time), written
+                // under a process-own name and renamed into place.
+                let path = std::env::temp_dir().join("gridnav-cli-seeded-weights.safetensors");
+                let tmp = scratch("seeded").join("weights.safetensors");
+                let bytes =
+                    gridnav_unet::seeded::seeded_smp_bytes(gridnav_unet::seeded::FIXTURE_SEED).unwrap();
+                std::fs::write(&tmp, bytes).unwrap();
+                std::fs::rename(&tmp, &path).unwrap();
+                path
+            })
+            .clone()
+    } else {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../crates/unet/tests/fixtures/smp-seeded")
+            .join(file)
+    };
+    assert!(p.exists(), "fixture missing: {}", p.display());
     p.to_string_lossy().into_owned()
 }
 
-/// `cargo xtask import` of the reference smp weights into the checkpoint folder `ck`.
+/// `cargo xtask import` of the fixture's smp weights into the checkpoint folder `ck`.
 fn import_reference_weights(ck: &std::path::Path) {
     let out = xtask(&[
         "import",

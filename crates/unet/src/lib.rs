@@ -16,6 +16,8 @@ pub mod fused_norm;
 pub mod gemm_conv;
 pub mod layers;
 pub mod model;
+#[cfg(feature = "test-support")]
+pub mod seeded;
 pub mod weights;
 
 pub use backend::{BackendKind, is_cpu_device, is_flex_device, parse_devices};

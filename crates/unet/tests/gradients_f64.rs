@@ -1,5 +1,5 @@
 //! The backward pass is exact: in float64, the gradients of the train-mode masked RMSE at the
-//! reference point (`../shared/reference/smp-unet-resnet34/`) equal central finite differences
+//! reference point (the seeded weights and batch of `tests/fixtures/smp-seeded/`) equal central finite differences
 //! of the same forward pass (step 1e-10, relative error at most 4e-5).
 //!
 //! This is its own test binary because it sets the flex device's default float type to f64,
@@ -26,7 +26,7 @@ use gridnav_unet::{Unet, UnetConfig, masked_rmse};
 use std::collections::BTreeMap;
 
 mod common;
-use common::reference;
+use common::fixture;
 
 /// Casts every float parameter to f64, keeping it a leaf that requires gradients.
 struct ToF64;
@@ -70,11 +70,11 @@ fn float64_gradients_equal_finite_differences_at_the_reference_point() {
     let mut base = Device::flex();
     base.configure(FloatDType::F64).unwrap();
     let device = base.autodiff();
-    let model: Unet = load_smp(UnetConfig::new().init(&device), &reference("weights.safetensors"))
+    let model: Unet = load_smp(UnetConfig::new().init(&device), &fixture().weights)
         .unwrap()
         .map(&mut ToF64);
     assert_eq!(model.encoder.conv1.weight.val().dtype(), DType::F64);
-    let io: BTreeMap<_, _> = read_f32_tensors(&reference("io.safetensors")).unwrap();
+    let io: BTreeMap<_, _> = read_f32_tensors(&fixture().io).unwrap();
     let batch = |name: &str| {
         let (shape, values) = &io[name];
         Tensor::<4>::from_data(TensorData::new(values.clone(), shape.clone()), &device)

@@ -1,5 +1,7 @@
-//! Parity with PyTorch's `segmentation_models_pytorch.Unet(resnet34)`, against the reference
-//! data in `../shared/reference/smp-unet-resnet34/` (read in place, never copied).
+//! Parity with PyTorch's `segmentation_models_pytorch.Unet(resnet34)`: against the
+//! repository's fixture (`tests/fixtures/smp-seeded/`, PyTorch's outputs, loss and gradients
+//! for seeded weights) and, where `GRIDNAV_SMP_REFERENCE` names one, an extra reference
+//! folder of the same layout (see `common`).
 
 use burn::prelude::*;
 use burn::tensor::TensorData;
@@ -9,12 +11,12 @@ use gridnav_unet::{Unet, UnetConfig, masked_rmse};
 use std::collections::BTreeMap;
 
 mod common;
-use common::reference;
+use common::{Reference, fixture, references};
 
 type Tensors = BTreeMap<String, (Vec<usize>, Vec<f32>)>;
 
-fn io() -> Tensors {
-    read_f32_tensors(&reference("io.safetensors")).unwrap()
+fn io(r: &Reference) -> Tensors {
+    read_f32_tensors(&r.io).unwrap()
 }
 
 fn tensor4(t: &Tensors, name: &str, device: &Device) -> Tensor<4> {
@@ -26,8 +28,8 @@ fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().unwrap()
 }
 
-fn loaded(device: &Device) -> Unet {
-    load_smp(UnetConfig::new().init(device), &reference("weights.safetensors")).unwrap()
+fn loaded(r: &Reference, device: &Device) -> Unet {
+    load_smp(UnetConfig::new().init(device), &r.weights).unwrap()
 }
 
 fn max_abs(a: &[f32], b: &[f32]) -> f32 {
@@ -40,16 +42,6 @@ fn parameter_count_and_keys_equal_smp() {
     let device = Device::flex();
     let model = UnetConfig::new().init(&device);
     assert_eq!(model.parameter_count(), 24_445_777);
-    let keys = std::fs::read_to_string(reference("keys.txt")).unwrap();
-    let want: BTreeMap<String, String> = keys
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .map(|l| {
-            let f: Vec<&str> = l.split('\t').collect();
-            (f[0].to_owned(), f[2].replace(' ', ""))
-        })
-        .collect();
-    assert_eq!(want.len(), 278);
     let bytes = smp_bytes(&model, &BTreeMap::new(), BTreeMap::new()).unwrap();
     let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     let got: BTreeMap<String, String> = file
@@ -57,13 +49,25 @@ fn parameter_count_and_keys_equal_smp() {
         .into_iter()
         .map(|(k, v)| (k, format!("{:?}", v.shape()).replace(' ', "")))
         .collect();
-    assert_eq!(got, want);
+    for r in references() {
+        let keys = std::fs::read_to_string(&r.keys).unwrap();
+        let want: BTreeMap<String, String> = keys
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| {
+                let f: Vec<&str> = l.split('\t').collect();
+                (f[0].to_owned(), f[2].replace(' ', ""))
+            })
+            .collect();
+        assert_eq!(want.len(), 278, "{}", r.name);
+        assert_eq!(got, want, "{}", r.name);
+    }
 }
 
 /// The largest differences of the eval-mode logits and output on `device` from PyTorch's.
-fn eval_errors(device: &Device) -> (f32, f32) {
-    let model = loaded(device);
-    let io = io();
+fn eval_errors(r: &Reference, device: &Device) -> (f32, f32) {
+    let model = loaded(r, device);
+    let io = io(r);
     let x = tensor4(&io, "input", device);
     let logits = values(model.forward_logits(x.clone()));
     let output = values(model.forward(x));
@@ -75,9 +79,11 @@ fn eval_errors(device: &Device) -> (f32, f32) {
 
 #[test]
 fn eval_logits_and_output_match_pytorch() {
-    let (el, eo) = eval_errors(&Device::flex());
-    assert!(el <= 1e-4, "logits differ by {el}");
-    assert!(eo <= 1e-4, "output differs by {eo}");
+    for r in references() {
+        let (el, eo) = eval_errors(&r, &Device::flex());
+        assert!(el <= 1e-4, "{}: logits differ by {el}", r.name);
+        assert!(eo <= 1e-4, "{}: output differs by {eo}", r.name);
+    }
 }
 
 /// Folding the BatchNorms into the convolutions leaves the eval-mode network the same
@@ -85,29 +91,35 @@ fn eval_logits_and_output_match_pytorch() {
 #[test]
 fn folded_batch_norm_is_the_same_eval_network() {
     let device = Device::flex();
-    let model = loaded(&device);
-    let io = io();
-    let x = tensor4(&io, "input", &device);
-    let plain = values(model.forward_logits(x.clone()));
-    let folded = model.fold_batch_norm();
-    assert!(folded.is_folded());
-    let fast = values(folded.forward_logits(x));
-    // float32 rounding of the folded weights, through 36 layers (measured 6.8e-5).
-    let diff = max_abs(&plain, &fast);
-    assert!(diff <= 1e-4, "folded logits differ by {diff}");
-    let torch = max_abs(&fast, &io["logits"].1);
-    assert!(torch <= 1e-4, "folded logits differ from PyTorch's by {torch}");
-    let err = smp_bytes(&folded, &BTreeMap::new(), BTreeMap::new()).unwrap_err();
-    assert!(err.to_string().contains("folded"), "{err}");
+    for r in references() {
+        let model = loaded(&r, &device);
+        let io = io(&r);
+        let x = tensor4(&io, "input", &device);
+        let plain = values(model.forward_logits(x.clone()));
+        let folded = model.fold_batch_norm();
+        assert!(folded.is_folded());
+        let fast = values(folded.forward_logits(x));
+        // float32 rounding of the folded weights, through 36 layers (measured 6.8e-5).
+        let diff = max_abs(&plain, &fast);
+        assert!(diff <= 1e-4, "{}: folded logits differ by {diff}", r.name);
+        let torch = max_abs(&fast, &io["logits"].1);
+        assert!(
+            torch <= 1e-4,
+            "{}: folded logits differ from PyTorch's by {torch}",
+            r.name
+        );
+        let err = smp_bytes(&folded, &BTreeMap::new(), BTreeMap::new()).unwrap_err();
+        assert!(err.to_string().contains("folded"), "{err}");
+    }
 }
 
 /// A train-mode forward and backward on the reference weights and batch on the plain
 /// device `on`; returns the loss and the relative L2 error of each of the seven reference
 /// gradients.
-fn train_step_errors_on(on: &Device) -> (f32, f32, Vec<(&'static str, f32)>) {
+fn train_step_errors_on(r: &Reference, on: &Device) -> (f32, f32, Vec<(&'static str, f32)>) {
     let device = on.clone().autodiff();
-    let model = loaded(&device);
-    let io = io();
+    let model = loaded(r, &device);
+    let io = io(r);
     let x = tensor4(&io, "input", &device);
     let target = tensor4(&io, "target", &device);
     let mask = tensor4(&io, "mask", &device);
@@ -179,18 +191,24 @@ fn train_step_errors_on(on: &Device) -> (f32, f32, Vec<(&'static str, f32)>) {
 }
 
 /// [`train_step_errors_on`] flex.
-fn train_step_errors() -> (f32, f32, Vec<(&'static str, f32)>) {
-    train_step_errors_on(&Device::flex())
+fn train_step_errors(r: &Reference) -> (f32, f32, Vec<(&'static str, f32)>) {
+    train_step_errors_on(r, &Device::flex())
 }
 
 /// The train-mode loss (batch statistics) and the head's gradients match PyTorch to 1e-4
 /// and 1e-3.
 #[test]
 fn train_loss_and_head_gradients_match_pytorch() {
-    let (got, want, errors) = train_step_errors();
-    assert!(((got - want) / want).abs() <= 1e-4, "train loss {got} vs {want}");
-    for (name, err) in &errors[..2] {
-        assert!(*err <= 1e-3, "{name}: relative error {err}");
+    for r in references() {
+        let (got, want, errors) = train_step_errors(&r);
+        assert!(
+            ((got - want) / want).abs() <= 1e-4,
+            "{}: train loss {got} vs {want}",
+            r.name
+        );
+        for (name, err) in &errors[..2] {
+            assert!(*err <= 1e-3, "{}: {name}: relative error {err}", r.name);
+        }
     }
 }
 
@@ -202,9 +220,16 @@ fn train_loss_and_head_gradients_match_pytorch() {
 /// encoder.layer1.0.conv1 1.6%, encoder.conv1 1.6%. A wrong layer is off by order 1.
 #[test]
 fn deep_gradients_match_pytorch_to_float32_kink_noise() {
-    let (_, _, errors) = train_step_errors();
-    for (name, err) in &errors[2..] {
-        assert!(*err <= 3e-2, "{name}: relative error {err} (all: {errors:?})");
+    for r in references() {
+        let (_, _, errors) = train_step_errors(&r);
+        eprintln!("{}: relative gradient errors {errors:?}", r.name);
+        for (name, err) in &errors[2..] {
+            assert!(
+                *err <= 3e-2,
+                "{}: {name}: relative error {err} (all: {errors:?})",
+                r.name
+            );
+        }
     }
 }
 
@@ -232,7 +257,8 @@ fn wrong_inputs_and_files_are_clear_errors() {
     let dir = std::env::temp_dir().join(format!("gridnav-unet-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     // Truncated file.
-    let full = std::fs::read(reference("weights.safetensors")).unwrap();
+    let r = fixture();
+    let full = std::fs::read(&r.weights).unwrap();
     let truncated = dir.join("truncated.safetensors");
     std::fs::write(&truncated, &full[..full.len() / 2]).unwrap();
     let e = load_smp(UnetConfig::new().init(&device), &truncated)
@@ -240,12 +266,12 @@ fn wrong_inputs_and_files_are_clear_errors() {
         .to_string();
     assert!(e.contains("truncated"), "{e}");
     // Another architecture: the io file's tensors are not the model's.
-    let e = load_smp(UnetConfig::new().init(&device), &reference("io.safetensors"))
+    let e = load_smp(UnetConfig::new().init(&device), &r.io)
         .unwrap_err()
         .to_string();
     assert!(e.contains("not a tensor of this model"), "{e}");
     // A missing tensor and a wrong shape are named.
-    let mut w = read_f32_tensors(&reference("weights.safetensors")).unwrap();
+    let mut w = read_f32_tensors(&r.weights).unwrap();
     w.remove("decoder.blocks.2.conv2.1.running_var");
     let missing = dir.join("missing.safetensors");
     std::fs::write(&missing, gridnav_unet::weights::f32_tensors_bytes(&w).unwrap()).unwrap();
@@ -256,7 +282,7 @@ fn wrong_inputs_and_files_are_clear_errors() {
         e.contains("decoder.blocks.2.conv2.1.running_var") && e.contains("missing"),
         "{e}"
     );
-    let mut w = read_f32_tensors(&reference("weights.safetensors")).unwrap();
+    let mut w = read_f32_tensors(&r.weights).unwrap();
     w.get_mut("encoder.conv1.weight").unwrap().0 = vec![64, 3, 7, 14];
     let shaped = dir.join("shape.safetensors");
     std::fs::write(&shaped, gridnav_unet::weights::f32_tensors_bytes(&w).unwrap()).unwrap();
@@ -271,8 +297,8 @@ fn wrong_inputs_and_files_are_clear_errors() {
 #[test]
 fn weights_round_trip_through_smp_files() {
     let device = Device::flex();
-    let (model, counts) =
-        load_smp_counted(UnetConfig::new().init(&device), &reference("weights.safetensors")).unwrap();
+    let r = fixture();
+    let (model, counts) = load_smp_counted(UnetConfig::new().init(&device), &r.weights).unwrap();
     assert_eq!(counts.len(), 46, "one counter per BatchNorm");
     assert!(
         counts.values().all(|&c| c == 10),
@@ -284,11 +310,11 @@ fn weights_round_trip_through_smp_files() {
     let path = dir.join("again.safetensors");
     std::fs::write(&path, &bytes).unwrap();
     let again = load_smp(UnetConfig::new().init(&device), &path).unwrap();
-    let io = io();
+    let io = io(&r);
     let x = tensor4(&io, "input", &device);
     assert_eq!(values(model.forward(x.clone())), values(again.forward(x)));
     // Every tensor of the reference file comes back bit for bit.
-    let original = read_f32_tensors(&reference("weights.safetensors")).unwrap();
+    let original = read_f32_tensors(&r.weights).unwrap();
     let written = read_f32_tensors(&path).unwrap();
     assert_eq!(original, written);
     let (_, counted_again) = load_smp_counted(UnetConfig::new().init(&device), &path).unwrap();
@@ -322,7 +348,7 @@ mod gpu {
     /// under 1e-4), float32 rounding through 36 layers; a wrong layer is off by order 1.
     #[test]
     fn gpu_eval_logits_and_output_match_pytorch() {
-        let (el, eo) = eval_errors(&gpu());
+        let (el, eo) = eval_errors(&fixture(), &gpu());
         assert!(el <= 5e-4, "logits differ by {el}");
         assert!(eo <= 5e-4, "output differs by {eo}");
     }
@@ -333,15 +359,15 @@ mod gpu {
     /// at random (see `Unet::forward_logits`). Three runs, as a wrong one varied between runs.
     #[test]
     fn gpu_eval_loss_matches_the_reference_output() {
-        let io = io();
+        let io = io(&fixture());
         let flex = |name: &str| tensor4(&io, name, &Device::flex());
         let want = values(masked_rmse(flex("output"), flex("target"), flex("mask")))[0];
         let device = gpu();
         for folded in [false, true] {
             let model = if folded {
-                loaded(&device).fold_batch_norm()
+                loaded(&fixture(), &device).fold_batch_norm()
             } else {
-                loaded(&device)
+                loaded(&fixture(), &device)
             };
             for run in 0..3 {
                 let batch = |name: &str| tensor4(&io, name, &device);
@@ -357,9 +383,9 @@ mod gpu {
 
     #[test]
     fn gpu_folded_eval_network_matches_flex() {
-        let io = io();
+        let io = io(&fixture());
         let run = |device: &Device| {
-            let model = loaded(device).fold_batch_norm();
+            let model = loaded(&fixture(), device).fold_batch_norm();
             values(model.forward_logits(tensor4(&io, "input", device)))
         };
         let diff = max_abs(&run(&gpu()), &run(&Device::flex()));
@@ -368,7 +394,7 @@ mod gpu {
 
     #[test]
     fn gpu_train_loss_and_gradients_match_pytorch() {
-        let (got, want, errors) = train_step_errors_on(&gpu());
+        let (got, want, errors) = train_step_errors_on(&fixture(), &gpu());
         assert!(((got - want) / want).abs() <= 1e-4, "train loss {got} vs {want}");
         for (name, err) in &errors[..2] {
             assert!(*err <= 1e-3, "{name}: relative error {err}");
@@ -384,10 +410,10 @@ mod gpu {
     /// step moved it by far more than that.
     #[test]
     fn gpu_training_step_matches_flex() {
-        let io = io();
+        let io = io(&fixture());
         let step = |plain: &Device| {
             let device = plain.clone().autodiff();
-            let model = loaded(&device);
+            let model = loaded(&fixture(), &device);
             let batch = |name: &str| tensor4(&io, name, &device);
             let loss = |m: &Unet| masked_rmse(m.forward(batch("input")), batch("target"), batch("mask"));
             let before = loss(&model);
