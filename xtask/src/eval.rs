@@ -25,7 +25,8 @@ pub struct Args {
     /// Episodes: the first N seeds of the suite.
     #[arg(long, default_value_t = 100)]
     episodes: usize,
-    /// A trained U-Net checkpoint folder for the `nn` policy (default: the one in checkpoints/).
+    /// A trained U-Net checkpoint folder for the `nn` policy (default: the shipped model,
+    /// checkpoints/unet).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// Comma-separated policies: nn, nn-perfect (the value-map controller fed the teacher's
@@ -75,13 +76,41 @@ struct EvalSummary {
     policies: Vec<PolicyRow>,
 }
 
-/// The checkpoint `nn` would use, if any.
-fn shipped_checkpoint() -> Option<PathBuf> {
-    let dir = util::project_root().join("checkpoints");
-    std::fs::read_dir(&dir)
-        .ok()?
+/// The folder of the shipped model, relative to the project root.
+pub const SHIPPED_CHECKPOINT: &str = "checkpoints/unet";
+
+/// The model `nn` evaluates without `--checkpoint`, under the project root `root`:
+/// `checkpoints/unet` if it holds a model (else `None`), and every other model folder in
+/// `checkpoints/` (relative paths, sorted), which is never chosen.
+fn default_checkpoint(root: &Path) -> (Option<PathBuf>, Vec<String>) {
+    let shipped = root.join(SHIPPED_CHECKPOINT);
+    let mut others: Vec<String> = std::fs::read_dir(root.join("checkpoints"))
+        .into_iter()
+        .flatten()
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .find(|p| p.join("manifest.json").exists())
+        .filter(|p| *p != shipped && p.join("manifest.json").exists())
+        .filter_map(|p| p.strip_prefix(root).ok().map(|p| p.display().to_string()))
+        .collect();
+    others.sort();
+    (shipped.join("manifest.json").exists().then_some(shipped), others)
+}
+
+/// [`default_checkpoint`] of this project, naming the other model folders on stderr so
+/// nobody takes one of them for the model evaluated.
+fn shipped_checkpoint() -> Option<PathBuf> {
+    let (shipped, others) = default_checkpoint(&util::project_root());
+    if !others.is_empty() {
+        eprintln!(
+            "note: {} also holds a model; `nn` evaluates {} unless --checkpoint names another",
+            others.join(", "),
+            if shipped.is_some() {
+                SHIPPED_CHECKPOINT
+            } else {
+                "none"
+            }
+        );
+    }
+    shipped
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -103,8 +132,8 @@ pub fn run(args: Args) -> Result<()> {
             Some(dir) => checkpoint = Some(dir),
             None => {
                 eprintln!(
-                    "note: no trained U-Net checkpoint in checkpoints/ yet; train one with `cargo xtask train` \
-                     (then pass --checkpoint RUN/checkpoint): evaluating the other policies"
+                    "note: no shipped model in {SHIPPED_CHECKPOINT}; train one with `cargo xtask train` \
+                     (then pass --checkpoint RUN/checkpoint/average): evaluating the other policies"
                 );
                 entries.retain(|(_, s)| !is_nn(s));
             }
@@ -407,4 +436,30 @@ fn plot(path: &Path, summary: &EvalSummary, records: &[Vec<EpisodeRecord>]) -> R
         area.present().map_err(draw::de)?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A second model folder beside the shipped one, whatever the directory order, is never
+    /// the one `nn` evaluates; without the shipped one, none is.
+    #[test]
+    fn the_default_model_is_checkpoints_unet_and_nothing_else() {
+        let root = std::env::temp_dir().join(format!("gridnav-default-ck-{}", std::process::id()));
+        for name in ["aaa-imported", "unet", "zzz-imported"] {
+            let dir = root.join("checkpoints").join(name);
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join("manifest.json"), "{}").unwrap();
+        }
+        std::fs::create_dir_all(root.join("checkpoints/not-a-model")).unwrap();
+        let (chosen, others) = default_checkpoint(&root);
+        assert_eq!(chosen, Some(root.join("checkpoints/unet")));
+        assert_eq!(others, ["checkpoints/aaa-imported", "checkpoints/zzz-imported"]);
+        std::fs::remove_dir_all(root.join("checkpoints/unet")).unwrap();
+        let (chosen, others) = default_checkpoint(&root);
+        assert_eq!(chosen, None);
+        assert_eq!(others.len(), 2);
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

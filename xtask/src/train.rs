@@ -43,9 +43,18 @@ pub struct TrainArgs {
     /// The run folder (metrics.csv, train.json, checkpoint/).
     #[arg(long, default_value = "results/train/run")]
     out: PathBuf,
-    /// Continue the run saved in this folder (same config; `--steps` may extend it).
+    /// Continue the run saved in this folder (same config; `--steps` may extend it, and
+    /// `--stop-at` and `--keep-averages` apply to what is left).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// Stop at this step with a checkpoint, keeping the learning-rate schedule of the whole
+    /// run (`--steps`): `--resume` later goes on exactly as if it had not stopped.
+    #[arg(long, value_name = "STEP")]
+    stop_at: Option<u64>,
+    /// Keep the weight average at these steps for good, each as a checkpoint folder
+    /// `RUN/averages/STEP/` (e.g. `--keep-averages 500,1000`), to select among later.
+    #[arg(long, value_name = "STEPS", value_delimiter = ',')]
+    keep_averages: Option<Vec<u64>>,
     /// Start a new run from this U-Net checkpoint's weights (e.g. `checkpoints/unet`) with a
     /// fresh optimizer and this run's own schedule; give it another --seed than the run that
     /// made it, so it meets new episodes.
@@ -80,6 +89,18 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     if let Some(s) = args.steps {
         config.steps = s;
     }
+    if let Some(k) = &args.keep_averages {
+        config.keep_averages.clone_from(k);
+    }
+    config.stop_at = args.stop_at;
+    config.made_by = gridnav_trainer::config::MadeBy {
+        commit: util::commit(),
+        cpu: Some(format!(
+            "{}, {} threads",
+            util::cpu_model(),
+            rayon::current_num_threads()
+        )),
+    };
     if !resume {
         if let Some(b) = args.batch {
             config.batch = b;
@@ -108,7 +129,10 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         || args.seed.is_some()
         || args.on_policy.is_some()
     {
-        bail!("--resume continues the saved configuration; only --steps may change");
+        bail!(
+            "--resume continues the saved configuration; only --steps, --stop-at and \
+             --keep-averages may change"
+        );
     }
     config.validate().map_err(anyhow::Error::msg)?;
     let devices = args.backend.devices()?;
@@ -143,6 +167,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         },
         if resume { ", resumed" } else { "" }
     );
+    if let Some(at) = config.stop_at {
+        eprintln!(
+            "stopping at step {at} of {} (the schedule stays that of all {} steps)",
+            config.steps, config.steps
+        );
+    }
     let mut last_val = None;
     let mut last_average = None;
     let outcome = train_on(&config, &dir, resume, &devices, &stop, |p| {
@@ -197,6 +227,13 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         dir.join(files::CHECKPOINT).display(),
         dir.join(files::CHECKPOINT).join(files::AVERAGE).display()
     );
+    if !config.keep_averages.is_empty() {
+        println!(
+            "weight averages kept at steps {:?} in {}",
+            config.keep_averages,
+            dir.join(files::AVERAGES).display()
+        );
+    }
     Ok(())
 }
 

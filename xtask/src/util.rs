@@ -106,6 +106,19 @@ pub fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown CPU".into())
 }
 
+/// The project's commit (`git describe --always --dirty`), when this is a git checkout with
+/// git installed.
+pub fn commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .arg("-C")
+        .arg(project_root())
+        .args(["describe", "--always", "--dirty", "--abbrev=7"])
+        .output()
+        .ok()?;
+    let text = String::from_utf8(out.stdout).ok()?;
+    (out.status.success() && !text.trim().is_empty()).then(|| text.trim().to_owned())
+}
+
 /// A map at its first moment, as `map` and `render` choose it: scenario, seed, and where the
 /// agent stands.
 #[derive(clap::Args)]

@@ -85,6 +85,28 @@ pub struct TrainConfig {
     /// On-policy (DAgger-style) data mixed into every batch: the NN policy's own states,
     /// labelled by the teacher (off by default).
     pub on_policy: OnPolicyConfig,
+    /// Steps at which the weight average is also kept for good, each as a U-Net checkpoint
+    /// folder of its own, `RUN/averages/STEP/` (validated at that step), so a model chosen
+    /// later among several points of one run can be rebuilt by the run alone.
+    pub keep_averages: Vec<u64>,
+    /// Stop at this step with a checkpoint, keeping the learning-rate schedule of `steps`
+    /// (a resume goes on as if never stopped). Run control, not part of the run: never saved.
+    #[serde(skip)]
+    pub stop_at: Option<u64>,
+    /// Where and by what the run is made (commit, CPU), recorded in the manifests of its
+    /// checkpoints. Run control, not part of the run: never saved in `train.json`.
+    #[serde(skip)]
+    pub made_by: MadeBy,
+}
+
+/// What made a run's weights, for the manifests' provenance: nothing machine-specific
+/// beyond the CPU's name (no paths).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MadeBy {
+    /// The source's commit (`git describe`), when known.
+    pub commit: Option<String>,
+    /// The CPU's model name and the threads used, when known.
+    pub cpu: Option<String>,
 }
 
 impl Default for TrainConfig {
@@ -109,6 +131,9 @@ impl Default for TrainConfig {
             ema_decay: 0.999,
             grad_clip: None,
             on_policy: OnPolicyConfig::default(),
+            keep_averages: Vec::new(),
+            stop_at: None,
+            made_by: MadeBy::default(),
         }
     }
 }
@@ -161,6 +186,20 @@ impl TrainConfig {
         self.on_policy.validate(self.checkpoint_every)?;
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());
+        }
+        if let Some(&k) = self.keep_averages.iter().find(|&&k| k == 0 || k > self.steps) {
+            return Err(format!(
+                "`keep_averages` holds step {k}: each must be in 1..={} (`steps`)",
+                self.steps
+            ));
+        }
+        if let Some(s) = self.stop_at
+            && (s == 0 || s > self.steps)
+        {
+            return Err(format!(
+                "stop at step {s}: it must be in 1..={} (`steps`)",
+                self.steps
+            ));
         }
         Ok(())
     }

@@ -45,6 +45,9 @@ pub mod files {
     pub const ROLLOUT: &str = "rollout";
     /// On-policy rollouts, one line each (only with on-policy data).
     pub const ROLLOUTS: &str = "rollouts.csv";
+    /// The weight averages kept at `keep_averages` steps, one U-Net checkpoint folder each
+    /// (`averages/STEP/`), beside the checkpoint.
+    pub const AVERAGES: &str = "averages";
 }
 
 /// Errors of a training run.
@@ -115,6 +118,9 @@ pub struct TrainState {
     /// counts plus its steps); this run's steps are added on export. Empty for fresh weights.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub init_batches_tracked: std::collections::BTreeMap<String, i64>,
+    /// The SHA-256 of the `init` checkpoint's weights (none for fresh weights).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_weights_sha256: Option<String>,
 }
 
 impl TrainState {
@@ -155,7 +161,7 @@ pub struct Progress {
 pub struct Outcome {
     /// The final state.
     pub state: TrainState,
-    /// Whether it stopped early on request (Ctrl-C).
+    /// Whether it stopped before `steps`: on request (Ctrl-C) or at `stop_at`.
     pub interrupted: bool,
 }
 
@@ -224,6 +230,87 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
 }
 
+/// A path as a manifest may record it: a relative one as given, an absolute one by its last
+/// three components (`RUN/checkpoint/average`), so no manifest names a machine's folders.
+fn portable_path(path: &Path) -> String {
+    if path.is_relative() {
+        return path.display().to_string();
+    }
+    let tail: Vec<String> = path
+        .components()
+        .rev()
+        .take(3)
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    tail.into_iter().rev().collect::<Vec<_>>().join("/")
+}
+
+/// The provenance of this run's weights at `state` (`what` says which weights): the config,
+/// its seeds, steps and samples, the commit and CPU that made them, the validation loss, and
+/// the run and `init` folders by name alone (no machine paths).
+fn provenance(
+    dir: &Path,
+    config: &TrainConfig,
+    state: &TrainState,
+    what: &str,
+    val_loss: Option<f64>,
+) -> Provenance {
+    let mut config_json = serde_json::to_value(config).expect("a config is serialisable");
+    if let Some(init) = &config.init {
+        config_json["init"] = serde_json::json!(portable_path(init));
+    }
+    Provenance {
+        source: format!("train {}{what}", portable_path(dir)),
+        steps: state.step,
+        details: serde_json::json!({
+            "config": config_json,
+            "samples": state.samples,
+            "samples_total": state.samples_total(),
+            "val_loss": val_loss,
+            "init_weights_sha256": state.init_weights_sha256,
+            "commit": config.made_by.commit,
+            "cpu": config.made_by.cpu,
+        }),
+        batches_tracked: state.init_batches_tracked.clone(),
+    }
+}
+
+/// Keeps the weight average at `state.step` for good as the U-Net checkpoint folder
+/// `dir/averages/STEP` (written beside it, then renamed into place).
+fn keep_average(
+    dir: &Path,
+    config: &TrainConfig,
+    average: &Unet,
+    state: &TrainState,
+) -> Result<(), TrainError> {
+    let folder = dir.join(files::AVERAGES);
+    std::fs::create_dir_all(&folder).map_err(|e| io_err(&folder, e))?;
+    let target = folder.join(state.step.to_string());
+    let fresh = folder.join(format!("{}.new", state.step));
+    let _ = std::fs::remove_dir_all(&fresh);
+    checkpoint::save(
+        average,
+        &UnetConfig::new(),
+        &config.generator.input_scaling,
+        provenance(
+            dir,
+            config,
+            state,
+            &format!(
+                " (weight average, decay {}, kept at step {})",
+                config.ema_decay, state.step
+            ),
+            state.val_loss_average,
+        ),
+        &fresh,
+    )?;
+    if target.exists() {
+        // A resumed run passing this step again writes the same weights again.
+        std::fs::remove_dir_all(&target).map_err(|e| io_err(&target, e))?;
+    }
+    std::fs::rename(&fresh, &target).map_err(|e| io_err(&fresh, e))
+}
+
 /// Writes the checkpoint of `state` into `dir/checkpoint`, through a new folder that replaces
 /// the old one only once complete.
 fn save_checkpoint(
@@ -237,17 +324,7 @@ fn save_checkpoint(
 ) -> Result<(), TrainError> {
     let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
     let _ = std::fs::remove_dir_all(&fresh);
-    let provenance = |what: &str, val_loss: Option<f64>| Provenance {
-        source: format!("train {}{what}", dir.display()),
-        steps: state.step,
-        details: serde_json::json!({
-            "config": config,
-            "samples": state.samples,
-            "samples_total": state.samples_total(),
-            "val_loss": val_loss,
-        }),
-        batches_tracked: state.init_batches_tracked.clone(),
-    };
+    let provenance = |what: &str, val_loss: Option<f64>| provenance(dir, config, state, what, val_loss);
     let scaling = &config.generator.input_scaling;
     checkpoint::save(
         model,
@@ -502,25 +579,40 @@ pub fn train_on(
         };
         (model, state, average)
     } else {
-        let (model, init_samples, init_batches_tracked) = match &config.init {
+        let (model, init_samples, init_batches_tracked, init_weights_sha256) = match &config.init {
             Some(path) => {
                 let (model, manifest) = checkpoint::load(path, &device)?;
                 let names = gridnav_unet::weights::batch_count_names(&model);
                 let counts = manifest
                     .provenance
                     .batches_tracked_after(names.iter().map(String::as_str));
-                (model, checkpoint_samples(&manifest), counts)
+                let samples = checkpoint_samples(&manifest);
+                (model, samples, counts, Some(manifest.weights_sha256))
             }
-            None => (seeded_init(&device, config.init_seed), 0, Default::default()),
+            None => (
+                seeded_init(&device, config.init_seed),
+                0,
+                Default::default(),
+                None,
+            ),
         };
         let average = WeightAverage::new(&model, config.ema_decay);
         let state = TrainState {
             init_samples,
             init_batches_tracked,
+            init_weights_sha256,
             ..TrainState::default()
         };
         (model, state, average)
     };
+    if let Some(at) = config.stop_at
+        && at <= state.step
+    {
+        return Err(TrainError::Config(format!(
+            "the run is at step {} already: nothing to do before stopping at step {at}",
+            state.step
+        )));
+    }
     write_json(&dir.join(files::CONFIG), config)?;
     let metrics_path: PathBuf = dir.join(files::METRICS);
     if resume {
@@ -593,8 +685,9 @@ pub fn train_on(
         average.update(&model);
         state.step += 1;
         state.average_updates = average.updates();
-        let validate = state.step.is_multiple_of(config.validate_every) || state.step == config.steps;
-        let stop_now = stop.load(Ordering::Relaxed);
+        let keep = config.keep_averages.contains(&state.step);
+        let validate = state.step.is_multiple_of(config.validate_every) || state.step == config.steps || keep;
+        let stop_now = stop.load(Ordering::Relaxed) || config.stop_at == Some(state.step);
         let save =
             state.step.is_multiple_of(config.checkpoint_every) || state.step == config.steps || stop_now;
         let averaged = (validate || save).then(|| average.model(&plain));
@@ -638,6 +731,10 @@ pub fn train_on(
             window_start = Instant::now();
             window_wait = generator.waited();
             window_samples = 0;
+        }
+        if keep {
+            let averaged = averaged.as_ref().expect("built for validation");
+            keep_average(dir, config, averaged, &state)?;
         }
         if save {
             let bytes = optim

@@ -175,6 +175,107 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     std::fs::remove_dir_all(&split).unwrap();
 }
 
+/// `stop_at` and `keep_averages`, the way the shipped model is rebuilt: a cosine run of 3
+/// steps stopped at step 1 and resumed ends bit for bit as the run that never stopped (the
+/// schedule is the 3-step run's throughout), and both keep the same weight averages at steps
+/// 1 and 2, each a checkpoint whose manifest names no machine path.
+#[test]
+fn a_run_stopped_at_a_step_keeps_its_schedule_and_its_averages() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let config = TrainConfig {
+        schedule: LrSchedule::Cosine {
+            warmup: 1,
+            final_fraction: 0.05,
+        },
+        keep_averages: vec![1, 2],
+        ..small_config(3)
+    };
+    let straight = scratch("kept-straight");
+    train(
+        &config,
+        &straight,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    let stopped = scratch("kept-stopped");
+    let first = TrainConfig {
+        stop_at: Some(1),
+        ..config.clone()
+    };
+    let out = train(
+        &first,
+        &stopped,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    assert!(out.interrupted, "stopped at step 1");
+    assert_eq!(out.state.step, 1);
+    assert!(stopped.join(files::AVERAGES).join("1").exists());
+    assert!(!stopped.join(files::AVERAGES).join("2").exists());
+    let again = train(
+        &first,
+        &stopped,
+        true,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    );
+    assert!(again.is_err(), "stopping at a step already passed is refused");
+    train(
+        &config,
+        &stopped,
+        true,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    let device = Device::flex();
+    let weights = |dir: &std::path::Path| {
+        let (m, manifest) = gridnav_unet::checkpoint::load(dir, &device).unwrap();
+        (state_dict(&m).unwrap(), manifest)
+    };
+    let (a, _) = weights(&straight.join(files::CHECKPOINT));
+    let (b, _) = weights(&stopped.join(files::CHECKPOINT));
+    assert!(
+        differing_tensors(&a, &b).is_empty(),
+        "the resumed run differs from the straight one"
+    );
+    let mut kept = Vec::new();
+    for step in ["1", "2"] {
+        let (a, manifest) = weights(&straight.join(files::AVERAGES).join(step));
+        let (b, _) = weights(&stopped.join(files::AVERAGES).join(step));
+        assert!(
+            differing_tensors(&a, &b).is_empty(),
+            "the averages kept at step {step} differ"
+        );
+        assert_eq!(manifest.provenance.steps, step.parse::<u64>().unwrap());
+        let text = serde_json::to_string(&manifest.provenance).unwrap();
+        assert!(
+            !text.contains(&std::env::temp_dir().display().to_string()),
+            "a machine path in the manifest: {text}"
+        );
+        assert!(
+            manifest.provenance.details["val_loss"].is_number(),
+            "validated when kept"
+        );
+        kept.push(a);
+    }
+    assert!(
+        !differing_tensors(&kept[0], &kept[1]).is_empty(),
+        "step 2's average moved on"
+    );
+    std::fs::remove_dir_all(&straight).unwrap();
+    std::fs::remove_dir_all(&stopped).unwrap();
+}
+
 #[test]
 fn a_stop_request_checkpoints_and_ends_the_run() {
     let _turn = serial();
