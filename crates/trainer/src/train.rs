@@ -231,18 +231,19 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
 }
 
 /// A path as a manifest may record it: a relative one as given, an absolute one by its last
-/// three components (`RUN/checkpoint/average`), so no manifest names a machine's folders.
-fn portable_path(path: &Path) -> String {
+/// `keep` names (`RUN/checkpoint/average`), so no manifest names a machine's folders.
+fn portable_path(path: &Path, keep: usize) -> String {
     if path.is_relative() {
         return path.display().to_string();
     }
-    let tail: Vec<String> = path
+    let names: Vec<String> = path
         .components()
-        .rev()
-        .take(3)
-        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .filter_map(|c| match c {
+            std::path::Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+            _ => None,
+        })
         .collect();
-    tail.into_iter().rev().collect::<Vec<_>>().join("/")
+    names[names.len().saturating_sub(keep)..].join("/")
 }
 
 /// The provenance of this run's weights at `state` (`what` says which weights): the config,
@@ -257,10 +258,10 @@ fn provenance(
 ) -> Provenance {
     let mut config_json = serde_json::to_value(config).expect("a config is serialisable");
     if let Some(init) = &config.init {
-        config_json["init"] = serde_json::json!(portable_path(init));
+        config_json["init"] = serde_json::json!(portable_path(init, 3));
     }
     Provenance {
-        source: format!("train {}{what}", portable_path(dir)),
+        source: format!("train {}{what}", portable_path(dir, 1)),
         steps: state.step,
         details: serde_json::json!({
             "config": config_json,

@@ -1,21 +1,22 @@
 //! The backward pass is exact: in float64, the gradients of the train-mode masked RMSE at the
-//! reference point (the seeded weights and batch of `tests/fixtures/smp-seeded/`) equal central finite differences
-//! of the same forward pass (step 1e-10, relative error at most 4e-5).
+//! reference point (the seeded weights and batch of `tests/fixtures/smp-seeded/`) equal
+//! central finite differences of the same forward pass (step 1e-9, relative error at most
+//! 3.2e-5).
 //!
 //! This is its own test binary because it sets the flex device's default float type to f64,
 //! a process-wide setting.
 //!
-//! Why this test exists beside `parity.rs`: at this reference point the loss is not smooth at
-//! float32's scale. Directional finite differences of `encoder.conv1.weight` in float64 move
-//! by 0.3-4% between steps of 1e-5, 1e-6 and 1e-7 (ReLU and max-pool kinks that close to the
-//! point), and at 1e-9 still by up to 0.1% (`encoder.layer1.0.conv1`); they settle on the
-//! autodiff value at 1e-10. A float32 forward pass, PyTorch's
-//! or ours, differs from the exact one by about 1e-7 relative, which is enough to land on the
-//! other side of such kinks: PyTorch's float32 reference gradients are 0.02% (last decoder
-//! block) to 0.8% (encoder) away from the exact float64 gradient computed here, so no float32
-//! implementation can match them to 1e-3 for the deep layers. PyTorch itself confirms it:
-//! `scripts/grad_check_torch.py` recomputes smp's gradients in float64, and the reference is
-//! as far from those as from ours, to three or four digits.
+//! Why this test exists beside `parity.rs`: at this point the loss is not smooth at float32's
+//! scale. Directional central differences in float64 land on ReLU and max-pool kinks at a step
+//! of 1e-8 (0.09% off for `encoder.layer1.0.conv1`, 0.3% for `encoder.conv1`) and agree with
+//! the autodiff value at 1e-9 (at most 3.2e-5); at 1e-10 float64 rounding of the loss
+//! already shows for the last decoder block, whose directional derivative is small (3e-4).
+//! A float32 forward pass, PyTorch's or ours, differs from the exact one by about 1e-7
+//! relative, enough to land on the other side of such kinks: PyTorch's float32 gradients are
+//! 0.29% (last decoder block) to 0.42% (stem) from the exact float64 gradient computed here,
+//! so no float32 implementation can match them to 1e-3 for the deep layers. PyTorch itself
+//! confirms it: `scripts/grad_check_torch.py` recomputes smp's gradients in float64, and its
+//! float32 ones are as far from those as from ours, to three digits.
 
 use burn::module::{ModuleMapper, Param, ParamId};
 use burn::prelude::*;
@@ -108,8 +109,8 @@ fn float64_gradients_equal_finite_differences_at_the_reference_point() {
             .map(|i| ((i * 2_654_435_761) % 1000) as f64 / 500.0 - 1.0)
             .collect();
         let autodiff: f64 = g.iter().zip(&direction).map(|(a, b)| a * b).sum();
-        // Below about 1e-9 no kink lies within the step; below 1e-11 float64 rounding shows.
-        let h = 1e-10;
+        // At 1e-8 the step crosses kinks; at 1e-10 float64 rounding of the loss shows.
+        let h = 1e-9;
         let at = |s: f64| {
             loss_of(&model.clone().map(&mut Perturb {
                 id: p.id,
@@ -119,7 +120,7 @@ fn float64_gradients_equal_finite_differences_at_the_reference_point() {
         };
         let fd = (at(1.0) - at(-1.0)) / (2.0 * h);
         let err = ((fd - autodiff) / fd).abs();
-        // Measured: 5e-7 to 4e-5.
+        // Measured: 1.0e-7 to 3.2e-5.
         assert!(err <= 2e-4, "{name}: finite difference {fd}, autodiff {autodiff}");
 
         let torch = &io[&format!("grad.{name}")].1;
@@ -132,8 +133,8 @@ fn float64_gradients_equal_finite_differences_at_the_reference_point() {
             .sqrt();
         report.push((name, dist / norm));
     }
-    // PyTorch's float32 gradients against the exact ones: measured 2.2e-4, 5.0e-3, 8.1e-3,
-    // 7.9e-3. Every layer is right (a wrong one is off by order 1), so these bound how close
+    // PyTorch's float32 gradients against the exact ones: measured 2.9e-3, 3.9e-3, 4.1e-3,
+    // 4.2e-3. Every layer is right (a wrong one is off by order 1), so these bound how close
     // any float32 implementation can come to the reference.
     for (name, err) in &report {
         assert!(

@@ -212,12 +212,14 @@ fn train_loss_and_head_gradients_match_pytorch() {
     }
 }
 
-/// The five deeper reference gradients match PyTorch within 3%, not 1e-3: at this reference
+/// The five deeper reference gradients match PyTorch within 3%, not 1e-3: at the reference
 /// point the loss has ReLU and max-pool kinks closer than float32 rounding, so PyTorch's own
-/// float32 gradients are 0.02-0.8% away from the exact (float64, finite-difference checked)
-/// ones; see `gradients_f64.rs`. Measured here (float32, flex with SIMD, 2 threads):
-/// decoder.blocks.4.conv2 0.16%, decoder.blocks.3.conv1 0.64%, encoder.layer4.2.bn2 0.89%,
-/// encoder.layer1.0.conv1 1.6%, encoder.conv1 1.6%. A wrong layer is off by order 1.
+/// float32 gradients are 0.29-0.50% away from the exact (float64, finite-difference checked)
+/// ones; see `gradients_f64.rs`. Measured on the fixture (float32, flex with SIMD, 2
+/// threads): decoder.blocks.4.conv2 0.29%, decoder.blocks.3.conv1 0.39%,
+/// encoder.layer4.2.bn2 0.50%, encoder.layer1.0.conv1 0.41%, encoder.conv1 0.42%, the same
+/// to three digits as PyTorch's float32 against PyTorch's float64 (`scripts/grad_check_torch.py`):
+/// these gradients are PyTorch's exact ones. A wrong layer is off by order 1.
 #[test]
 fn deep_gradients_match_pytorch_to_float32_kink_noise() {
     for r in references() {
