@@ -6,6 +6,7 @@ use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::lockstep::run_lockstep_controllers;
+use gridnav_policies::stats::Paired;
 use gridnav_policies::{EpisodeRecord, PolicySpec, Summary, ValueMapConfig};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
@@ -44,6 +45,12 @@ pub struct Args {
     /// Print the JSON summary on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// The policy every other is compared with map for map (the geometric mean of per-map
+    /// step ratios, the paired difference of steps with its standard error, maps better and
+    /// worse): one of --policies, as written there. Default: the teacher, weighted:1, when
+    /// evaluated.
+    #[arg(long)]
+    reference: Option<String>,
     /// The value-map controller of `nn` and `nn-perfect` (Algorithm 1): `paper` (SPEC 9)
     /// followed by `/key=value` overrides of gamma, mu, tolerance, reduction
     /// (recency|off), sampling (proportional|nearest), waypoint (THRESHOLD|off), reset
@@ -63,8 +70,8 @@ struct PolicyRow {
     name: String,
     #[serde(flatten)]
     summary: Summary,
-    /// Mean over episodes of steps / the reference policy's steps (NN when evaluated).
-    reference_ratio: Option<f64>,
+    /// Map for map against the reference policy (none without one).
+    paired: Option<Paired>,
     steps: Vec<usize>,
 }
 
@@ -143,6 +150,7 @@ pub fn run(args: Args) -> Result<()> {
     if names.is_empty() {
         bail!("nothing left to evaluate");
     }
+    let reference = reference_index(&names, &specs, args.reference.as_deref())?;
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let start = std::time::Instant::now();
     let (others, other_specs): (Vec<String>, Vec<PolicySpec>) = names
@@ -182,24 +190,13 @@ pub fn run(args: Args) -> Result<()> {
         });
     }
     let wall = start.elapsed().as_secs_f64();
-    let reference = specs
-        .iter()
-        .position(is_nn)
-        .or_else(|| specs.iter().position(|s| matches!(s, PolicySpec::NnPerfect(_))));
     let rows: Vec<PolicyRow> = names
         .iter()
         .zip(&records)
         .map(|(name, recs)| PolicyRow {
             name: name.clone(),
             summary: Summary::of(recs),
-            reference_ratio: reference.map(|r| {
-                let ratios: Vec<f64> = recs
-                    .iter()
-                    .zip(&records[r])
-                    .map(|(a, b)| a.steps as f64 / b.steps.max(1) as f64)
-                    .collect();
-                gridnav_policies::stats::mean(&ratios)
-            }),
+            paired: reference.and_then(|r| Paired::of(recs, &records[r])),
             steps: recs.iter().map(|r| r.steps).collect(),
         })
         .collect();
@@ -237,26 +234,39 @@ pub fn run(args: Args) -> Result<()> {
         .unwrap_or(0)
         .max(14);
     println!(
-        "{:<w$} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}",
+        "{:<w$} {:>8} {:>8} {:>8} {:>9} {:>8} | against {refname}: {:>9} {:>17} {:>12}",
         "policy",
         "mean",
         "median",
         "std",
         "truncated",
-        format!("x {refname}"),
-        "x oracle"
+        "x oracle",
+        "geo ratio",
+        "steps +- s.e.",
+        "better/worse"
     );
     for row in &summary.policies {
         let s = &row.summary;
+        let (ratio, diff, count) = row.paired.as_ref().map_or_else(
+            || ("-".into(), "-".into(), "-".into()),
+            |p| {
+                (
+                    format!("{:.3}", p.geometric_mean_ratio),
+                    format!("{:+.1} +- {:.1}", p.mean_difference, p.difference_se),
+                    format!("{}/{}", p.better, p.worse),
+                )
+            },
+        );
         println!(
-            "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>10} {:>10} {:>10.2}",
+            "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>9} {:>8.2} | {:>width$}{ratio:>9} {diff:>17} {count:>12}",
             row.name,
             s.mean,
             s.median,
             s.std,
             s.truncated,
-            row.reference_ratio.map_or("-".into(), |r| format!("{r:.2}")),
-            s.oracle_ratio
+            s.oracle_ratio,
+            "",
+            width = "against ".len() + refname.len() + 2
         );
     }
     println!(
@@ -264,6 +274,23 @@ pub fn run(args: Args) -> Result<()> {
         args.out_dir.display()
     );
     Ok(())
+}
+
+/// The position of the reference policy among `names`: the one `--reference` names (an
+/// error if it is not evaluated), else the teacher `weighted:1` where it is evaluated.
+fn reference_index(names: &[String], specs: &[PolicySpec], asked: Option<&str>) -> Result<Option<usize>> {
+    match asked {
+        Some(name) => {
+            let spec: PolicySpec = name.parse().map_err(anyhow::Error::msg)?;
+            names
+                .iter()
+                .zip(specs)
+                .position(|(n, s)| n == name || *s == spec)
+                .map(Some)
+                .with_context(|| format!("--reference {name} is not among --policies ({})", names.join(",")))
+        }
+        None => Ok(specs.iter().position(|s| *s == PolicySpec::Weighted(1.0))),
+    }
 }
 
 /// The NN policy with a trained checkpoint on `device`, all episodes in lockstep (one batch

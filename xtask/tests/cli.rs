@@ -131,6 +131,10 @@ fn bad_input_fails_with_one_clear_line() {
         &xtask(&["eval", "--policies", "greedy@paper"]),
         "only nn and nn-perfect",
     );
+    assert_clean_failure(
+        &xtask(&["eval", "--policies", "greedy,oracle", "--reference", "weighted:1"]),
+        "not among --policies",
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -522,7 +526,19 @@ fn eval_runs_a_checkpoint_as_the_nn_policy() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["reference"], "nn");
+    // Map for map against the teacher by default: the teacher against itself is ratio 1.
+    assert_eq!(v["reference"], "weighted:1");
+    assert_eq!(v["policies"][1]["paired"]["geometric_mean_ratio"], 1.0);
+    assert_eq!(v["policies"][1]["paired"]["better"], 0);
+    for key in [
+        "geometric_mean_ratio",
+        "mean_difference",
+        "difference_se",
+        "better",
+        "worse",
+    ] {
+        assert!(v["policies"][0]["paired"][key].is_number(), "paired.{key}");
+    }
     for (k, name) in [(0, "nn"), (2, "nn@paper")] {
         let nn = &v["policies"][k];
         assert_eq!(nn["name"], name, "the table keeps the order asked for");
