@@ -7,7 +7,7 @@ use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::lockstep::run_lockstep_controllers;
 use gridnav_policies::stats::Paired;
-use gridnav_policies::{EpisodeRecord, PolicySpec, Summary, ValueMapConfig};
+use gridnav_policies::{EpisodeRecord, PolicySpec, Predictor, Summary, ValueMapConfig};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -15,10 +15,11 @@ use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// The policies evaluated when `--policies` is not given.
-/// (`nn@paper` and `nn-perfect@paper`: the paper's controller beside the default.)
-pub const DEFAULT_POLICIES: &str =
-    "nn,nn@paper,nn-perfect,nn-perfect@paper,weighted:-1,weighted:0,weighted:1,greedy,oracle";
+/// The policies evaluated when `--policies` is not given: the learned policy, the same
+/// controller with a flawless predictor, the paper's weighted policies, greedy and the
+/// oracle. (The paper's own controller, `nn@paper` and `nn-perfect@paper`, is an ablation:
+/// it doubles the network's work, so it is asked for by name.)
+pub const DEFAULT_POLICIES: &str = "nn,nn-perfect,weighted:-1,weighted:0,weighted:1,greedy,oracle";
 
 /// Arguments of `eval`.
 #[derive(clap::Args)]
@@ -234,7 +235,11 @@ pub fn run(args: Args) -> Result<()> {
         .unwrap_or(0)
         .max(14);
     println!(
-        "{:<w$} {:>8} {:>8} {:>8} {:>9} {:>8} | against {refname}: {:>9} {:>17} {:>12}",
+        "map for map against {refname}: the geometric mean of per-map step ratios, the paired \
+         difference of steps (mean +- standard error), maps with fewer/more steps"
+    );
+    println!(
+        "{:<w$} {:>8} {:>8} {:>8} {:>9} {:>8} {:>10} {:>16} {:>12}",
         "policy",
         "mean",
         "median",
@@ -242,7 +247,7 @@ pub fn run(args: Args) -> Result<()> {
         "truncated",
         "x oracle",
         "geo ratio",
-        "steps +- s.e.",
+        "paired diff",
         "better/worse"
     );
     for row in &summary.policies {
@@ -258,15 +263,8 @@ pub fn run(args: Args) -> Result<()> {
             },
         );
         println!(
-            "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>9} {:>8.2} | {:>width$}{ratio:>9} {diff:>17} {count:>12}",
-            row.name,
-            s.mean,
-            s.median,
-            s.std,
-            s.truncated,
-            s.oracle_ratio,
-            "",
-            width = "against ".len() + refname.len() + 2
+            "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>9} {:>8.2} {ratio:>10} {diff:>16} {count:>12}",
+            row.name, s.mean, s.median, s.std, s.truncated, s.oracle_ratio,
         );
     }
     println!(
@@ -335,76 +333,204 @@ fn eval_nn_controllers(
         .progress_chars("=> "),
     );
     let mut step = 0usize;
-    let records = run_lockstep_controllers(scenario, seeds, &mut predictor, controllers, |live| {
+    let mut timed = TimedPredictor::new(&mut predictor);
+    let records = run_lockstep_controllers(scenario, seeds, &mut timed, controllers, |live| {
         step += 1;
         bar.set_position((episodes - live) as u64);
         bar.set_message(format!("step {step}, {live} running"));
     })?;
     bar.finish_and_clear();
+    let decisions: usize = records.iter().flatten().map(|r| r.steps).sum();
+    eprintln!("{}", timed.report(decisions));
     Ok(records)
 }
 
-const PALETTE: [RGBColor; 7] = [
-    RGBColor(30, 80, 230),
-    RGBColor(230, 120, 0),
-    RGBColor(40, 160, 60),
-    RGBColor(200, 30, 30),
-    RGBColor(130, 60, 190),
-    RGBColor(120, 120, 120),
-    RGBColor(0, 0, 0),
-];
+/// A predictor that counts its batches by size and times them: where an evaluation's time
+/// goes (`eval` prints it on stderr).
+struct TimedPredictor<'a> {
+    inner: &'a mut dyn Predictor,
+    /// By batch-size bucket (upper bounds 1, 3, 7, 15, 31, 63, any): batches, samples, seconds.
+    buckets: [(usize, usize, f64); 7],
+}
 
-/// Fig. 13: episodes sorted by their mean steps over the policies; raw counts on top, counts
-/// relative to the reference policy below.
+impl<'a> TimedPredictor<'a> {
+    fn new(inner: &'a mut dyn Predictor) -> Self {
+        Self {
+            inner,
+            buckets: [(0, 0, 0.0); 7],
+        }
+    }
+
+    /// One paragraph: decisions, forward-pass samples (fewer where predictions are reused),
+    /// and per batch-size range the batches, samples and milliseconds per sample.
+    fn report(&self, decisions: usize) -> String {
+        const RANGES: [&str; 7] = ["1", "2-3", "4-7", "8-15", "16-31", "32-63", "64+"];
+        let samples: usize = self.buckets.iter().map(|b| b.1).sum();
+        let seconds: f64 = self.buckets.iter().map(|b| b.2).sum();
+        let mut text = format!(
+            "nn: {decisions} decisions, {samples} forward-pass samples ({:.0}% reused), {seconds:.1} s in the \
+             U-Net ({:.1} ms per sample); by batch size:",
+            100.0 * (1.0 - samples as f64 / decisions.max(1) as f64),
+            1e3 * seconds / samples.max(1) as f64
+        );
+        for (range, &(batches, n, secs)) in RANGES.iter().zip(&self.buckets) {
+            if batches > 0 {
+                text += &format!(
+                    " {range}: {batches} batches, {n} samples, {:.1} ms/sample, {secs:.1} s;",
+                    1e3 * secs / n as f64
+                );
+            }
+        }
+        text
+    }
+}
+
+impl Predictor for TimedPredictor<'_> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), gridnav_policies::PredictError> {
+        let start = std::time::Instant::now();
+        let result = self.inner.predict(inputs, batch, rows, cols, out);
+        let bucket = (usize::BITS - batch.max(1).leading_zeros()) as usize - 1;
+        let b = &mut self.buckets[bucket.min(6)];
+        b.0 += 1;
+        b.1 += batch;
+        b.2 += start.elapsed().as_secs_f64();
+        result
+    }
+
+    fn input_scaling(&self) -> gridnav_policies::InputScaling {
+        self.inner.input_scaling()
+    }
+}
+
+/// Fig. 13, map for map: on top, each policy's per-map steps divided by the reference's,
+/// sorted (an empirical distribution: the fraction of maps at or below each ratio), one
+/// colour per policy; below, each policy's steps per map, sorted, on a log scale.
 fn plot(path: &Path, summary: &EvalSummary, records: &[Vec<EpisodeRecord>]) -> Result<()> {
     draw::init_fonts();
-    let n = summary.episodes;
-    let mut order: Vec<usize> = (0..n).collect();
-    let mean_of = |e: usize| records.iter().map(|r| r[e].steps as f64).sum::<f64>() / records.len() as f64;
-    order.sort_by(|&a, &b| mean_of(a).total_cmp(&mean_of(b)));
-    let ymax = records.iter().flatten().map(|r| r.steps).max().unwrap_or(1) as f64 * 1.05;
+    let n = summary.episodes.max(1);
+    let colour = |k: usize| draw::SERIES[k % draw::SERIES.len()];
+    let fraction = |i: usize| (i as f64 + 0.5) / n as f64;
+    let sorted_steps: Vec<Vec<f64>> = records
+        .iter()
+        .map(|recs| {
+            let mut v: Vec<f64> = recs.iter().map(|r| r.steps.max(1) as f64).collect();
+            v.sort_by(f64::total_cmp);
+            v
+        })
+        .collect();
     let reference = summary
         .reference
         .as_ref()
         .and_then(|r| summary.policies.iter().position(|p| &p.name == r));
     util::with_atomic_path(path, |tmp| {
-        let area = BitMapBackend::new(tmp, (1000, 760)).into_drawing_area();
+        let area = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
         area.fill(&WHITE).map_err(draw::de)?;
-        let (top, bottom) = area.split_vertically(430);
-        let mut chart = ChartBuilder::on(&top)
-            .caption(
-                format!(
-                    "{} episodes of {}, sorted by mean steps over the policies",
-                    n, summary.suite
-                ),
-                (FONT, 18),
-            )
+        let (top, bottom) = area.split_vertically(450);
+        if let Some(r) = reference {
+            let ratios: Vec<(usize, Vec<f64>)> = records
+                .iter()
+                .enumerate()
+                .filter(|&(k, _)| k != r)
+                .map(|(k, recs)| {
+                    let mut v: Vec<f64> = recs
+                        .iter()
+                        .zip(&records[r])
+                        .map(|(a, b)| a.steps.max(1) as f64 / b.steps.max(1) as f64)
+                        .collect();
+                    v.sort_by(f64::total_cmp);
+                    (k, v)
+                })
+                .collect();
+            let all = ratios.iter().flat_map(|(_, v)| v.iter().copied());
+            let (lo, hi) = all.fold((1.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            let mut chart = ChartBuilder::on(&top)
+                .caption(
+                    format!(
+                        "{n} maps of {}: steps / {}'s steps, map for map (sorted)",
+                        summary.suite, summary.policies[r].name
+                    ),
+                    (FONT, 18),
+                )
+                .margin(12)
+                .x_label_area_size(35)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..1.0, ((lo / 1.2)..(hi * 1.2)).log_scale())
+                .map_err(draw::de)?;
+            chart
+                .configure_mesh()
+                .y_desc("step ratio (log scale)")
+                .x_desc("fraction of maps")
+                .y_label_formatter(&|v| format!("{v:.2}"))
+                .x_label_formatter(&|v| format!("{v:.1}"))
+                .label_style((FONT, 13))
+                .draw()
+                .map_err(draw::de)?;
+            chart
+                .draw_series(LineSeries::new([(0.0, 1.0), (1.0, 1.0)], BLACK.stroke_width(1)))
+                .map_err(draw::de)?;
+            for (k, v) in &ratios {
+                let c = colour(*k);
+                let row = &summary.policies[*k];
+                let geo = row.paired.as_ref().map_or(f64::NAN, |p| p.geometric_mean_ratio);
+                chart
+                    .draw_series(LineSeries::new(
+                        v.iter().enumerate().map(|(i, &y)| (fraction(i), y)),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(draw::de)?
+                    .label(format!("{} (geometric mean {geo:.2})", row.name))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.9))
+                .border_style(BLACK)
+                .label_font((FONT, 13))
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(draw::de)?;
+        }
+        let ymax = sorted_steps.iter().flatten().copied().fold(1.0, f64::max) * 1.2;
+        let ymin = sorted_steps.iter().flatten().copied().fold(ymax, f64::min) / 1.2;
+        let mut chart = ChartBuilder::on(&bottom)
+            .caption("steps per map (sorted)", (FONT, 18))
             .margin(12)
-            .x_label_area_size(30)
+            .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d(0.0..n as f64, 0.0..ymax.max(1.0))
+            .build_cartesian_2d(0.0..1.0, (ymin.max(0.5)..ymax).log_scale())
             .map_err(draw::de)?;
         chart
             .configure_mesh()
-            .y_desc("steps")
-            .x_desc("episode (sorted)")
+            .y_desc("steps (log scale)")
+            .x_desc("fraction of maps")
             .y_label_formatter(&|v| format!("{v:.0}"))
-            .x_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| format!("{v:.1}"))
             .label_style((FONT, 13))
             .draw()
             .map_err(draw::de)?;
-        for (k, (row, recs)) in summary.policies.iter().zip(records).enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
+        for (k, (row, v)) in summary.policies.iter().zip(&sorted_steps).enumerate() {
+            let c = colour(k);
             chart
                 .draw_series(LineSeries::new(
-                    order
-                        .iter()
-                        .enumerate()
-                        .map(|(x, &e)| (x as f64 + 0.5, recs[e].steps as f64)),
+                    v.iter().enumerate().map(|(i, &y)| (fraction(i), y)),
                     c.stroke_width(2),
                 ))
                 .map_err(draw::de)?
-                .label(format!("{} (mean {:.0})", row.name, row.summary.mean))
+                .label(format!(
+                    "{} (mean {:.0}, median {:.0})",
+                    row.name, row.summary.mean, row.summary.median
+                ))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
         }
         chart
@@ -415,51 +541,6 @@ fn plot(path: &Path, summary: &EvalSummary, records: &[Vec<EpisodeRecord>]) -> R
             .position(SeriesLabelPosition::UpperLeft)
             .draw()
             .map_err(draw::de)?;
-        if let Some(r) = reference {
-            let ratios: Vec<Vec<f64>> = records
-                .iter()
-                .map(|recs| {
-                    order
-                        .iter()
-                        .map(|&e| recs[e].steps as f64 / records[r][e].steps.max(1) as f64)
-                        .collect()
-                })
-                .collect();
-            let rmax = ratios.iter().flatten().copied().fold(1.0, f64::max) * 1.2;
-            let rmin = ratios
-                .iter()
-                .flatten()
-                .copied()
-                .filter(|v| *v > 0.0)
-                .fold(1.0, f64::min)
-                / 1.2;
-            let mut chart = ChartBuilder::on(&bottom)
-                .margin(12)
-                .x_label_area_size(35)
-                .y_label_area_size(60)
-                .build_cartesian_2d(0.0..n as f64, (rmin..rmax).log_scale())
-                .map_err(draw::de)?;
-            chart
-                .configure_mesh()
-                .y_desc(format!("steps / {} (log scale)", summary.policies[r].name))
-                .y_label_formatter(&|v| format!("{v:.2}"))
-                .x_desc("episode (sorted)")
-                .x_label_formatter(&|v| format!("{v:.0}"))
-                .label_style((FONT, 13))
-                .draw()
-                .map_err(draw::de)?;
-            for (k, rs) in ratios.iter().enumerate() {
-                let c = PALETTE[k % PALETTE.len()];
-                chart
-                    .draw_series(
-                        rs.iter()
-                            .enumerate()
-                            .filter(|(_, v)| **v > 0.0)
-                            .map(|(x, &v)| Circle::new((x as f64 + 0.5, v), 2, c.filled())),
-                    )
-                    .map_err(draw::de)?;
-            }
-        }
         area.present().map_err(draw::de)?;
         Ok(())
     })

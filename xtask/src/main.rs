@@ -51,7 +51,8 @@ enum Command {
     Suite(suite::Args),
     /// The paper's parameter sweep (Fig. 9): the weighted policy for theta in [-2, 2].
     Sweep(sweep::Args),
-    /// Train the U-Net on the weighted policy's labels (SPEC 8), with resumable checkpoints.
+    /// Train the U-Net on the weighted policy's labels (SPEC 8), with resumable checkpoints;
+    /// `--stop-at` and `--keep-averages` for rebuilding a model chosen at a step.
     Train(train::TrainArgs),
     /// The learning curve: the NN policy's steps on a suite against the training samples of
     /// its checkpoints (a plot, a table, cached evaluations)
@@ -70,7 +71,9 @@ enum Command {
     Convert(model::ConvertArgs),
     /// Run a checkpoint on a batch of inputs stored in a safetensors file.
     Infer(model::InferArgs),
-    /// Measure speed: `env` (generation, steps per second) or `policy` (decisions per second).
+    /// Measure speed: `env` (generation, steps per second), `policy` (decisions per second),
+    /// `generator` (label samples per second) or `unet` (training and inference, optionally
+    /// against PyTorch).
     Bench(bench::Args),
 }
 

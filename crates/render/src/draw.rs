@@ -26,6 +26,20 @@ pub const TRUE_TARGET: RGBColor = RGBColor(255, 140, 0);
 /// Path drawn over a map.
 pub const PATH: RGBColor = RGBColor(220, 30, 30);
 
+/// Ten distinct colours for the lines of a chart, one per series (Tableau 10, in order).
+pub const SERIES: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 /// Font family name registered for all labels.
 pub const FONT: &str = "sans-serif";
 

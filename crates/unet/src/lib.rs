@@ -16,7 +16,6 @@ pub mod fused_norm;
 pub mod gemm_conv;
 pub mod layers;
 pub mod model;
-#[cfg(feature = "test-support")]
 pub mod seeded;
 pub mod weights;
 

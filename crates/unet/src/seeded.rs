@@ -1,5 +1,6 @@
-//! Seeded smp weights for tests: a whole `state_dict` of the U-Net that this crate and
-//! PyTorch build alike, value for value, from a seed and the tensor names alone.
+//! Seeded smp weights: a whole `state_dict` of the U-Net that this crate and PyTorch build
+//! alike, value for value, from a seed and the tensor names alone, for checking the model (or
+//! an export pipeline) against PyTorch without shipping a weight file.
 //!
 //! The parity fixture in `crates/unet/tests/fixtures/smp-seeded/` was computed by PyTorch's
 //! `segmentation_models_pytorch` for these weights (`scripts/make_smp_fixture.py` builds the
