@@ -1,6 +1,6 @@
 //! `cargo xtask bench`: speed measurements, as medians of repeated runs on one core.
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
 use gridnav_env::{Action, Env, Scenario, Stream, episode_rng};
 use gridnav_policies::stats::median;
 use rand::Rng;
@@ -68,6 +68,15 @@ pub struct Args {
     /// what `train` uses).
     #[arg(long)]
     burn_adam: bool,
+    /// unet: time inference of this checkpoint's weights (e.g. checkpoints/unet) instead of
+    /// freshly initialised ones.
+    #[arg(long)]
+    checkpoint: Option<std::path::PathBuf>,
+    /// unet: time inference on the `input` tensor of this safetensors file (e.g. label samples
+    /// from `generate`, which are real mental-map layers; its first B samples for batch B)
+    /// instead of synthetic inputs.
+    #[arg(long)]
+    inputs: Option<std::path::PathBuf>,
     /// generator: time the threaded label stream with each of these worker counts (e.g.
     /// 1,2,4,16) instead of one bare teacher.
     #[arg(long, value_delimiter = ',')]
@@ -444,14 +453,39 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
         train.insert(b, median(&times));
     }
     let mut infer = std::collections::BTreeMap::new();
+    let real_inputs = match &args.inputs {
+        Some(path) => {
+            let mut t = gridnav_unet::weights::read_f32_tensors(path)?;
+            let (shape, values) = t
+                .remove("input")
+                .with_context(|| format!("{} has no f32 tensor `input`", path.display()))?;
+            Some((shape, values))
+        }
+        None => None,
+    };
     for &b in &args.infer_batches {
-        let model = UnetConfig::new().init(&base);
+        let model = match &args.checkpoint {
+            Some(dir) => gridnav_unet::checkpoint::load(dir, &base)?.0,
+            None => UnetConfig::new().init(&base),
+        };
         let model = if args.unfolded {
             model
         } else {
             model.fold_batch_norm()
         };
-        let (x, _, _) = inputs(b, &base);
+        let x = match &real_inputs {
+            Some((shape, values)) => {
+                if shape.len() != 4 || shape[0] < b {
+                    bail!("--inputs holds {shape:?}: fewer than {b} samples of [6, H, W]");
+                }
+                let per = shape[1..].iter().product::<usize>();
+                Tensor::<4>::from_data(
+                    TensorData::new(values[..b * per].to_vec(), [b, shape[1], shape[2], shape[3]]),
+                    &base,
+                )
+            }
+            None => inputs(b, &base).0,
+        };
         let mut times = Vec::new();
         for k in 0..=steps {
             let start = Instant::now();
