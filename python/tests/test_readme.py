@@ -1,4 +1,4 @@
-"""The README's Python examples run as written."""
+"""The Python examples of the README and of python/README.md run as written."""
 
 from __future__ import annotations
 
@@ -8,11 +8,18 @@ import pytest
 
 from conftest import ROOT
 
-BLOCKS = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+def _blocks(path):
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
-def test_the_readme_has_its_examples():
-    assert len(BLOCKS) >= 3
+MAIN = _blocks(ROOT / "README.md")
+PACKAGE = _blocks(ROOT / "python" / "README.md")
+BLOCKS = MAIN + PACKAGE
+
+
+def test_the_readmes_have_their_examples():
+    assert len(MAIN) >= 1, "the README shows a few lines of Python"
+    assert len(PACKAGE) >= 3, "python/README.md shows the package's examples"
 
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
@@ -20,5 +27,5 @@ def test_readme_example_runs(index, capsys):
     code = BLOCKS[index]
     if "import torch" in code:
         pytest.importorskip("torch")
-    exec(compile(code, f"README.md python block {index}", "exec"), {})
+    exec(compile(code, f"python block {index} of the READMEs", "exec"), {})
     assert capsys.readouterr().out.strip(), "every example prints its result"

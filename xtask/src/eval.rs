@@ -361,16 +361,15 @@ impl<'a> TimedPredictor<'a> {
         }
     }
 
-    /// One paragraph: decisions, forward-pass samples (fewer where predictions are reused),
+    /// One paragraph: the decisions (one forward-pass sample each), the time in the U-Net,
     /// and per batch-size range the batches, samples and milliseconds per sample.
     fn report(&self, decisions: usize) -> String {
         const RANGES: [&str; 7] = ["1", "2-3", "4-7", "8-15", "16-31", "32-63", "64+"];
         let samples: usize = self.buckets.iter().map(|b| b.1).sum();
         let seconds: f64 = self.buckets.iter().map(|b| b.2).sum();
+        debug_assert_eq!(samples, decisions, "one forward-pass sample per decision");
         let mut text = format!(
-            "nn: {decisions} decisions, {samples} forward-pass samples ({:.0}% reused), {seconds:.1} s in the \
-             U-Net ({:.1} ms per sample); by batch size:",
-            100.0 * (1.0 - samples as f64 / decisions.max(1) as f64),
+            "nn: {decisions} decisions, {seconds:.1} s in the U-Net ({:.1} ms per decision); by batch size:",
             1e3 * seconds / samples.max(1) as f64
         );
         for (range, &(batches, n, secs)) in RANGES.iter().zip(&self.buckets) {
