@@ -47,7 +47,7 @@ pub fn conv_forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
                 && conv.groups == 1
                 && gemm_conv::supports(&x, &weight, sh, pad) =>
         {
-            gemm_conv::conv2d(x, weight, conv.bias.as_ref().map(|b| b.val()), sh, pad)
+            gemm_conv::conv2d(x, weight, conv.bias.as_ref().map(Param::val), sh, pad)
         }
         _ => conv.forward(x),
     }

@@ -91,12 +91,12 @@ fn the_ndarray_backend_computes_what_flex_computes() {
         .collect();
     let input =
         |device: &Device| Tensor::<4>::from_data(TensorData::new(values.clone(), [b, 6, h, w]), device);
-    let on_flex = model.forward(input(&flex)).into_data().to_vec::<f32>().unwrap();
+    let on_flex = model.forward(input(&flex)).into_data().try_to_vec::<f32>().unwrap();
     let on_ndarray = model
         .to_device(&ndarray)
         .forward(input(&ndarray))
         .into_data()
-        .to_vec::<f32>()
+        .try_to_vec::<f32>()
         .unwrap();
     assert_eq!(on_flex.len(), b * h * w);
     let worst = on_flex
@@ -112,7 +112,7 @@ fn the_ndarray_backend_computes_what_flex_computes() {
 #[test]
 fn a_manifest_with_an_absurd_architecture_is_refused() {
     let good = serde_json::json!({
-        "format": gridnav_unet::checkpoint::FORMAT,
+        "format": checkpoint::FORMAT,
         "architecture": {"in_channels": 6, "classes": 1},
         "input_scaling": {"path": 1.0, "targets": 1.0},
         "provenance": {"source": "test", "steps": 0},
