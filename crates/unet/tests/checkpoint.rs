@@ -91,7 +91,11 @@ fn the_ndarray_backend_computes_what_flex_computes() {
         .collect();
     let input =
         |device: &Device| Tensor::<4>::from_data(TensorData::new(values.clone(), [b, 6, h, w]), device);
-    let on_flex = model.forward(input(&flex)).into_data().try_to_vec::<f32>().unwrap();
+    let on_flex = model
+        .forward(input(&flex))
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
     let on_ndarray = model
         .to_device(&ndarray)
         .forward(input(&ndarray))
