@@ -15,6 +15,7 @@
 //! assert!(record.terminated && record.steps >= record.oracle_steps);
 //! ```
 
+pub mod belief;
 pub mod controller;
 pub mod distance;
 pub mod grid;

@@ -15,6 +15,10 @@ pub enum PolicySpec {
     Weighted(f32),
     /// `oracle`: the shortest route on the true map (it sees everything).
     Oracle,
+    /// `belief:THRESHOLD`: weighted theta = 1 without the detected cells whose posterior of
+    /// being the true target (Eqs. 1-2, Bayes' rule) is below the threshold
+    /// ([`crate::belief::Belief`]).
+    Belief(f32),
     /// `nn[@CONTROLLER]`: Algorithm 1 with a trained model, which the caller loads; `None`:
     /// the caller's default controller.
     Nn(Option<ValueMapConfig>),
@@ -39,6 +43,7 @@ impl PolicySpec {
         match *self {
             PolicySpec::Greedy => Some(Box::new(Greedy::new())),
             PolicySpec::Weighted(theta) => Some(Box::new(Weighted::new(theta))),
+            PolicySpec::Belief(threshold) => Some(Box::new(crate::belief::Belief::new(threshold))),
             PolicySpec::NnPerfect(c) => Some(Box::new(NnPolicy::with_config(
                 TeacherPredictor::new(1.0),
                 c.unwrap_or(default),
@@ -54,6 +59,7 @@ impl std::fmt::Display for PolicySpec {
         match self {
             PolicySpec::Greedy => write!(f, "greedy"),
             PolicySpec::Weighted(theta) => write!(f, "weighted:{theta}"),
+            PolicySpec::Belief(threshold) => write!(f, "belief:{threshold}"),
             PolicySpec::Oracle => write!(f, "oracle"),
             PolicySpec::Nn(None) => write!(f, "nn"),
             PolicySpec::Nn(Some(c)) => write!(f, "nn@{c}"),
@@ -97,8 +103,16 @@ impl std::str::FromStr for PolicySpec {
                 .map(PolicySpec::Weighted)
                 .ok_or_else(|| format!("policy `{name}`: theta must be a finite number"));
         }
+        if let Some(threshold) = base.strip_prefix("belief:") {
+            return threshold
+                .parse::<f32>()
+                .ok()
+                .filter(|t| (0.0..=1.0).contains(t))
+                .map(PolicySpec::Belief)
+                .ok_or_else(|| format!("policy `{name}`: the threshold must be a number in [0, 1]"));
+        }
         Err(format!(
-            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, greedy or oracle"
+            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, greedy or oracle"
         ))
     }
 }

@@ -474,3 +474,31 @@ fn policy_names_round_trip() {
         assert!(e.contains(says), "{bad}: {e}");
     }
 }
+
+/// The belief teacher with threshold 0 keeps every detected cell, so it is weighted theta = 1
+/// step for step; with a positive threshold it leaves out ruled-out cells and so walks other
+/// paths on some maps, and it never drops the true target (every episode still ends on it).
+#[test]
+fn the_belief_teacher_is_the_teacher_at_threshold_zero_and_keeps_the_true_target() {
+    use gridnav_policies::belief::Belief;
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let mut differ = 0;
+    for seed in 0..30 {
+        let teacher = runner.run(&mut Weighted::new(1.0), seed).unwrap();
+        let zero = runner.run(&mut Belief::new(0.0), seed).unwrap();
+        assert_eq!(zero.path, teacher.path, "seed {seed}");
+        let mut policy = Belief::new(0.1);
+        let belief = runner.run(&mut policy, seed).unwrap();
+        assert!(belief.terminated, "seed {seed}: the true target was not found");
+        // Eq. 1 never rules the true target out: a miss inside its certain radius cannot happen.
+        let world = runner.env().world().unwrap();
+        let t = world.true_target().unwrap();
+        let llr = policy.log_likelihood_ratios()[t.row * world.grid.cols() + t.col];
+        assert!(
+            llr.is_finite(),
+            "seed {seed}: the true target's log-likelihood ratio is {llr}"
+        );
+        differ += usize::from(belief.path != teacher.path);
+    }
+    assert!(differ > 0, "the threshold never changed a path");
+}
