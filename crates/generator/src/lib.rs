@@ -12,7 +12,8 @@
 //! workers.
 
 use gridnav_env::{Env, EnvError, Scenario, Stream, episode_rng};
-use gridnav_policies::{InputScaling, MentalMap, Policy, Weighted};
+use gridnav_policies::belief::Belief;
+use gridnav_policies::{InputScaling, MentalMap, Teacher, Weighted};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -39,6 +40,11 @@ pub struct GeneratorConfig {
     pub scenario: Scenario,
     /// Theta of the teacher (the paper: 1).
     pub theta: f32,
+    /// The teacher is `belief:THRESHOLD` (theta = 1 without the detected cells Bayes' rule
+    /// over Eqs. 1-2 gives a posterior below THRESHOLD, `gridnav_policies::belief`) instead
+    /// of `weighted:theta`. Absent: the paper's teacher.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub belief: Option<f32>,
     /// Seed of the stream: episode seeds and the shuffle derive from it.
     pub seed: u64,
     /// Worker threads.
@@ -59,11 +65,23 @@ pub struct GeneratorConfig {
     pub max_episode_steps: usize,
 }
 
+impl GeneratorConfig {
+    /// The teacher this config names: `belief:THRESHOLD` where `belief` is set, else
+    /// `weighted:theta`.
+    pub fn teacher(&self) -> Box<dyn Teacher + Send> {
+        match self.belief {
+            Some(threshold) => Box::new(Belief::with_detection(threshold, self.scenario.detection.clone())),
+            None => Box::new(Weighted::new(self.theta)),
+        }
+    }
+}
+
 impl Default for GeneratorConfig {
     fn default() -> Self {
         Self {
             scenario: Scenario::detection(),
             theta: 1.0,
+            belief: None,
             seed: 0,
             workers: 2,
             shuffle_buffer: 2048,
@@ -117,7 +135,7 @@ pub fn episode_seed(stream_seed: u64, worker: usize, episode: u64) -> u64 {
 pub struct LabelSource {
     env: Env,
     map: MentalMap,
-    teacher: Weighted,
+    teacher: Box<dyn Teacher + Send>,
     config: GeneratorConfig,
     worker: usize,
     episode: u64,
@@ -151,7 +169,7 @@ impl LabelSource {
         let mut source = Self {
             env: Env::new(s.clone())?,
             map: MentalMap::new(s.rows, s.cols),
-            teacher: Weighted::new(config.theta),
+            teacher: config.teacher(),
             config: config.clone(),
             worker,
             episode: 0,
@@ -181,7 +199,7 @@ impl LabelSource {
     /// The sample of the current step (label from the current mental map), then the teacher's
     /// move; a finished episode is replaced.
     pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
-        let sample = label(&self.map, &mut self.teacher, self.config.input_scaling);
+        let sample = label(&self.map, self.teacher.as_mut(), self.config.input_scaling);
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
         let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
@@ -197,7 +215,7 @@ impl LabelSource {
 
 /// The sample of a mental map: its input layers (scaled), the teacher's `D'` (Eq. 7) and the
 /// mask `M_O != 0`.
-pub fn label(map: &MentalMap, teacher: &mut Weighted, scaling: InputScaling) -> Sample {
+pub fn label(map: &MentalMap, teacher: &mut dyn Teacher, scaling: InputScaling) -> Sample {
     let n = map.len();
     let mut sample = Sample {
         input: vec![0.0; gridnav_policies::INPUT_CHANNELS * n],
@@ -245,6 +263,17 @@ impl Generator {
             return Err(GeneratorError::Invalid {
                 field: "max_episode_steps",
                 reason: "must be at least 1".into(),
+            });
+        }
+        if let Some(t) = config.belief
+            && !((0.0..=1.0).contains(&t) && config.theta == 1.0)
+        {
+            return Err(GeneratorError::Invalid {
+                field: "belief",
+                reason: format!(
+                    "threshold {t} must be in [0, 1], with theta 1 (theta is {})",
+                    config.theta
+                ),
             });
         }
         for (field, v) in [

@@ -221,3 +221,47 @@ fn episodes_are_cut_at_the_cap() {
         assert_eq!(whole.next_sample().unwrap(), loose.next_sample().unwrap());
     }
 }
+
+/// `belief = 0` labels as the paper's teacher does, sample for sample; a positive threshold
+/// changes some labels (cells ruled out are no longer targets in `D'`), and a threshold
+/// outside [0, 1] or a theta other than 1 is refused, naming the field.
+#[test]
+fn the_belief_teacher_labels_as_the_teacher_at_zero_and_otherwise_differs() {
+    let source = |belief: Option<f32>| {
+        let c = GeneratorConfig { belief, ..config() };
+        let mut s = LabelSource::new(&c, 0).unwrap();
+        (0..600).map(|_| s.next_sample().unwrap()).collect::<Vec<_>>()
+    };
+    let teacher = source(None);
+    let zero = source(Some(0.0));
+    assert!(
+        teacher
+            .iter()
+            .zip(&zero)
+            .all(|(a, b)| a.target == b.target && a.input == b.input)
+    );
+    let belief = source(Some(0.1));
+    let differ = teacher
+        .iter()
+        .zip(&belief)
+        .filter(|(a, b)| a.target != b.target)
+        .count();
+    assert!(
+        differ > 0,
+        "the belief teacher never labelled differently in 600 steps"
+    );
+    for bad in [
+        GeneratorConfig {
+            belief: Some(1.5),
+            ..config()
+        },
+        GeneratorConfig {
+            belief: Some(0.1),
+            theta: 0.5,
+            ..config()
+        },
+    ] {
+        let e = Generator::start(&bad).err().expect("refused").to_string();
+        assert!(e.contains("belief"), "{e}");
+    }
+}

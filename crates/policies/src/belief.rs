@@ -18,7 +18,7 @@
 
 use crate::distance::DistanceMap;
 use crate::mental_map::MentalMap;
-use crate::policy::{Policy, Weights, best_neighbour, combine_terms};
+use crate::policy::{Policy, Teacher, Weights, best_neighbour, combine_terms, destination_value};
 use gridnav_env::{Action, DetectionConfig, Terrain};
 
 /// Weighted theta = 1 with the targets that Bayes' rule has not ruled out.
@@ -31,6 +31,9 @@ pub struct Belief {
     llr: Vec<f64>,
     /// `M_T` of the step before, to tell this step's detections.
     previous: Vec<f32>,
+    /// The step the evidence and distance maps were last brought up to: the map's episode,
+    /// the agent's cell and its visit count (which grows every step).
+    computed: Option<((u64, u64, u64), usize, f32)>,
     /// `D_T` over the detected cells still in the running.
     target_distance: DistanceMap,
     unobserved_distance: DistanceMap,
@@ -51,6 +54,7 @@ impl Belief {
             weights: Weights::from_theta(1.0),
             llr: Vec::new(),
             previous: Vec::new(),
+            computed: None,
             target_distance: DistanceMap::new(),
             unobserved_distance: DistanceMap::new(),
         }
@@ -118,9 +122,24 @@ impl Policy for Belief {
     fn reset(&mut self, _episode_seed: u64) {
         self.llr.clear();
         self.previous.clear();
+        self.computed = None;
     }
 
     fn act(&mut self, map: &MentalMap) -> Action {
+        Teacher::compute(self, map);
+        let (w, t, u) = (self.weights, &self.target_distance, &self.unobserved_distance);
+        best_neighbour(map, |i| combine_terms(w, t.term(i), u.term(i), map.path()[i]))
+    }
+}
+
+impl Teacher for Belief {
+    fn compute(&mut self, map: &MentalMap) {
+        let a = map.agent_index();
+        let step = (map.target_key(), a, map.path()[a]);
+        if self.computed == Some(step) {
+            return;
+        }
+        self.computed = Some(step);
         self.observe(map);
         let targets = map.targets();
         let normaliser: f64 = targets
@@ -141,7 +160,12 @@ impl Policy for Belief {
         }
         self.target_distance = td;
         self.unobserved_distance.unobserved(map);
+    }
+
+    fn destination_map(&self, map: &MentalMap, out: &mut [f32]) {
         let (w, t, u) = (self.weights, &self.target_distance, &self.unobserved_distance);
-        best_neighbour(map, |i| combine_terms(w, t.term(i), u.term(i), map.path()[i]))
+        for (i, (o, &occupancy)) in out.iter_mut().zip(map.occupancy()).enumerate() {
+            *o = destination_value(occupancy, combine_terms(w, t.term(i), u.term(i), map.path()[i]));
+        }
     }
 }

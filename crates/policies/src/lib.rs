@@ -36,7 +36,7 @@ pub use mental_map::{
     INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED,
 };
 pub use oracle::{OracleError, held_karp, oracle_path, oracle_steps};
-pub use policy::{Greedy, Policy, Weighted, Weights, best_neighbour, destination_value};
+pub use policy::{Greedy, Policy, Teacher, Weighted, Weights, best_neighbour, destination_value};
 pub use runner::{EpisodeRecord, RunError, Runner};
 pub use spec::PolicySpec;
 pub use stats::Summary;

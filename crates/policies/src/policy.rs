@@ -27,6 +27,26 @@ pub trait Policy {
     }
 }
 
+/// A hand-written policy whose destination map `D'` (Eq. 7) labels states for the U-Net: the
+/// label stream's teacher.
+pub trait Teacher: Policy {
+    /// Brings the policy's distance maps up to date with `map`; calling it again for the same
+    /// step changes nothing (the move of [`Policy::act`] then uses them).
+    fn compute(&mut self, map: &MentalMap);
+    /// `D'` of the last [`Teacher::compute`], into `out` (`rows * cols`).
+    fn destination_map(&self, map: &MentalMap, out: &mut [f32]);
+}
+
+impl Teacher for Weighted {
+    fn compute(&mut self, map: &MentalMap) {
+        Weighted::compute(self, map);
+    }
+
+    fn destination_map(&self, map: &MentalMap, out: &mut [f32]) {
+        Weighted::destination_map(self, map, out);
+    }
+}
+
 /// The move to the traversable neighbour (`M_O > 0`) with the smallest `score`; ties, and
 /// the case where every score is infinite, go to the first in action order. Moves into known
 /// walls are never chosen; if every neighbour is a known wall (impossible on a connected map),

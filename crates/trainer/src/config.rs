@@ -184,6 +184,13 @@ impl TrainConfig {
             }
         }
         self.on_policy.validate(self.checkpoint_every)?;
+        if self.on_policy.enabled() && self.generator.belief.is_some() {
+            return Err(
+                "`on_policy` relabels the NN's states with weighted theta = 1; with `generator.belief` \
+                 set it would mix two teachers: use one or the other"
+                    .into(),
+            );
+        }
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());
         }
