@@ -26,10 +26,9 @@
 
 use crate::error::UnetError;
 use crate::model::UnetConfig;
-use crate::weights::{BatchCounts, F32Tensors, NUM_BATCHES_TRACKED, state_dict_shapes};
+use crate::weights::{BatchCounts, F32Tensors, NUM_BATCHES_TRACKED, Raw, state_dict_shapes};
 use burn::prelude::Device;
-use safetensors::{Dtype, View};
-use std::borrow::Cow;
+use safetensors::Dtype;
 use std::collections::BTreeMap;
 
 /// The seed of the parity fixture's weights.
@@ -101,28 +100,6 @@ pub fn seeded_state_dict(seed: u64) -> (F32Tensors, BatchCounts) {
         .map(|p| (format!("{p}{NUM_BATCHES_TRACKED}"), SEEDED_BATCHES_TRACKED))
         .collect();
     (tensors, counts)
-}
-
-/// One tensor of a safetensors file under construction.
-struct Raw {
-    dtype: Dtype,
-    shape: Vec<usize>,
-    data: Vec<u8>,
-}
-
-impl View for &Raw {
-    fn dtype(&self) -> Dtype {
-        self.dtype
-    }
-    fn shape(&self) -> &[usize] {
-        &self.shape
-    }
-    fn data(&self) -> Cow<'_, [u8]> {
-        Cow::Borrowed(&self.data)
-    }
-    fn data_len(&self) -> usize {
-        self.data.len()
-    }
 }
 
 /// The seeded state dict under `seed` as an smp `state_dict` safetensors file (f32 tensors

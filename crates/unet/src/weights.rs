@@ -165,10 +165,10 @@ pub fn load_smp_into(model: &mut Unet, bytes: &[u8], origin: &str) -> Result<Bat
 }
 
 /// A tensor for the safetensors writer.
-struct Raw {
-    dtype: Dtype,
-    shape: Vec<usize>,
-    data: Vec<u8>,
+pub(crate) struct Raw {
+    pub(crate) dtype: Dtype,
+    pub(crate) shape: Vec<usize>,
+    pub(crate) data: Vec<u8>,
 }
 
 impl View for &Raw {
