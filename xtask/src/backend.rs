@@ -9,7 +9,7 @@ use gridnav_unet::burn::prelude::Device;
 pub struct BackendArgs {
     /// The burn backend: flex (CPU, default), ndarray (CPU, `--features gridnav-unet/ndarray`),
     /// wgpu (Vulkan/Metal/DX12 GPUs, `--features wgpu`) or cuda (NVIDIA, `--features cuda`);
-    /// see the README's "Scaling up".
+    /// see docs/gpu.md.
     #[arg(long, default_value = "flex", value_parser = BackendKind::parse)]
     pub backend: BackendKind,
     /// GPU indices (`0,1`, or `x4` for `0,1,2,3`); default: the backend's default device.

@@ -96,9 +96,9 @@ impl ValueMapConfig {
 
 impl ValueMapConfig {
     /// The default: the paper's controller with [`ValueMapConfig::walk`] mode over 128
-    /// steps, chosen on `detection-val` (README, "The controller"): with the teacher's own
-    /// `D'` it is on a par with the teacher, with the trained U-Net it needs fewer steps
-    /// than the paper's controller.
+    /// steps, chosen on `detection-val` (docs/experiments.md, "The controller"): with the
+    /// teacher's own `D'` it is on a par with the teacher, with the trained U-Net it needs
+    /// fewer steps than the paper's controller.
     pub fn tuned() -> Self {
         Self {
             walk: Some(128),

@@ -95,7 +95,7 @@ impl BackendKind {
         if !self.compiled_in() {
             return Err(format!(
                 "the {} backend is not compiled in: rebuild with `--features {}` \
-                 (for example `cargo xtask --features {} ...`, see the README's \"Scaling up\")",
+                 (for example `cargo xtask --features {} ...`, see docs/gpu.md)",
                 self.name(),
                 self.feature(),
                 self.feature(),
