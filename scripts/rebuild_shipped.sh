@@ -7,9 +7,10 @@
 #   stage 2: configs/stage2.toml from stage 1's weight average (seed 1), the 11,800-step
 #            schedule, stopped at step 1,000, whose weight average is kept;
 #   then that average stored in float16.
-# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; about 2 h 15 min on the 2
-# cores of an AMD EPYC, Zen 3, at 17-20 samples per second). XTASK may name a built xtask binary (default: cargo xtask). A stage already done
-# is skipped, so the script can be rerun after an interruption (a stopped stage resumes).
+# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; about 2 h 15 min on the
+# 2 cores of an AMD EPYC, Zen 3, at 17-20 samples per second). XTASK may name a built xtask
+# binary (default: cargo xtask). A stage already done is skipped, so the script can be rerun
+# after an interruption (a stopped stage resumes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-results/rebuild}
