@@ -2,7 +2,7 @@
 //!
 //! Where the grid-world and the model meet: training the U-Net on the teacher's label stream
 //! (SPEC 8: masked RMSE, Adam, a step budget) with metrics, validation and resumable
-//! checkpoints ([`train`]), and the trained model as the NN policy's predictor
+//! checkpoints ([`mod@train`]), and the trained model as the NN policy's predictor
 //! ([`UnetPredictor`]).
 
 pub mod adam;

@@ -373,7 +373,7 @@ fn save_checkpoint(
 }
 
 /// Leaves `dir` with one complete checkpoint after a process died while
-/// [`save_checkpoint`] replaced it: during the writes of `checkpoint.new` (the old
+/// `save_checkpoint` replaced it: during the writes of `checkpoint.new` (the old
 /// `checkpoint` is intact: the partial new one is dropped), or between its two renames (no
 /// `checkpoint`: the complete `checkpoint.new` takes its place, else `checkpoint.old`).
 pub fn recover_checkpoint(dir: &Path) -> Result<(), TrainError> {
@@ -405,7 +405,7 @@ pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// A fresh model on `device` whose initial weights depend only on `seed` (within this
 /// process, as long as nothing else draws from the device RNG at the same time; see
-/// [`INIT_LOCK`]). The weights are always drawn on the CPU (burn-flex's RNG) and then moved,
+/// `INIT_LOCK`). The weights are always drawn on the CPU (burn-flex's RNG) and then moved,
 /// so a seed gives the same model on every backend: each backend's RNG draws other numbers.
 pub fn seeded_init(device: &Device, seed: u64) -> Unet {
     let cpu = if device.is_autodiff() {

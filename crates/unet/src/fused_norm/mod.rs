@@ -29,7 +29,7 @@ fn fused_applies(norm: &BatchNorm, x: &Tensor<4>) -> bool {
 
 /// `relu(norm(x))` where `relu`, else `norm(x)`: the BatchNorm layer as burn computes it
 /// (running statistics updated in training), fused with the ReLU after it where
-/// [`fused_applies`]. Shapes: `[B, C, H, W]` in and out.
+/// `fused_applies`. Shapes: `[B, C, H, W]` in and out.
 pub fn norm_relu(norm: &BatchNorm, x: Tensor<4>, relu: bool) -> Tensor<4> {
     if !fused_applies(norm, &x) {
         let y = norm.forward(x);
