@@ -4,7 +4,7 @@ use crate::draw::{self, FONT};
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_generator::Generator;
-use gridnav_trainer::train::files;
+use gridnav_trainer::files;
 use gridnav_trainer::{TrainConfig, metrics, read_config, train_on};
 use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
 use indicatif::{ProgressBar, ProgressStyle};

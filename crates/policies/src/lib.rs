@@ -22,29 +22,33 @@ pub mod grid;
 pub mod lockstep;
 pub mod map_distances;
 pub mod mental_map;
+pub mod nn;
 pub mod oracle;
 pub mod policy;
+pub mod predictor;
 pub mod runner;
 pub mod spec;
 pub mod stats;
 pub mod suite;
+pub mod teacher_predictor;
 pub mod value_map;
 
+pub use controller::{Reduction, Sampling, Steering, ValueMapConfig};
 pub use distance::{DistanceMap, UNREACHABLE};
 pub use grid::{Driver, GridError, run_grid};
 pub use mental_map::{
     INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED,
 };
+pub use nn::NnPolicy;
 pub use oracle::{OracleError, held_karp, oracle_path, oracle_steps};
 pub use policy::{Greedy, Policy, Teacher, Weighted, Weights, best_neighbour, destination_value};
+pub use predictor::{PredictError, Predictor};
 pub use runner::{EpisodeRecord, RunError, Runner};
 pub use spec::PolicySpec;
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
-pub use value_map::{
-    NnPolicy, PredictError, Predictor, Reduction, Sampling, Steering, TeacherPredictor, ValueMap,
-    ValueMapConfig,
-};
+pub use teacher_predictor::TeacherPredictor;
+pub use value_map::ValueMap;
 
 /// A hand-written policy by its command-line name: `greedy` or `weighted:THETA` (e.g.
 /// `weighted:-0.5`); [`PolicySpec`] parses the name.

@@ -1,10 +1,12 @@
 //! Lockstep evaluation of the NN policy: every live episode of a suite advances together, so
 //! the predictor sees one batch per step instead of one sample.
 
+use crate::controller::ValueMapConfig;
 use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::oracle::oracle_steps;
+use crate::predictor::Predictor;
 use crate::runner::{EpisodeRecord, RunError};
-use crate::value_map::{Predictor, ValueMap, ValueMapConfig};
+use crate::value_map::ValueMap;
 use gridnav_env::{Env, EpisodeRng, Scenario, Stream, episode_rng};
 
 struct Live {

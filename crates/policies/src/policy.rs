@@ -22,7 +22,7 @@ pub trait Policy {
     }
     /// The error that kept the last [`Policy::act`] from deciding (a failed model), taken
     /// out; the runner ends the episode with it. Hand-written policies never fail.
-    fn take_error(&mut self) -> Option<crate::value_map::PredictError> {
+    fn take_error(&mut self) -> Option<crate::predictor::PredictError> {
         None
     }
 }

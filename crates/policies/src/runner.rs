@@ -17,7 +17,7 @@ pub enum RunError {
     Oracle(#[from] OracleError),
     /// The policy's model failed to predict.
     #[error("the policy's predictor failed")]
-    Predictor(#[source] crate::value_map::PredictError),
+    Predictor(#[source] crate::predictor::PredictError),
 }
 
 /// What happened in one episode.

@@ -3,8 +3,9 @@
 //! Python package.
 
 use crate::controller::ValueMapConfig;
+use crate::nn::NnPolicy;
 use crate::policy::{Greedy, Policy, Weighted};
-use crate::value_map::{NnPolicy, TeacherPredictor};
+use crate::teacher_predictor::TeacherPredictor;
 
 /// A policy as it is named on the command line and in tables.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,38 +1,14 @@
 //! From prediction to action (SPEC 9, paper Section IV-B, Algorithm 1): the persistent value
-//! map that turns a predicted destination map into a step, and the neural-network policy
-//! built on it. Nothing here knows burn: predictions come through the [`Predictor`] trait.
+//! map that turns a predicted destination map into a step (Eqs. 10-12), and the teacher's
+//! walk on a prediction. The policy that drives it is [`crate::nn::NnPolicy`].
 
-pub use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
+use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
-use crate::mental_map::{INPUT_CHANNELS, InputScaling, MentalMap, UNOBSERVED};
-use crate::policy::{Policy, Weights, best_neighbour, combine_terms, destination_value};
-use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
+use crate::mental_map::{MentalMap, UNOBSERVED};
+use crate::policy::best_neighbour;
+use gridnav_env::{Action, EpisodeRng};
 use rand::Rng;
 use std::collections::BinaryHeap;
-
-/// Why a [`Predictor`] could not answer (the model failed): the error of its own library.
-pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
-
-/// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
-pub trait Predictor {
-    /// A short name for tables.
-    fn name(&self) -> String;
-    /// Predicts a batch. `inputs` is `[batch, 6, rows, cols]` row-major (the mental map's
-    /// [`MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
-    /// `[0, 1]`, higher meaning "go there". An error leaves `out` unspecified.
-    fn predict(
-        &mut self,
-        inputs: &[f32],
-        batch: usize,
-        rows: usize,
-        cols: usize,
-        out: &mut [f32],
-    ) -> Result<(), PredictError>;
-    /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
-    fn input_scaling(&self) -> InputScaling {
-        InputScaling::RAW
-    }
-}
 
 /// The persistent value map `V` of one episode, with reusable buffers.
 #[derive(Clone, Debug, Default)]
@@ -330,148 +306,5 @@ pub fn propagate(map: &MentalMap, values: &mut [f32], mu: f32, heap: &mut Binary
         if c + 1 < cols {
             relax(i + 1);
         }
-    }
-}
-
-/// The neural-network policy `pi_NN`: a predictor plus the value map (Algorithm 1). Its
-/// destination sampling draws from the episode's policy stream, so runs are reproducible.
-pub struct NnPolicy<P: Predictor> {
-    predictor: P,
-    value_map: ValueMap,
-    rng: EpisodeRng,
-    input: Vec<f32>,
-    prediction: Vec<f32>,
-    /// The predictor's error on the last decision, until [`Policy::take_error`] takes it.
-    error: Option<PredictError>,
-}
-
-impl<P: Predictor> NnPolicy<P> {
-    /// The policy for a predictor, with the default controller.
-    pub fn new(predictor: P) -> Self {
-        Self::with_config(predictor, ValueMapConfig::default())
-    }
-
-    /// The policy for a predictor and a controller.
-    pub fn with_config(predictor: P, config: ValueMapConfig) -> Self {
-        Self {
-            predictor,
-            value_map: ValueMap::new(config),
-            rng: episode_rng(0, Stream::Policy),
-            input: Vec::new(),
-            prediction: Vec::new(),
-            error: None,
-        }
-    }
-
-    /// The value map (for pictures).
-    pub fn value_map(&self) -> &ValueMap {
-        &self.value_map
-    }
-
-    /// The last prediction, row-major.
-    pub fn prediction(&self) -> &[f32] {
-        &self.prediction
-    }
-}
-
-impl<P: Predictor> Policy for NnPolicy<P> {
-    fn name(&self) -> String {
-        self.predictor.name()
-    }
-
-    fn reset(&mut self, episode_seed: u64) {
-        self.rng = episode_rng(episode_seed, Stream::Policy);
-        self.value_map.reset(0);
-    }
-
-    fn inspect(&self) -> Vec<(&'static str, &[f32])> {
-        vec![
-            ("P prediction", &self.prediction),
-            ("V value map", self.value_map.values()),
-        ]
-    }
-
-    fn act(&mut self, map: &MentalMap) -> Action {
-        let n = map.len();
-        self.input.resize(INPUT_CHANNELS * n, 0.0);
-        self.prediction.resize(n, 0.0);
-        map.write_input(&mut self.input, self.predictor.input_scaling());
-        let predicted = self
-            .predictor
-            .predict(&self.input, 1, map.rows(), map.cols(), &mut self.prediction);
-        if let Err(e) = predicted {
-            // No decision without a prediction: the runner ends the episode with the error.
-            self.error = Some(e);
-            return Action::ALL[0];
-        }
-        self.value_map.update(map, &self.prediction, &mut self.rng)
-    }
-
-    fn take_error(&mut self) -> Option<PredictError> {
-        self.error.take()
-    }
-}
-
-/// A flawless stand-in for the U-Net: the teacher's own destination map `D'` (the weighted
-/// policy's Eq. 3 and Eq. 7), computed from the input layers. With it, `NnPolicy` shows what
-/// the controller does when every prediction is right: the mark that training aims at.
-#[derive(Clone, Debug)]
-pub struct TeacherPredictor {
-    weights: Weights,
-    theta: f32,
-    targets: DistanceMap,
-    unobserved: DistanceMap,
-    template: Vec<u32>,
-}
-
-impl TeacherPredictor {
-    /// The teacher with the weights of `theta` (the paper trains on theta = 1).
-    pub fn new(theta: f32) -> Self {
-        Self {
-            weights: Weights::from_theta(theta),
-            theta,
-            targets: DistanceMap::new(),
-            unobserved: DistanceMap::new(),
-            template: Vec::new(),
-        }
-    }
-}
-
-impl Predictor for TeacherPredictor {
-    fn name(&self) -> String {
-        format!("nn-perfect:{}", self.theta)
-    }
-
-    fn predict(
-        &mut self,
-        inputs: &[f32],
-        batch: usize,
-        rows: usize,
-        cols: usize,
-        out: &mut [f32],
-    ) -> Result<(), PredictError> {
-        use crate::distance::{BLOCKED, Padded};
-        let n = rows * cols;
-        let shape = Padded { rows, cols };
-        for b in 0..batch {
-            let layers = &inputs[b * INPUT_CHANNELS * n..(b + 1) * INPUT_CHANNELS * n];
-            let (occupancy, path, targets) = (&layers[..n], &layers[n..2 * n], &layers[4 * n..5 * n]);
-            self.template.clear();
-            self.template.resize(shape.len(), BLOCKED);
-            for (i, &o) in occupancy.iter().enumerate() {
-                if o > 0.0 {
-                    self.template[shape.pad(i)] = UNREACHABLE;
-                }
-            }
-            self.targets.compute(shape, &self.template, |i| targets[i] > 0.0);
-            self.unobserved
-                .compute(shape, &self.template, |i| occupancy[i] == UNOBSERVED);
-            let terms = self.targets.terms().zip(self.unobserved.terms());
-            for (i, (t, u)) in terms.enumerate() {
-                let d = combine_terms(self.weights, t, u, path[i]);
-                out[b * n + i] = destination_value(occupancy[i], d);
-            }
-        }
-        Ok(())
     }
 }

@@ -7,7 +7,8 @@ mod common;
 
 use common::env_on;
 use gridnav_env::{Scenario, Stream, episode_rng};
-use gridnav_policies::value_map::{Reduction, propagate, temporary_values};
+use gridnav_policies::Reduction;
+use gridnav_policies::value_map::{propagate, temporary_values};
 use gridnav_policies::{
     DistanceMap, MentalMap, NnPolicy, Runner, TeacherPredictor, ValueMap, ValueMapConfig, Weighted,
 };

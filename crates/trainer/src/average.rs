@@ -144,7 +144,7 @@ impl WeightAverage {
         // Building a network draws its (here discarded) initial weights from the device RNG,
         // which `seeded_init` relies on: never at the same time.
         let fresh = {
-            let _guard = crate::train::INIT_LOCK
+            let _guard = crate::init::INIT_LOCK
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             UnetConfig::new().init(device)
@@ -158,7 +158,7 @@ impl WeightAverage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::train::seeded_init;
+    use crate::init::seeded_init;
     use gridnav_unet::BackendKind;
 
     /// Every float tensor of a model, in visiting order.

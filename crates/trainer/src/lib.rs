@@ -2,25 +2,33 @@
 //!
 //! Where the grid-world and the model meet: training the U-Net on the teacher's label stream
 //! (SPEC 8: masked RMSE, Adam, a step budget) with metrics, validation and resumable
-//! checkpoints ([`mod@train`]), and the trained model as the NN policy's predictor
+//! checkpoints ([`TrainingRun`], [`mod@train`]), and the trained model as the NN policy's predictor
 //! ([`UnetPredictor`]).
 
 pub mod adam;
 pub mod average;
 pub mod batch;
 pub mod config;
+pub mod error;
+pub mod init;
 pub mod metrics;
 pub mod on_policy;
 pub mod parallel;
 pub mod predictor;
+pub mod run_folder;
+pub mod state;
 pub mod train;
+pub mod validation;
 
 pub use adam::FusedAdam;
 pub use average::WeightAverage;
 pub use config::{LrSchedule, TrainConfig};
+pub use error::TrainError;
+pub use init::seeded_init;
+pub use metrics::Progress;
 pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, Rollout};
 pub use predictor::UnetPredictor;
-pub use train::{
-    Outcome, Progress, TrainError, TrainState, checkpoint_samples, read_config, train, train_on,
-    validation_loss, validation_set,
-};
+pub use run_folder::{checkpoint_samples, files, read_config, recover_checkpoint};
+pub use state::{Outcome, TrainState};
+pub use train::{StepEnd, TrainingRun, train, train_on};
+pub use validation::{validation_loss, validation_set};

@@ -1,8 +1,34 @@
-//! A run's `metrics.csv`: the one writer (the training loop) and the one reader (plots,
-//! tools), so the columns are defined in one place.
+//! A run's progress ([`Progress`], what the loop reports at a logged step) and its
+//! `metrics.csv`: the one writer (the training loop) and the one reader (plots, tools), so the
+//! columns are defined in one place.
 
-use crate::train::Progress;
+use crate::on_policy::Rollout;
 use std::path::Path;
+
+/// A metrics line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progress {
+    /// Steps done.
+    pub step: u64,
+    /// Steps in the run.
+    pub total: u64,
+    /// Masked RMSE of the last batch.
+    pub train_loss: f64,
+    /// Validation loss, when computed at this step.
+    pub val_loss: Option<f64>,
+    /// Validation loss of the weight average, when computed at this step.
+    pub val_loss_average: Option<f64>,
+    /// Training samples per second since the last line.
+    pub samples_per_second: f64,
+    /// Fraction of the time since the last line spent waiting for data.
+    pub data_wait_fraction: f64,
+    /// Learning rate of the step.
+    pub lr: f64,
+    /// Global L2 norm of the step's gradient, before clipping.
+    pub grad_norm: f64,
+    /// The on-policy rollout made since the last line, if any.
+    pub rollout: Option<Rollout>,
+}
 
 /// The header line of `metrics.csv`.
 pub const HEADER: &str =

@@ -1,7 +1,7 @@
 //! `metrics.csv`: what the training loop writes, the reader reads back.
 
+use gridnav_trainer::Progress;
 use gridnav_trainer::metrics::{self, HEADER, MetricsError};
-use gridnav_trainer::train::Progress;
 
 fn progress(step: u64, val: Option<f64>) -> Progress {
     Progress {

@@ -3,8 +3,8 @@
 
 use gridnav_generator::{GeneratorConfig, LabelSource, Sample};
 use gridnav_trainer::parallel::{TrainOptimizer, forward_backward};
-use gridnav_trainer::train::{self, files};
 use gridnav_trainer::{LrSchedule, TrainConfig, metrics, train_on};
+use gridnav_trainer::{files, seeded_init};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::weights::state_dict;
 use std::sync::atomic::AtomicBool;
@@ -29,7 +29,7 @@ fn samples(n: usize) -> Vec<Sample> {
 fn two_replicas_compute_the_one_device_loss_and_gradient() {
     let _turn = serial();
     let device = Device::flex().autodiff();
-    let model = train::seeded_init(&device, 5);
+    let model = seeded_init(&device, 5);
     let ab = samples(2);
     let batch: Vec<Sample> = ab.iter().chain(&ab).cloned().collect();
     let one = forward_backward(&model, &batch, 64, 64, std::slice::from_ref(&device));

@@ -2,8 +2,8 @@
 
 use gridnav_generator::{GeneratorConfig, LabelSource};
 use gridnav_trainer::batch::Batch;
-use gridnav_trainer::train::files;
 use gridnav_trainer::{LrSchedule, TrainConfig, train};
+use gridnav_trainer::{files, seeded_init, validation_loss};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::masked_rmse;
@@ -59,7 +59,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 fn a_fixed_small_batch_is_learned() {
     let _turn = serial();
     let device = Device::flex().autodiff();
-    let mut model = train::seeded_init(&device, 1);
+    let mut model = seeded_init(&device, 1);
     let mut source = LabelSource::new(&GeneratorConfig::default(), 0).unwrap();
     let samples: Vec<_> = (0..4).map(|_| source.next_sample().unwrap()).collect();
     let mut optim = AdamConfig::new().init();
@@ -84,7 +84,7 @@ fn validation_is_eval_mode_and_leaves_the_trained_model_alone() {
     let _turn = serial();
     let plain = Device::flex();
     let device = plain.clone().autodiff();
-    let model = train::seeded_init(&device, 1);
+    let model = seeded_init(&device, 1);
     let mut source = LabelSource::new(&GeneratorConfig::default(), 0).unwrap();
     let samples: Vec<_> = (0..6).map(|_| source.next_sample().unwrap()).collect();
     // Two training-mode passes move the running statistics off their initial 0 and 1.
@@ -94,9 +94,9 @@ fn validation_is_eval_mode_and_leaves_the_trained_model_alone() {
     }
     let before = state_dict(&model.valid()).unwrap();
     let validation = &samples[4..];
-    let loss = train::validation_loss(&model, validation, 2, 64, 64, &plain);
+    let loss = validation_loss(&model, validation, 2, 64, 64, &plain);
     let folded = model.valid().fold_batch_norm();
-    let want = train::validation_loss(&folded, validation, 2, 64, 64, &plain);
+    let want = validation_loss(&folded, validation, 2, 64, 64, &plain);
     assert!(
         (loss - want).abs() < 1e-4 * want,
         "validation loss {loss} but the folded eval-mode network's is {want}"

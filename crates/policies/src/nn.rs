@@ -1,0 +1,88 @@
+//! The neural-network policy `pi_NN` (SPEC 9, paper Algorithm 1): a [`Predictor`] and the
+//! persistent [`ValueMap`] that turns its predictions into steps.
+
+use crate::controller::ValueMapConfig;
+use crate::mental_map::{INPUT_CHANNELS, MentalMap};
+use crate::policy::Policy;
+use crate::predictor::{PredictError, Predictor};
+use crate::value_map::ValueMap;
+use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
+
+/// The neural-network policy `pi_NN`: a predictor plus the value map (Algorithm 1). Its
+/// destination sampling draws from the episode's policy stream, so runs are reproducible.
+pub struct NnPolicy<P: Predictor> {
+    predictor: P,
+    value_map: ValueMap,
+    rng: EpisodeRng,
+    input: Vec<f32>,
+    prediction: Vec<f32>,
+    /// The predictor's error on the last decision, until [`Policy::take_error`] takes it.
+    error: Option<PredictError>,
+}
+
+impl<P: Predictor> NnPolicy<P> {
+    /// The policy for a predictor, with the default controller.
+    pub fn new(predictor: P) -> Self {
+        Self::with_config(predictor, ValueMapConfig::default())
+    }
+
+    /// The policy for a predictor and a controller.
+    pub fn with_config(predictor: P, config: ValueMapConfig) -> Self {
+        Self {
+            predictor,
+            value_map: ValueMap::new(config),
+            rng: episode_rng(0, Stream::Policy),
+            input: Vec::new(),
+            prediction: Vec::new(),
+            error: None,
+        }
+    }
+
+    /// The value map (for pictures).
+    pub fn value_map(&self) -> &ValueMap {
+        &self.value_map
+    }
+
+    /// The last prediction, row-major.
+    pub fn prediction(&self) -> &[f32] {
+        &self.prediction
+    }
+}
+
+impl<P: Predictor> Policy for NnPolicy<P> {
+    fn name(&self) -> String {
+        self.predictor.name()
+    }
+
+    fn reset(&mut self, episode_seed: u64) {
+        self.rng = episode_rng(episode_seed, Stream::Policy);
+        self.value_map.reset(0);
+    }
+
+    fn inspect(&self) -> Vec<(&'static str, &[f32])> {
+        vec![
+            ("P prediction", &self.prediction),
+            ("V value map", self.value_map.values()),
+        ]
+    }
+
+    fn act(&mut self, map: &MentalMap) -> Action {
+        let n = map.len();
+        self.input.resize(INPUT_CHANNELS * n, 0.0);
+        self.prediction.resize(n, 0.0);
+        map.write_input(&mut self.input, self.predictor.input_scaling());
+        let predicted = self
+            .predictor
+            .predict(&self.input, 1, map.rows(), map.cols(), &mut self.prediction);
+        if let Err(e) = predicted {
+            // No decision without a prediction: the runner ends the episode with the error.
+            self.error = Some(e);
+            return Action::ALL[0];
+        }
+        self.value_map.update(map, &self.prediction, &mut self.rng)
+    }
+
+    fn take_error(&mut self) -> Option<PredictError> {
+        self.error.take()
+    }
+}

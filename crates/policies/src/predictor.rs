@@ -1,0 +1,30 @@
+//! The seam between a policy and a network (SPEC 9): the [`Predictor`] trait that maps the
+//! mental map's input layers to a destination map, and its error type. Nothing here knows
+//! burn: the U-Net implements [`Predictor`] in `gridnav-trainer`; the flawless stand-in is
+//! [`crate::teacher_predictor::TeacherPredictor`].
+
+use crate::mental_map::InputScaling;
+
+/// Why a [`Predictor`] could not answer (the model failed): the error of its own library.
+pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
+pub trait Predictor {
+    /// A short name for tables.
+    fn name(&self) -> String;
+    /// Predicts a batch. `inputs` is `[batch, 6, rows, cols]` row-major (the mental map's
+    /// [`MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
+    /// `[0, 1]`, higher meaning "go there". An error leaves `out` unspecified.
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), PredictError>;
+    /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
+    fn input_scaling(&self) -> InputScaling {
+        InputScaling::RAW
+    }
+}

@@ -1,0 +1,267 @@
+//! A run folder's files: their names, the checkpoint (written through a new folder that
+//! replaces the old one only once complete, and recovered after a crash), the kept weight
+//! averages, the portable provenance in their manifests, the run's configuration, and the
+//! CSV logs (appended to, cut back to a checkpoint on resume).
+
+use crate::config::TrainConfig;
+use crate::error::{TrainError, io_err};
+use crate::state::TrainState;
+use gridnav_unet::checkpoint::{self, Provenance};
+use gridnav_unet::{Unet, UnetConfig};
+use serde::Serialize;
+use std::io::Write as _;
+use std::path::Path;
+
+/// File names inside a run folder.
+pub mod files {
+    /// The run's configuration.
+    pub const CONFIG: &str = "train.json";
+    /// Metrics, one line per logged step.
+    pub const METRICS: &str = "metrics.csv";
+    /// The latest checkpoint (a U-Net checkpoint folder plus optimizer and stream state).
+    pub const CHECKPOINT: &str = "checkpoint";
+    /// Adam's state inside the checkpoint.
+    pub const OPTIMIZER: &str = "optimizer.bpk";
+    /// Step and stream position inside the checkpoint.
+    pub const STATE: &str = "state.json";
+    /// The weight average inside the checkpoint: a U-Net checkpoint folder of its own, the
+    /// model to validate, select and ship.
+    pub const AVERAGE: &str = "average";
+    /// The weights of the latest on-policy rollout inside the checkpoint (a U-Net checkpoint
+    /// folder; only with on-policy data), so a resumed run collects the same states again.
+    pub const ROLLOUT: &str = "rollout";
+    /// On-policy rollouts, one line each (only with on-policy data).
+    pub const ROLLOUTS: &str = "rollouts.csv";
+    /// The weight averages kept at `keep_averages` steps, one U-Net checkpoint folder each
+    /// (`averages/STEP/`), beside the checkpoint.
+    pub const AVERAGES: &str = "averages";
+}
+
+pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
+    let text = serde_json::to_string_pretty(value).expect("serialisable");
+    checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
+}
+
+/// A path as a manifest may record it: a relative one as given, an absolute one by its last
+/// `keep` names (`RUN/checkpoint/average`), so no manifest names a machine's folders.
+fn portable_path(path: &Path, keep: usize) -> String {
+    if path.is_relative() {
+        return path.display().to_string();
+    }
+    let names: Vec<String> = path
+        .components()
+        .filter_map(|c| match c {
+            std::path::Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+            _ => None,
+        })
+        .collect();
+    names[names.len().saturating_sub(keep)..].join("/")
+}
+
+/// The provenance of this run's weights at `state` (`what` says which weights): the config,
+/// its seeds, steps and samples, the commit and CPU that made them, the validation loss, and
+/// the run and `init` folders by name alone (no machine paths).
+fn provenance(
+    dir: &Path,
+    config: &TrainConfig,
+    state: &TrainState,
+    what: &str,
+    val_loss: Option<f64>,
+) -> Provenance {
+    let mut config_json = serde_json::to_value(config).expect("a config is serialisable");
+    if let Some(init) = &config.init {
+        config_json["init"] = serde_json::json!(portable_path(init, 3));
+    }
+    Provenance {
+        source: format!("train {}{what}", portable_path(dir, 1)),
+        steps: state.step,
+        details: serde_json::json!({
+            "config": config_json,
+            "samples": state.samples,
+            "samples_total": state.samples_total(),
+            "val_loss": val_loss,
+            "init_weights_sha256": state.init_weights_sha256,
+            "commit": config.made_by.commit,
+            "cpu": config.made_by.cpu,
+        }),
+        batches_tracked: state.init_batches_tracked.clone(),
+    }
+}
+
+/// Keeps the weight average at `state.step` for good as the U-Net checkpoint folder
+/// `dir/averages/STEP` (written beside it, then renamed into place).
+pub(crate) fn keep_average(
+    dir: &Path,
+    config: &TrainConfig,
+    average: &Unet,
+    state: &TrainState,
+) -> Result<(), TrainError> {
+    let folder = dir.join(files::AVERAGES);
+    std::fs::create_dir_all(&folder).map_err(|e| io_err(&folder, e))?;
+    let target = folder.join(state.step.to_string());
+    let fresh = folder.join(format!("{}.new", state.step));
+    let _ = std::fs::remove_dir_all(&fresh);
+    checkpoint::save(
+        average,
+        &UnetConfig::new(),
+        &config.generator.input_scaling,
+        provenance(
+            dir,
+            config,
+            state,
+            &format!(
+                " (weight average, decay {}, kept at step {})",
+                config.ema_decay, state.step
+            ),
+            state.val_loss_average,
+        ),
+        &fresh,
+    )?;
+    if target.exists() {
+        // A resumed run passing this step again writes the same weights again.
+        std::fs::remove_dir_all(&target).map_err(|e| io_err(&target, e))?;
+    }
+    std::fs::rename(&fresh, &target).map_err(|e| io_err(&fresh, e))
+}
+
+/// Writes the checkpoint of `state` into `dir/checkpoint`, through a new folder that replaces
+/// the old one only once complete.
+pub(crate) fn save_checkpoint(
+    dir: &Path,
+    config: &TrainConfig,
+    model: &Unet,
+    average: &Unet,
+    rollout: Option<&Unet>,
+    optim_bytes: &[u8],
+    state: &TrainState,
+) -> Result<(), TrainError> {
+    let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
+    let _ = std::fs::remove_dir_all(&fresh);
+    let provenance = |what: &str, val_loss: Option<f64>| provenance(dir, config, state, what, val_loss);
+    let scaling = &config.generator.input_scaling;
+    checkpoint::save(
+        model,
+        &UnetConfig::new(),
+        scaling,
+        provenance("", state.val_loss),
+        &fresh,
+    )?;
+    checkpoint::save(
+        average,
+        &UnetConfig::new(),
+        scaling,
+        provenance(
+            &format!(" (weight average, decay {})", config.ema_decay),
+            state.val_loss_average,
+        ),
+        &fresh.join(files::AVERAGE),
+    )?;
+    if let Some(rollout) = rollout {
+        checkpoint::save(
+            rollout,
+            &UnetConfig::new(),
+            scaling,
+            provenance(
+                &format!(
+                    " (weights of the on-policy rollout at step {})",
+                    config.on_policy.rollout_step(state.step)
+                ),
+                None,
+            ),
+            &fresh.join(files::ROLLOUT),
+        )?;
+    }
+    checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
+    write_json(&fresh.join(files::STATE), state)?;
+    let current = dir.join(files::CHECKPOINT);
+    let old = dir.join(format!("{}.old", files::CHECKPOINT));
+    let _ = std::fs::remove_dir_all(&old);
+    if current.exists() {
+        std::fs::rename(&current, &old).map_err(|e| io_err(&current, e))?;
+    }
+    std::fs::rename(&fresh, &current).map_err(|e| io_err(&fresh, e))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// Leaves `dir` with one complete checkpoint after a process died while
+/// `save_checkpoint` replaced it: during the writes of `checkpoint.new` (the old
+/// `checkpoint` is intact: the partial new one is dropped), or between its two renames (no
+/// `checkpoint`: the complete `checkpoint.new` takes its place, else `checkpoint.old`).
+pub fn recover_checkpoint(dir: &Path) -> Result<(), TrainError> {
+    let current = dir.join(files::CHECKPOINT);
+    let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
+    let old = dir.join(format!("{}.old", files::CHECKPOINT));
+    if !current.exists() {
+        // The renames start only once `checkpoint.new` is complete.
+        let replacement = if fresh.exists() && old.exists() {
+            &fresh
+        } else {
+            &old
+        };
+        if replacement.exists() {
+            std::fs::rename(replacement, &current).map_err(|e| io_err(replacement, e))?;
+        }
+    }
+    for leftover in [&fresh, &old] {
+        if leftover.exists() && current.exists() {
+            std::fs::remove_dir_all(leftover).map_err(|e| io_err(leftover, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Drops the lines of a CSV whose first column (a step) fails `keep` (written after the
+/// checkpoint a resumed run starts from, by a process that then died), so the resumed run
+/// writes each step once.
+pub(crate) fn truncate_csv(path: &Path, keep: impl Fn(u64) -> bool) -> Result<(), TrainError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(()); // no metrics yet: nothing to drop
+    };
+    let mut kept = String::with_capacity(text.len());
+    for (k, line) in text.lines().enumerate() {
+        let row_step = line.split(',').next().and_then(|f| f.parse::<u64>().ok());
+        if k == 0 || row_step.is_some_and(&keep) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    if kept.len() != text.len() {
+        checkpoint::write_atomic(path, kept.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Opens a run's CSV file for appending, writing `header` first into a new or empty one.
+pub(crate) fn open_csv(path: &Path, header: &str) -> Result<std::fs::File, TrainError> {
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| io_err(path, e))?;
+    if file.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+        writeln!(file, "{header}").map_err(|e| io_err(path, e))?;
+    }
+    Ok(file)
+}
+
+/// The samples behind a checkpoint, as its manifest records them (`samples_total` of a
+/// checkpoint written by [`train`]; 0 for imported or fresh weights).
+pub fn checkpoint_samples(manifest: &checkpoint::Manifest) -> u64 {
+    manifest.provenance.details["samples_total"].as_u64().unwrap_or(0)
+}
+
+/// Reads a run's configuration.
+pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
+    let path = dir.join(files::CONFIG);
+    let text = std::fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| {
+        let hint = if e.to_string().contains("path_scale") || e.to_string().contains("target_scale") {
+            " (written by an older gridnav: `generator.path_scale` and `target_scale` are now \
+             `generator.input_scaling.path` and `.targets`)"
+        } else {
+            ""
+        };
+        io_err(&path, format!("not a training config: {e}{hint}"))
+    })
+}
