@@ -1,17 +1,16 @@
 //! `cargo xtask curve`: the learning curve, the NN policy's steps on a suite against the
 //! training samples its checkpoints had seen (how much training buys what quality).
 
-use crate::draw::{self, FONT};
 use crate::episodes::{self, Driver};
 use crate::eval::eval_nn;
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_policies::{PolicySpec, Summary, ValueMapConfig};
+use gridnav_render::charts::{self, CurvePoint};
 use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::checkpoint;
-use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments of `curve`.
 #[derive(clap::Args)]
@@ -143,14 +142,16 @@ pub fn run(args: Args) -> Result<()> {
         &args.out_dir.join("curve.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
-    plot(
-        &args.out_dir.join("curve.png"),
-        &points,
-        &teacher,
-        &perfect,
-        &suite.name,
-        &controller,
-    )?;
+    let curve: Vec<CurvePoint> = points
+        .iter()
+        .map(|p| CurvePoint {
+            samples: p.samples,
+            mean: p.summary.mean,
+            median: p.summary.median,
+        })
+        .collect();
+    let chart = charts::curve_chart(&suite.name, &controller, &curve, teacher.mean, perfect.mean);
+    charts::save_png(&args.out_dir.join("curve.png"), 900, 520, &[chart])?;
 
     println!(
         "learning curve on {} ({} episodes), controller {controller}",
@@ -175,86 +176,4 @@ pub fn run(args: Args) -> Result<()> {
         args.out_dir.display()
     );
     Ok(())
-}
-
-/// Mean and median steps against samples, with the teacher's and the perfect predictor's
-/// means as horizontal lines.
-fn plot(
-    path: &Path,
-    points: &[Point],
-    teacher: &Summary,
-    perfect: &Summary,
-    suite: &str,
-    controller: &str,
-) -> Result<()> {
-    draw::init_fonts();
-    let xmax = points.iter().map(|p| p.samples).max().unwrap_or(1) as f64 * 1.05;
-    let ymax = points
-        .iter()
-        .map(|p| p.summary.mean.max(p.summary.median))
-        .fold(teacher.mean.max(perfect.mean), f64::max)
-        * 1.15;
-    util::with_atomic_path(path, |tmp| {
-        let area = BitMapBackend::new(tmp, (900, 520)).into_drawing_area();
-        area.fill(&WHITE).map_err(draw::de)?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(
-                format!("NN policy on {suite} against training samples (controller {controller})"),
-                (FONT, 18),
-            )
-            .margin(14)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..xmax, 0.0..ymax)
-            .map_err(draw::de)?;
-        chart
-            .configure_mesh()
-            .x_desc("training samples seen")
-            .y_desc("steps per episode")
-            .x_label_formatter(&|v| format!("{:.0}k", v / 1000.0))
-            .label_style((FONT, 13))
-            .draw()
-            .map_err(draw::de)?;
-        let blue = RGBColor(30, 80, 230);
-        let orange = RGBColor(230, 120, 0);
-        let grey = RGBColor(110, 110, 110);
-        let green = RGBColor(0, 150, 70);
-        let xy = |f: fn(&Summary) -> f64| points.iter().map(move |p| (p.samples as f64, f(&p.summary)));
-        chart
-            .draw_series(LineSeries::new(xy(|s| s.mean), blue.stroke_width(3)))
-            .map_err(draw::de)?
-            .label("NN, mean")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(3)));
-        chart
-            .draw_series(xy(|s| s.mean).map(|c| Circle::new(c, 4, blue.filled())))
-            .map_err(draw::de)?;
-        chart
-            .draw_series(LineSeries::new(xy(|s| s.median), orange.stroke_width(2)))
-            .map_err(draw::de)?
-            .label("NN, median")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange.stroke_width(2)));
-        for (value, colour, label) in [
-            (teacher.mean, grey, "teacher (theta = 1), mean"),
-            (perfect.mean, green, "perfect predictor, mean"),
-        ] {
-            chart
-                .draw_series(LineSeries::new(
-                    [(0.0, value), (xmax, value)],
-                    colour.stroke_width(2),
-                ))
-                .map_err(draw::de)?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(draw::de)?;
-        area.present().map_err(draw::de)?;
-        Ok(())
-    })
 }

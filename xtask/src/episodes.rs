@@ -32,6 +32,19 @@ pub fn load_suite(path: &Path, episodes: usize) -> Result<(Suite, Vec<u64>)> {
     Ok((suite, seeds))
 }
 
+/// A progress bar of `episodes` episodes labelled `label`.
+pub fn bar(label: &str, episodes: usize) -> ProgressBar {
+    let bar = ProgressBar::new(episodes as u64).with_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_owned());
+    bar
+}
+
 /// [`gridnav_policies::run_grid`] with a progress bar labelled `label`: every
 /// `(column, seed)` pair on all cores; per column, the records in seed order.
 pub fn run_grid(
@@ -41,42 +54,19 @@ pub fn run_grid(
     seeds: &[u64],
     driver: impl Fn(usize) -> Driver + Sync,
 ) -> Result<Vec<Vec<EpisodeRecord>>> {
-    let bar = ProgressBar::new((names.len() * seeds.len()) as u64).with_style(
-        ProgressStyle::with_template(
-            "{prefix} [{bar:40}] {pos}/{len} episodes, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar.set_prefix(label.to_owned());
+    let bar = bar(label, names.len() * seeds.len());
     let records = gridnav_policies::run_grid(scenario, names, seeds, driver, || bar.inc(1))?;
     bar.finish_and_clear();
     Ok(records)
 }
 
-/// Writes one CSV line per episode: `{column},seed,steps,terminated,truncated,oracle_steps,
-/// oracle_ratio`, where the first field is the column's label (a policy, a theta).
+/// Writes `episodes.csv` ([`gridnav_policies::evaluation::episodes_csv`]) to `path`.
 pub fn write_episodes_csv(
     path: &Path,
     column: &str,
     labels: &[String],
     records: &[Vec<EpisodeRecord>],
 ) -> Result<()> {
-    use std::fmt::Write as _;
-    let mut csv = format!("{column},seed,steps,terminated,truncated,oracle_steps,oracle_ratio\n");
-    for (label, recs) in labels.iter().zip(records) {
-        for r in recs {
-            writeln!(
-                csv,
-                "{label},{},{},{},{},{},{:.4}",
-                r.seed,
-                r.steps,
-                r.terminated,
-                r.truncated,
-                r.oracle_steps,
-                r.oracle_ratio()
-            )?;
-        }
-    }
+    let csv = gridnav_policies::evaluation::episodes_csv(column, labels, records);
     util::write_atomic(path, csv.as_bytes())
 }

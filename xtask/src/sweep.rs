@@ -1,12 +1,11 @@
 //! `cargo xtask sweep`: the paper's parameter sweep (Section III-D, Fig. 9) — the weighted
 //! policy for theta from -2 to 2 on the sweep suite.
 
-use crate::draw::{self, FONT};
 use crate::episodes::{self, Driver};
 use crate::util;
 use anyhow::{Context, Result, bail};
-use gridnav_policies::{EpisodeRecord, Summary, Weighted};
-use plotters::prelude::*;
+use gridnav_policies::{Summary, Weighted};
+use gridnav_render::charts::{self, SweepRow};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -89,7 +88,27 @@ pub fn run(args: Args) -> Result<()> {
     episodes::write_episodes_csv(&args.out_dir.join("episodes.csv"), "theta", &labels, &per_theta)?;
     let json = serde_json::to_string_pretty(&summary)?;
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
-    plot(&args.out_dir.join("sweep.png"), &summary, &per_theta)?;
+    let rows: Vec<SweepRow> = summary
+        .thetas
+        .iter()
+        .map(|r| SweepRow {
+            theta: f64::from(r.theta),
+            mean: r.summary.mean,
+            std: r.summary.std,
+            median: r.summary.median,
+        })
+        .collect();
+    let oracle_steps: Vec<f64> = per_theta
+        .first()
+        .map(|recs| recs.iter().map(|r| r.oracle_steps as f64).collect())
+        .unwrap_or_default();
+    let oracle_mean = if oracle_steps.is_empty() {
+        f64::NAN
+    } else {
+        gridnav_policies::stats::mean(&oracle_steps)
+    };
+    let chart = charts::sweep_chart(summary.episodes, &rows, oracle_mean);
+    charts::save_png(&args.out_dir.join("sweep.png"), 900, 560, &[chart])?;
     if args.json {
         println!("{json}");
         return Ok(());
@@ -118,116 +137,4 @@ pub fn run(args: Args) -> Result<()> {
         args.out_dir.display()
     );
     Ok(())
-}
-
-/// Fig. 9: mean steps against theta, a band of one standard deviation, the median, and the
-/// oracle's mean for reference.
-fn plot(path: &std::path::Path, summary: &SweepSummary, per_theta: &[Vec<EpisodeRecord>]) -> Result<()> {
-    draw::init_fonts();
-    let rows = &summary.thetas;
-    let x0 = rows.first().map_or(-2.0, |r| r.theta) as f64;
-    let x1 = rows.last().map_or(2.0, |r| r.theta) as f64;
-    let y1 = rows
-        .iter()
-        .map(|r| r.summary.mean + r.summary.std)
-        .fold(0.0, f64::max)
-        * 1.08;
-    let oracle_mean = per_theta
-        .first()
-        .map(|recs| {
-            gridnav_policies::stats::mean(&recs.iter().map(|r| r.oracle_steps as f64).collect::<Vec<_>>())
-        })
-        .unwrap_or(f64::NAN);
-    util::with_atomic_path(path, |tmp| {
-        let area = BitMapBackend::new(tmp, (900, 560)).into_drawing_area();
-        area.fill(&WHITE).map_err(draw::de)?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(
-                format!(
-                    "Weighted policy: steps to clear all targets ({} episodes per theta)",
-                    summary.episodes
-                ),
-                (FONT, 20),
-            )
-            .margin(16)
-            .x_label_area_size(45)
-            .y_label_area_size(60)
-            .build_cartesian_2d((x0 - 0.1)..(x1 + 0.1), 0.0..y1.max(1.0))
-            .map_err(draw::de)?;
-        chart
-            .configure_mesh()
-            .x_desc("theta (exploration < 0 < exploitation)")
-            .y_desc("steps")
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .x_label_formatter(&|v| format!("{v:.1}"))
-            .label_style((FONT, 14))
-            .draw()
-            .map_err(draw::de)?;
-        let band: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|r| (r.theta as f64, r.summary.mean + r.summary.std))
-            .chain(
-                rows.iter()
-                    .rev()
-                    .map(|r| (r.theta as f64, (r.summary.mean - r.summary.std).max(0.0))),
-            )
-            .collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                band,
-                RGBColor(30, 80, 230).mix(0.15),
-            )))
-            .map_err(draw::de)?
-            .label("mean +- 1 std")
-            .legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 18, y + 5)],
-                    RGBColor(30, 80, 230).mix(0.15).filled(),
-                )
-            });
-        let blue = RGBColor(30, 80, 230);
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.theta as f64, r.summary.mean)),
-                blue.stroke_width(3),
-            ))
-            .map_err(draw::de)?
-            .label("mean")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(3)));
-        chart
-            .draw_series(
-                rows.iter()
-                    .map(|r| Circle::new((r.theta as f64, r.summary.mean), 4, blue.filled())),
-            )
-            .map_err(draw::de)?;
-        let orange = RGBColor(230, 120, 0);
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.theta as f64, r.summary.median)),
-                orange.stroke_width(2),
-            ))
-            .map_err(draw::de)?
-            .label("median")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange.stroke_width(2)));
-        if oracle_mean.is_finite() {
-            chart
-                .draw_series(LineSeries::new(
-                    [(x0 - 0.1, oracle_mean), (x1 + 0.1, oracle_mean)],
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(draw::de)?
-                .label("oracle (true map, exact route)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(1)));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font((FONT, 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw::de)?;
-        area.present().map_err(draw::de)?;
-        Ok(())
-    })
 }

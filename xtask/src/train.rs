@@ -1,14 +1,13 @@
 //! `cargo xtask train | generate | plot-loss`: training the U-Net on the teacher's labels.
 
-use crate::draw::{self, FONT};
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_generator::Generator;
+use gridnav_render::charts::{self, LossRow};
 use gridnav_trainer::files;
 use gridnav_trainer::{TrainConfig, metrics, read_config, train_on};
 use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
 use indicatif::{ProgressBar, ProgressStyle};
-use plotters::prelude::*;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -303,84 +302,21 @@ fn run_name(run: &std::path::Path) -> String {
         .map_or_else(|| run.display().to_string(), |n| n.to_string_lossy().into_owned())
 }
 
-/// What the loss plot draws of a metrics row: step, train loss, validation loss, validation
-/// loss of the weight average.
-type MetricsRow = (f64, f64, Option<f64>, Option<f64>);
-
 pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
-    let rows: Vec<MetricsRow> = metrics::read(&args.run.join(files::METRICS))?
+    let rows: Vec<LossRow> = metrics::read(&args.run.join(files::METRICS))?
         .into_iter()
-        .map(|r| (r.step as f64, r.train_loss, r.val_loss, r.val_loss_average))
+        .map(|r| LossRow {
+            step: r.step as f64,
+            train: r.train_loss,
+            validation: r.val_loss,
+            average: r.val_loss_average,
+        })
         .collect();
-    draw::init_fonts();
-    let xmax = rows.iter().map(|r| r.0).fold(1.0, f64::max);
-    let ymax = rows
-        .iter()
-        .map(|r| r.1.max(r.2.unwrap_or(0.0)).max(r.3.unwrap_or(0.0)))
-        .fold(0.0, f64::max)
-        * 1.1;
-    util::with_atomic_path(&args.out, |tmp| {
-        let area = BitMapBackend::new(tmp, (900, 520)).into_drawing_area();
-        area.fill(&WHITE).map_err(draw::de)?;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(
-                // The run's own name, not where this machine keeps it.
-                format!("U-Net training: masked RMSE ({})", run_name(&args.run)),
-                (FONT, 18),
-            )
-            .margin(14)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..xmax, 0.0..ymax.max(1e-3))
-            .map_err(draw::de)?;
-        chart
-            .configure_mesh()
-            .x_desc("optimiser step")
-            .y_desc("masked RMSE")
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .label_style((FONT, 13))
-            .draw()
-            .map_err(draw::de)?;
-        let blue = RGBColor(30, 80, 230);
-        let orange = RGBColor(230, 120, 0);
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.0, r.1)),
-                blue.stroke_width(1),
-            ))
-            .map_err(draw::de)?
-            .label("train (per logged batch)")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue.stroke_width(2)));
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().filter_map(|r| r.2.map(|v| (r.0, v))),
-                orange.stroke_width(3),
-            ))
-            .map_err(draw::de)?
-            .label("validation (detection-val)")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], orange.stroke_width(3)));
-        let green = RGBColor(0, 150, 70);
-        if rows.iter().any(|r| r.3.is_some()) {
-            chart
-                .draw_series(LineSeries::new(
-                    rows.iter().filter_map(|r| r.3.map(|v| (r.0, v))),
-                    green.stroke_width(3),
-                ))
-                .map_err(draw::de)?
-                .label("validation, weight average")
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], green.stroke_width(3)));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .label_font((FONT, 13))
-            .draw()
-            .map_err(draw::de)?;
-        area.present().map_err(draw::de)?;
-        Ok(())
-    })?;
+    util::ensure_parent(&args.out)?;
+    // The run's own name, not where this machine keeps it.
+    let chart = charts::loss_chart(&run_name(&args.run), &rows);
+    charts::save_png(&args.out, 900, 520, &[chart])?;
     println!("wrote {}", args.out.display());
     Ok(())
 }

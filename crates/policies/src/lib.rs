@@ -18,6 +18,7 @@
 pub mod belief;
 pub mod controller;
 pub mod distance;
+pub mod evaluation;
 pub mod grid;
 pub mod lockstep;
 pub mod map_distances;
@@ -31,10 +32,12 @@ pub mod spec;
 pub mod stats;
 pub mod suite;
 pub mod teacher_predictor;
+pub mod timed;
 pub mod value_map;
 
 pub use controller::{Reduction, Sampling, Steering, ValueMapConfig};
 pub use distance::{DistanceMap, UNREACHABLE};
+pub use evaluation::{EvalError, EvalPlan, EvalSummary, PolicyRow};
 pub use grid::{Driver, GridError, run_grid};
 pub use mental_map::{
     INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED,

@@ -1,7 +1,7 @@
 //! # gridnav-render
 //!
 //! Pictures of gridnav's world, shared by the command line and the Python package: grid
-//! panels in the paper's colours ([`draw`]) and the scene of `cargo xtask render` and of
+//! panels in the paper's colours ([`draw`]), the charts of results ([`charts`]) and the scene of `cargo xtask render` and of
 //! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
 //! binary observation layers of the current step (paper Figs. 1-2).
 //!
@@ -13,6 +13,7 @@
 //! assert_eq!(picture.pixels.len(), 3 * (picture.width * picture.height) as usize);
 //! ```
 
+pub mod charts;
 pub mod draw;
 pub mod scene;
 
