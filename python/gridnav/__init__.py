@@ -25,6 +25,7 @@ import gymnasium
 
 from . import _gridnav
 from ._env import GridNavEnv
+from ._evaluate import evaluate
 from ._labels import LabelStream
 from ._policies import GreedyPolicy, OraclePolicy, WeightedPolicy, run_episode
 from ._vector import VectorEnv
@@ -43,6 +44,7 @@ __all__ = [
     "OraclePolicy",
     "VectorEnv",
     "WeightedPolicy",
+    "evaluate",
     "run_episode",
 ]
 

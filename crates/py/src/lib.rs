@@ -12,6 +12,7 @@
 
 pub mod baselines;
 pub mod env;
+pub mod evaluate;
 pub mod labels;
 pub mod vector;
 
@@ -66,6 +67,7 @@ fn _gridnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<vector::VectorCore>()?;
     m.add_class::<baselines::Baseline>()?;
     m.add_class::<labels::LabelStream>()?;
+    m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add("INPUT_LAYERS", gridnav_policies::INPUT_LAYERS.to_vec())?;
     m.add(
         "ACTIONS",

@@ -234,7 +234,10 @@ impl LineChart {
 /// leaves a half-written picture.
 pub fn save_png(path: &Path, width: u32, panel_height: u32, panels: &[LineChart]) -> Result<(), RenderError> {
     draw::init_fonts();
-    let mut name = path.file_name().map(std::ffi::OsStr::to_os_string).unwrap_or_default();
+    let mut name = path
+        .file_name()
+        .map(std::ffi::OsStr::to_os_string)
+        .unwrap_or_default();
     name.push(".tmp.png");
     let tmp: PathBuf = path.with_file_name(name);
     let drawn = (|| {

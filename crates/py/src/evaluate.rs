@@ -1,0 +1,46 @@
+//! `gridnav.evaluate`: the evaluation of `cargo xtask eval` for the policies that need no
+//! trained model, from the same library code ([`gridnav_policies::evaluation`]).
+
+use gridnav_policies::evaluation::{self, EvalPlan, EvalSummary};
+use gridnav_policies::{Suite, ValueMapConfig};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+
+/// Evaluates `policies` (comma-separated, as `eval --policies`) on the first `episodes` seeds
+/// of the suite file `suite`, each compared map for map with `reference` (default
+/// `weighted:1` where evaluated), `nn-perfect` under `controller` (default `paper/walk=128`).
+/// Returns `eval --json`'s summary as a JSON string. `nn` needs a trained model and the
+/// burn backend, which this package does not build: `cargo xtask eval` runs it.
+#[pyfunction]
+#[pyo3(signature = (suite, policies, episodes=None, reference=None, controller=None))]
+pub fn evaluate(
+    py: Python<'_>,
+    suite: &str,
+    policies: &str,
+    episodes: Option<usize>,
+    reference: Option<&str>,
+    controller: Option<&str>,
+) -> PyResult<String> {
+    let plan = EvalPlan::parse(policies, reference).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    if plan.has_nn() {
+        return Err(PyValueError::new_err(
+            "`nn` needs a trained model and burn, which the Python package does not build: \
+             run `cargo xtask eval`, or drive an exported model with your own predictor",
+        ));
+    }
+    let controller: ValueMapConfig = match controller {
+        Some(text) => text.parse().map_err(|e: String| PyValueError::new_err(e))?,
+        None => ValueMapConfig::default(),
+    };
+    let suite = Suite::load(std::path::Path::new(suite)).map_err(|e| PyOSError::new_err(crate::chain(&e)))?;
+    let seeds = match episodes {
+        Some(0) => return Err(PyValueError::new_err("episodes must be at least 1")),
+        Some(n) => suite.first(n).to_vec(),
+        None => suite.seeds.clone(),
+    };
+    let records = py
+        .detach(|| evaluation::run_hand_written(&plan, &suite.scenario, &seeds, controller, || {}))
+        .map_err(|e| PyValueError::new_err(crate::chain(&e)))?;
+    let records = evaluation::merge(&plan, records, Vec::new());
+    Ok(EvalSummary::new(&suite.name, &plan, &records).to_json())
+}
