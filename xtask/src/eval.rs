@@ -4,7 +4,7 @@
 use crate::episodes;
 use crate::util;
 use anyhow::{Context, Result};
-use gridnav_policies::evaluation::{self, DEFAULT_POLICIES, EvalPlan, EvalSummary};
+use gridnav_policies::evaluation::{self, DEFAULT_POLICIES, EvalError, EvalPlan, EvalSummary};
 use gridnav_policies::{EpisodeRecord, ValueMapConfig};
 use gridnav_render::charts::{self, EvalSeries};
 use gridnav_unet::burn::prelude::Device;
@@ -94,7 +94,18 @@ fn shipped_checkpoint() -> Option<PathBuf> {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let mut plan = EvalPlan::parse(&args.policies, args.reference.as_deref())?;
+    // The library's words, in the command line's terms.
+    let cli_error = |empty: &'static str| {
+        move |e: EvalError| match e {
+            EvalError::Reference { reference, policies } => {
+                anyhow::anyhow!("--reference {reference} is not among --policies ({policies})")
+            }
+            EvalError::Empty => anyhow::anyhow!("{empty}"),
+            e => e.into(),
+        }
+    };
+    let mut plan = EvalPlan::parse(&args.policies, args.reference.as_deref())
+        .map_err(cli_error("--policies is empty"))?;
     let mut checkpoint = None;
     if plan.has_nn() {
         checkpoint = args.checkpoint.clone().or_else(shipped_checkpoint);
@@ -103,7 +114,7 @@ pub fn run(args: Args) -> Result<()> {
                 "note: no shipped model in {SHIPPED_CHECKPOINT}; train one with `cargo xtask train` \
                  (then pass --checkpoint RUN/checkpoint/average): evaluating the other policies"
             );
-            plan = plan.without_nn()?;
+            plan = plan.without_nn().map_err(cli_error("nothing left to evaluate"))?;
         }
     }
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;

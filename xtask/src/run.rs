@@ -14,30 +14,18 @@ use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// Which policy drives the agent.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum PolicyKind {
-    /// Towards the nearest known target, else the nearest unobserved cell.
-    Greedy,
-    /// Eq. 3 with the weights of `--theta` (Eqs. 4-6).
-    Weighted,
-    /// The lower bound: the shortest route on the true map (it sees everything).
-    Oracle,
-    /// Algorithm 1 with a trained U-Net (`--checkpoint`).
-    Nn,
-    /// Algorithm 1 fed the teacher's own destination map (a flawless model).
-    NnPerfect,
-}
-
 /// Arguments of `run`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The policy.
-    #[arg(long, value_enum, default_value = "weighted")]
-    policy: PolicyKind,
-    /// Theta of the weighted policy (> 0 exploitation, < 0 exploration).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    theta: f32,
+    /// The policy, named as in `eval --policies`: greedy, weighted:THETA (> 0 exploitation,
+    /// < 0 exploration), belief:THRESHOLD, oracle, nn (a trained U-Net, `--checkpoint`),
+    /// nn-perfect (fed the teacher's own destination map); `nn` and `nn-perfect` take a
+    /// controller after `@`. The older spelling `--policy weighted --theta THETA` still works.
+    #[arg(long, default_value = "weighted:1")]
+    policy: String,
+    /// Theta of `--policy weighted` (the older spelling of `--policy weighted:THETA`).
+    #[arg(long, allow_negative_numbers = true)]
+    theta: Option<f32>,
     /// Built-in scenario (`detection`, `sweep`) or a .toml/.json scenario file.
     #[arg(long, default_value = "sweep")]
     scenario: String,
@@ -65,6 +53,21 @@ pub struct Args {
     json: bool,
 }
 
+/// The policy of `--policy` (and, for the older spelling `--policy weighted`, `--theta`).
+fn policy_spec(policy: &str, theta: Option<f32>) -> Result<PolicySpec> {
+    if policy == "weighted" {
+        let theta = theta.unwrap_or(1.0);
+        if !theta.is_finite() {
+            bail!("--theta must be a finite number");
+        }
+        return Ok(PolicySpec::Weighted(theta));
+    }
+    if theta.is_some() {
+        bail!("--theta goes with `--policy weighted`; write the policy as `--policy weighted:THETA`");
+    }
+    policy.parse().map_err(anyhow::Error::msg)
+}
+
 #[derive(Serialize)]
 struct RunJson<'a> {
     policy: String,
@@ -86,21 +89,18 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(p) = &args.gif {
         util::require_extension(p, &["gif"])?;
     }
-    if !args.theta.is_finite() {
-        bail!("--theta must be a finite number");
-    }
-    if args.gif.is_some() && matches!(args.policy, PolicyKind::Oracle) {
+    let spec = policy_spec(&args.policy, args.theta)?;
+    let spec = match spec {
+        PolicySpec::Nn(c) => PolicySpec::Nn(Some(c.unwrap_or(args.controller))),
+        PolicySpec::NnPerfect(c) => PolicySpec::NnPerfect(Some(c.unwrap_or(args.controller))),
+        other => other,
+    };
+    let controller = spec.controller(args.controller).unwrap_or(args.controller);
+    if args.gif.is_some() && spec == PolicySpec::Oracle {
         bail!("--gif shows the agent's mental map; the oracle has none (use --out for its path)");
     }
     let scenario = util::scenario(&args.scenario)?;
     let mut runner = Runner::new(scenario)?;
-    let spec = match args.policy {
-        PolicyKind::Greedy => PolicySpec::Greedy,
-        PolicyKind::Weighted => PolicySpec::Weighted(args.theta),
-        PolicyKind::Oracle => PolicySpec::Oracle,
-        PolicyKind::Nn => PolicySpec::Nn(Some(args.controller)),
-        PolicyKind::NnPerfect => PolicySpec::NnPerfect(Some(args.controller)),
-    };
     let name = match spec {
         PolicySpec::Nn(_) => "nn".to_string(),
         PolicySpec::NnPerfect(_) => "nn-perfect".to_string(),
@@ -112,14 +112,14 @@ pub fn run(args: Args) -> Result<()> {
                 bail!("--policy nn needs --checkpoint DIR (a training run's checkpoint folder)");
             };
             let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
-            return Ok(Box::new(NnPolicy::with_config(predictor, args.controller)));
+            return Ok(Box::new(NnPolicy::with_config(predictor, controller)));
         }
         Ok(spec
-            .build(args.controller)
+            .build(controller)
             .expect("not the oracle, which has no policy"))
     };
-    let record = match args.policy {
-        PolicyKind::Oracle => runner.run_oracle(args.seed)?,
+    let record = match spec {
+        PolicySpec::Oracle => runner.run_oracle(args.seed)?,
         _ => runner.run(make()?.as_mut(), args.seed)?,
     };
     if let Some(gif) = &args.gif {
@@ -382,5 +382,34 @@ impl<'a> GifWriter<'a> {
         }
         area.present().map_err(draw::de)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--policy` takes `eval`'s names; the older `--policy weighted --theta T` is the same
+    /// policy, and `--theta` beside any other name is an error, not ignored.
+    #[test]
+    fn run_takes_evals_policy_names_and_the_old_spelling() {
+        assert_eq!(
+            policy_spec("weighted:0.5", None).unwrap(),
+            PolicySpec::Weighted(0.5)
+        );
+        assert_eq!(
+            policy_spec("weighted", Some(0.5)).unwrap(),
+            PolicySpec::Weighted(0.5)
+        );
+        assert_eq!(policy_spec("weighted", None).unwrap(), PolicySpec::Weighted(1.0));
+        assert_eq!(policy_spec("belief:0.1", None).unwrap(), PolicySpec::Belief(0.1));
+        assert_eq!(
+            policy_spec("nn-perfect", None).unwrap(),
+            PolicySpec::NnPerfect(None)
+        );
+        assert!(policy_spec("weighted:1", Some(1.0)).is_err());
+        assert!(policy_spec("greedy", Some(1.0)).is_err());
+        assert!(policy_spec("weighted", Some(f32::NAN)).is_err());
+        assert!(policy_spec("wieghted:1", None).is_err());
     }
 }

@@ -1,8 +1,8 @@
 //! The environment (SPEC 4, paper Section II-A): reset, step, rewards, termination.
 
+use crate::caves::World;
 use crate::error::EnvError;
 use crate::fov::FieldOfView;
-use crate::generate::World;
 use crate::geom::{Action, Pos};
 use crate::grid::{Cell, Grid};
 use crate::observation::Observation;

@@ -2,7 +2,8 @@
 //! seeds: every input is parsed, validated and, when valid, stepped, as the fuzz target
 //! does, without a panic. See fuzz/README.md for running the fuzzer itself.
 
-use gridnav_env::{Action, Env, Scenario, fuzz_corpus};
+use gridnav_env::{Action, Env, Scenario};
+use gridnav_test_support::fuzz_corpus;
 use std::path::Path;
 
 #[test]

@@ -4,8 +4,8 @@
 
 #![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
 
-use gridnav_env::invariants::{free_regions, has_diagonal_gap};
 use gridnav_env::{Cell, Env, PlacementMethod, Pos, Scenario};
+use gridnav_test_support::invariants::{free_regions, has_diagonal_gap};
 
 /// Seeds per scenario: 1,000 unless `GRIDNAV_INVARIANT_SEEDS` is set.
 fn seeds() -> u64 {

@@ -13,7 +13,7 @@ pub trait Predictor {
     /// A short name for tables.
     fn name(&self) -> String;
     /// Predicts a batch. `inputs` is `[batch, 6, rows, cols]` row-major (the mental map's
-    /// [`MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
+    /// [`crate::MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
     /// `[0, 1]`, higher meaning "go there". An error leaves `out` unspecified.
     fn predict(
         &mut self,

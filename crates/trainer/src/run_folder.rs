@@ -246,7 +246,7 @@ pub(crate) fn open_csv(path: &Path, header: &str) -> Result<std::fs::File, Train
 }
 
 /// The samples behind a checkpoint, as its manifest records them (`samples_total` of a
-/// checkpoint written by [`train`]; 0 for imported or fresh weights).
+/// checkpoint written by [`crate::train()`]; 0 for imported or fresh weights).
 pub fn checkpoint_samples(manifest: &checkpoint::Manifest) -> u64 {
     manifest.provenance.details["samples_total"].as_u64().unwrap_or(0)
 }

@@ -2,7 +2,7 @@
 //! and the shipped configs: every input is parsed and validated without a panic, and the
 //! shipped configs are valid.
 
-use gridnav_env::fuzz_corpus;
+use gridnav_test_support::fuzz_corpus;
 use std::path::Path;
 
 #[test]

@@ -2,7 +2,7 @@
 //! `smp_weights`, `burnpack`; the last two hold only their inputs of at most 16 KiB): every
 //! input goes through the same checks as in its fuzz target without a panic.
 
-use gridnav_env::fuzz_corpus;
+use gridnav_test_support::fuzz_corpus;
 use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::{UnetConfig, checkpoint, weights};
 

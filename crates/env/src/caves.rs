@@ -1,5 +1,5 @@
-//! Episode generation (SPEC 2, paper Section II-B): caves by cellular automata, terrain by a
-//! second automaton, agent and target placement.
+//! The cave world of an episode (SPEC 2, paper Section II-B): caves by cellular automata,
+//! terrain by a second automaton, agent and target placement.
 
 use crate::error::EnvError;
 use crate::geom::Pos;
