@@ -48,7 +48,9 @@ pub struct Args {
     /// (on|off: forget V when the destination changes), steering
     /// (value|prediction), revisits (K|off), walk (STEPS|off: head for the first unobserved
     /// cell or known target on the teacher's walk over the prediction), hold (on|off: keep
-    /// the walk's destination until it is reached or observed).
+    /// the walk's destination until it is reached or observed), belief (THRESHOLD|off: the
+    /// network and the controller see only the detections whose posterior of being the
+    /// true target is at least THRESHOLD).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,
     /// Where the U-Net of `nn` runs.

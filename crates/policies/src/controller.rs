@@ -72,6 +72,11 @@ pub struct ValueMapConfig {
     /// or it stops being a goal (observed, or its target cleared), instead of walking again
     /// every step.
     pub hold: bool,
+    /// The belief filter ([`crate::evidence::BeliefFilter`]): the network sees, and the
+    /// controller acts on, a mental map whose `M_T` keeps only the detected cells whose
+    /// posterior of being the true target (Bayes over Eqs. 1-2, the detection scenario's
+    /// curves) is at least this. `None`: off (the paper).
+    pub belief: Option<f32>,
 }
 
 impl ValueMapConfig {
@@ -90,6 +95,7 @@ impl ValueMapConfig {
             revisits: None,
             walk: None,
             hold: false,
+            belief: None,
         }
     }
 }
@@ -153,6 +159,9 @@ impl std::fmt::Display for ValueMapConfig {
         if self.hold {
             write!(f, "/hold=on")?;
         }
+        if let Some(t) = self.belief {
+            write!(f, "/belief={t}")?;
+        }
         Ok(())
     }
 }
@@ -163,7 +172,8 @@ impl std::str::FromStr for ValueMapConfig {
     /// `paper`, optionally followed by `/key=value` overrides: `gamma`, `mu`, `tolerance`
     /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
     /// `waypoint=THRESHOLD|off`, `reset=on|off`, `steering=value|prediction`,
-    /// `revisits=K|off`, `walk=STEPS|off`, `hold=on|off`.
+    /// `revisits=K|off`, `walk=STEPS|off`, `hold=on|off`, `belief=THRESHOLD|off` (a
+    /// posterior in `[0, 1]`).
     fn from_str(text: &str) -> Result<Self, String> {
         let mut parts = text.split('/');
         let mut c = match parts.next().map(str::trim) {
@@ -218,6 +228,16 @@ impl std::str::FromStr for ValueMapConfig {
                     }
                 }
                 "hold" => c.hold = choice("hold", value, &[("on", true), ("off", false)])?,
+                "belief" => {
+                    c.belief =
+                        if value == "off" {
+                            None
+                        } else {
+                            Some(number("belief")?).filter(|t| *t <= 1.0).map(Some).ok_or_else(|| {
+                            format!("controller `belief` = `{value}`: expected a posterior in [0, 1] or off")
+                        })?
+                        }
+                }
                 "waypoint" => {
                     c.waypoint = if value == "off" {
                         None
@@ -235,7 +255,7 @@ impl std::str::FromStr for ValueMapConfig {
                 other => {
                     return Err(format!(
                         "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
-                         sampling, waypoint, reset, steering, revisits, walk or hold"
+                         sampling, waypoint, reset, steering, revisits, walk, hold or belief"
                     ));
                 }
             }

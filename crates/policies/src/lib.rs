@@ -19,6 +19,7 @@ pub mod belief;
 pub mod controller;
 pub mod distance;
 pub mod evaluation;
+pub mod evidence;
 pub mod grid;
 pub mod lockstep;
 pub mod map_distances;

@@ -2,6 +2,7 @@
 //! the predictor sees one batch per step instead of one sample.
 
 use crate::controller::ValueMapConfig;
+use crate::evidence::BeliefFilter;
 use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::oracle::oracle_steps;
 use crate::predictor::Predictor;
@@ -16,6 +17,8 @@ struct Live {
     rng: EpisodeRng,
     record: EpisodeRecord,
     done: bool,
+    /// The belief filter of the controller ([`ValueMapConfig::belief`]), if on.
+    filter: Option<BeliefFilter>,
 }
 
 /// Runs the NN policy (`predictor` + value map with `controller`) on every seed at once. The
@@ -90,7 +93,11 @@ fn lockstep(
         };
         let mut values = ValueMap::new(controller);
         values.reset(n);
+        let filter = controller
+            .belief
+            .map(|t| BeliefFilter::new(t, scenario.detection.clone()));
         live.push(Live {
+            filter,
             env,
             map,
             values,
@@ -110,7 +117,13 @@ fn lockstep(
         inputs.resize(active.len() * INPUT_CHANNELS * n, 0.0);
         outputs.resize(active.len() * n, 0.0);
         for (j, &k) in active.iter().enumerate() {
-            live[k].map.write_input(
+            let e = &mut live[k];
+            // The map the network sees and the controller acts on (filtered once per step).
+            let seen = match &mut e.filter {
+                Some(f) => f.filter(&e.map),
+                None => &e.map,
+            };
+            seen.write_input(
                 &mut inputs[j * INPUT_CHANNELS * n..(j + 1) * INPUT_CHANNELS * n],
                 scaling,
             );
@@ -121,7 +134,11 @@ fn lockstep(
         for (j, &k) in active.iter().enumerate() {
             let e = &mut live[k];
             visit(k, &e.map);
-            let action = e.values.update(&e.map, &outputs[j * n..(j + 1) * n], &mut e.rng);
+            let seen = e
+                .filter
+                .as_ref()
+                .map_or(&e.map, |f| f.last().expect("filtered above"));
+            let action = e.values.update(seen, &outputs[j * n..(j + 1) * n], &mut e.rng);
             let steps = e.env.steps() + 1;
             let step = e.env.step(action)?;
             e.done = e.record.absorb(&step, steps);

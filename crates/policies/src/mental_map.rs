@@ -17,7 +17,7 @@ pub const PATH_WALL: f32 = -1.0;
 pub const RECENCY_DECAY: f32 = 0.99;
 
 /// The seven persistent layers, each `rows x cols`, row-major.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct MentalMap {
     rows: usize,
     cols: usize,
@@ -52,6 +52,37 @@ pub struct MentalMap {
     /// Whether a newly observed WALL may have cut a region off since the last fill.
     may_disconnect: bool,
     reach: DistanceMap,
+}
+
+impl Clone for MentalMap {
+    fn clone(&self) -> Self {
+        let mut copy = Self::new(self.rows, self.cols);
+        copy.clone_from(self);
+        copy
+    }
+
+    /// Copies every layer and key into this map's buffers (no allocation when the sizes
+    /// match: the belief filter copies a map every step). The reachability scratch space is
+    /// not copied; it holds nothing between updates.
+    fn clone_from(&mut self, source: &Self) {
+        self.rows = source.rows;
+        self.cols = source.cols;
+        self.occupancy.clone_from(&source.occupancy);
+        self.path.clone_from(&source.path);
+        self.meadow.clone_from(&source.meadow);
+        self.forest.clone_from(&source.forest);
+        self.targets.clone_from(&source.targets);
+        self.agent = source.agent;
+        self.recency.clone_from(&source.recency);
+        self.known_targets = source.known_targets;
+        self.unobserved = source.unobserved;
+        self.epoch = source.epoch;
+        self.occupancy_version = source.occupancy_version;
+        self.target_set_version = source.target_set_version;
+        self.template.clone_from(&source.template);
+        self.padded = source.padded;
+        self.may_disconnect = source.may_disconnect;
+    }
 }
 
 static EPOCHS: AtomicU64 = AtomicU64::new(1);
@@ -282,6 +313,25 @@ impl MentalMap {
         // The fill leaves every remaining cell reachable.
         self.may_disconnect = false;
         self.reach = reach;
+    }
+
+    /// Clears `M_T` on every detected cell where `keep` is false (the belief filter's view of
+    /// the map, [`crate::evidence::BeliefFilter`]). A map changed this way gets a new episode
+    /// number, so that no cache keyed on [`MentalMap::target_key`] takes it for the map it
+    /// was copied from, or for an earlier filtered copy.
+    pub fn retain_targets(&mut self, keep: impl Fn(usize) -> bool) {
+        let mut changed = false;
+        for (i, t) in self.targets.iter_mut().enumerate() {
+            if *t > 0.0 && !keep(i) {
+                *t = 0.0;
+                self.known_targets -= 1;
+                changed = true;
+            }
+        }
+        if changed {
+            self.target_set_version += 1;
+            self.epoch = next_epoch();
+        }
     }
 
     /// A key that changes whenever `M_O` changes (or the map or episode changes).

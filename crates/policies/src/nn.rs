@@ -2,6 +2,7 @@
 //! persistent [`ValueMap`] that turns its predictions into steps.
 
 use crate::controller::ValueMapConfig;
+use crate::evidence::BeliefFilter;
 use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::policy::Policy;
 use crate::predictor::{PredictError, Predictor};
@@ -18,6 +19,8 @@ pub struct NnPolicy<P: Predictor> {
     prediction: Vec<f32>,
     /// The predictor's error on the last decision, until [`Policy::take_error`] takes it.
     error: Option<PredictError>,
+    /// The belief filter of [`ValueMapConfig::belief`], if on.
+    filter: Option<BeliefFilter>,
 }
 
 impl<P: Predictor> NnPolicy<P> {
@@ -35,6 +38,7 @@ impl<P: Predictor> NnPolicy<P> {
             input: Vec::new(),
             prediction: Vec::new(),
             error: None,
+            filter: belief_filter(&config),
         }
     }
 
@@ -57,6 +61,9 @@ impl<P: Predictor> Policy for NnPolicy<P> {
     fn reset(&mut self, episode_seed: u64) {
         self.rng = episode_rng(episode_seed, Stream::Policy);
         self.value_map.reset(0);
+        if let Some(f) = &mut self.filter {
+            f.reset();
+        }
     }
 
     fn inspect(&self) -> Vec<(&'static str, &[f32])> {
@@ -67,6 +74,10 @@ impl<P: Predictor> Policy for NnPolicy<P> {
     }
 
     fn act(&mut self, map: &MentalMap) -> Action {
+        let map = match &mut self.filter {
+            Some(f) => f.filter(map),
+            None => map,
+        };
         let n = map.len();
         self.input.resize(INPUT_CHANNELS * n, 0.0);
         self.prediction.resize(n, 0.0);
@@ -85,4 +96,12 @@ impl<P: Predictor> Policy for NnPolicy<P> {
     fn take_error(&mut self) -> Option<PredictError> {
         self.error.take()
     }
+}
+
+/// The belief filter a controller asks for ([`ValueMapConfig::belief`]), with the detection
+/// scenario's curves.
+pub fn belief_filter(config: &ValueMapConfig) -> Option<BeliefFilter> {
+    config
+        .belief
+        .map(|t| BeliefFilter::new(t, gridnav_env::DetectionConfig::default()))
 }

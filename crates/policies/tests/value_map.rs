@@ -210,28 +210,57 @@ fn the_nn_policy_is_reproducible() {
     assert_eq!(a, b);
 }
 
-/// Lockstep batching changes nothing: the same records as one episode at a time.
+/// Lockstep batching changes nothing: the same records as one episode at a time, with the
+/// belief filter as without it.
 #[test]
 fn lockstep_equals_one_episode_at_a_time() {
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2006).collect();
-    let mut predictor = TeacherPredictor::new(1.0);
-    let batched = gridnav_policies::lockstep::run_lockstep(
-        &scenario,
-        &seeds,
-        &mut predictor,
-        ValueMapConfig::default(),
-        |_| {},
-    )
-    .unwrap();
-    assert_eq!(batched.len(), seeds.len(), "one record per seed");
-    let mut runner = Runner::new(scenario).unwrap();
-    for (rec, &seed) in batched.iter().zip(&seeds) {
-        let single = runner
-            .run(&mut NnPolicy::new(TeacherPredictor::new(1.0)), seed)
-            .unwrap();
-        assert_eq!(*rec, single, "seed {seed}");
+    let filtered = ValueMapConfig {
+        belief: Some(0.1),
+        ..ValueMapConfig::default()
+    };
+    for controller in [ValueMapConfig::default(), filtered] {
+        let mut predictor = TeacherPredictor::new(1.0);
+        let batched =
+            gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
+                .unwrap();
+        assert_eq!(batched.len(), seeds.len(), "one record per seed");
+        let mut runner = Runner::new(scenario.clone()).unwrap();
+        for (rec, &seed) in batched.iter().zip(&seeds) {
+            let single = runner
+                .run(
+                    &mut NnPolicy::with_config(TeacherPredictor::new(1.0), controller),
+                    seed,
+                )
+                .unwrap();
+            assert_eq!(*rec, single, "seed {seed}, controller {controller}");
+        }
     }
+}
+
+/// The belief filter hides ruled-out detections from the network and the controller only:
+/// with a threshold of 0 nothing is hidden, so the episodes are those without a filter; with
+/// 0.1 some episodes of the detection scenario (false alarms in FOREST and far away) differ.
+#[test]
+fn the_belief_filter_changes_only_what_bayes_rules_out() {
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let with = |belief| ValueMapConfig {
+        belief,
+        ..ValueMapConfig::default()
+    };
+    let mut differ = 0;
+    for seed in 3000..3012 {
+        let mut run = |c| {
+            runner
+                .run(&mut NnPolicy::with_config(TeacherPredictor::new(1.0), c), seed)
+                .unwrap()
+        };
+        let (plain, zero, filtered) = (run(with(None)), run(with(Some(0.0))), run(with(Some(0.1))));
+        assert_eq!(plain, zero, "seed {seed}: threshold 0 keeps every detection");
+        differ += usize::from(plain.path != filtered.path);
+    }
+    assert!(differ > 0, "the filter changed no episode of 12");
 }
 
 /// A predictor that fails after a few answers, as a model on a broken device would.
@@ -307,6 +336,7 @@ fn controller_specs_round_trip() {
         revisits: Some(4),
         walk: Some(64),
         hold: true,
+        belief: Some(0.1),
     };
     let text = all.to_string();
     assert_eq!(text.parse::<ValueMapConfig>().unwrap(), all, "{text}");
@@ -321,6 +351,8 @@ fn controller_specs_round_trip() {
         "paper/walk=4000000000",
         "paper/walk=-3",
         "paper/hold=maybe",
+        "paper/belief=1.5",
+        "paper/belief=yes",
         "paper/colour=red",
     ] {
         let e = bad.parse::<ValueMapConfig>().unwrap_err();
