@@ -13,6 +13,7 @@
 
 use gridnav_env::{Env, EnvError, Scenario, Stream, episode_rng};
 use gridnav_policies::belief::Belief;
+use gridnav_policies::evidence::BeliefFilter;
 use gridnav_policies::{InputScaling, MentalMap, Teacher, Weighted};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -45,6 +46,14 @@ pub struct GeneratorConfig {
     /// of `weighted:theta`. Absent: the paper's teacher.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub belief: Option<f32>,
+    /// With `belief`: the samples' input is the belief-filtered mental map (its `M_T` keeps
+    /// only the detected cells the teacher keeps, `gridnav_policies::evidence::BeliefFilter`),
+    /// the map the NN policy sees with the controller setting `belief=THRESHOLD`. The label is
+    /// then the paper teacher's `D'` of the input itself, which the network can learn from the
+    /// six layers; without it the input holds every detection and the label depends on
+    /// evidence the input lacks.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub belief_filter: bool,
     /// Seed of the stream: episode seeds and the shuffle derive from it.
     pub seed: u64,
     /// Worker threads.
@@ -82,6 +91,7 @@ impl Default for GeneratorConfig {
             scenario: Scenario::detection(),
             theta: 1.0,
             belief: None,
+            belief_filter: false,
             seed: 0,
             workers: 2,
             shuffle_buffer: 2048,
@@ -136,6 +146,8 @@ pub struct LabelSource {
     env: Env,
     map: MentalMap,
     teacher: Box<dyn Teacher + Send>,
+    /// The belief filter of the samples' input (`belief_filter`), if on.
+    filter: Option<BeliefFilter>,
     config: GeneratorConfig,
     worker: usize,
     episode: u64,
@@ -170,6 +182,10 @@ impl LabelSource {
             env: Env::new(s.clone())?,
             map: MentalMap::new(s.rows, s.cols),
             teacher: config.teacher(),
+            filter: config
+                .belief
+                .filter(|_| config.belief_filter)
+                .map(|t| BeliefFilter::new(t, s.detection.clone())),
             config: config.clone(),
             worker,
             episode: 0,
@@ -187,6 +203,9 @@ impl LabelSource {
         let first = self.env.reset(seed)?;
         self.map.reset(first);
         self.teacher.reset(seed);
+        if let Some(f) = &mut self.filter {
+            f.reset();
+        }
         self.episode += 1;
         Ok(())
     }
@@ -199,7 +218,16 @@ impl LabelSource {
     /// The sample of the current step (label from the current mental map), then the teacher's
     /// move; a finished episode is replaced.
     pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
-        let sample = label(&self.map, self.teacher.as_mut(), self.config.input_scaling);
+        let scaling = self.config.input_scaling;
+        let sample = match &mut self.filter {
+            Some(filter) => label_input(
+                filter.filter(&self.map),
+                &self.map,
+                self.teacher.as_mut(),
+                scaling,
+            ),
+            None => label(&self.map, self.teacher.as_mut(), scaling),
+        };
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
         let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
@@ -216,13 +244,24 @@ impl LabelSource {
 /// The sample of a mental map: its input layers (scaled), the teacher's `D'` (Eq. 7) and the
 /// mask `M_O != 0`.
 pub fn label(map: &MentalMap, teacher: &mut dyn Teacher, scaling: InputScaling) -> Sample {
+    label_input(map, map, teacher, scaling)
+}
+
+/// [`label`] with the input layers of `input` (the belief-filtered copy of `map`), the
+/// teacher's `D'` and the mask of `map`.
+pub fn label_input(
+    input: &MentalMap,
+    map: &MentalMap,
+    teacher: &mut dyn Teacher,
+    scaling: InputScaling,
+) -> Sample {
     let n = map.len();
     let mut sample = Sample {
         input: vec![0.0; gridnav_policies::INPUT_CHANNELS * n],
         target: vec![0.0; n],
         mask: vec![0.0; n],
     };
-    map.write_input(&mut sample.input, scaling);
+    input.write_input(&mut sample.input, scaling);
     teacher.compute(map);
     teacher.destination_map(map, &mut sample.target);
     for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
@@ -274,6 +313,12 @@ impl Generator {
                     "threshold {t} must be in [0, 1], with theta 1 (theta is {})",
                     config.theta
                 ),
+            });
+        }
+        if config.belief_filter && config.belief.is_none() {
+            return Err(GeneratorError::Invalid {
+                field: "belief_filter",
+                reason: "filters by the belief teacher's evidence: set `belief` too".into(),
             });
         }
         for (field, v) in [

@@ -265,3 +265,45 @@ fn the_belief_teacher_labels_as_the_teacher_at_zero_and_otherwise_differs() {
         assert!(e.contains("belief"), "{e}");
     }
 }
+
+/// With `belief_filter` the label is a function of the input: the paper teacher's `D'` of
+/// the sample's own six layers (what `nn-perfect` computes from them), sample for sample;
+/// without it the belief teacher's labels are not (they depend on evidence the input lacks).
+/// A filter without `belief` is refused.
+#[test]
+fn belief_filtered_inputs_carry_everything_their_label_depends_on() {
+    use gridnav_policies::{INPUT_CHANNELS, Predictor, TeacherPredictor};
+    let samples = |belief_filter| {
+        let c = GeneratorConfig {
+            belief: Some(0.1),
+            belief_filter,
+            ..config()
+        };
+        let mut s = LabelSource::new(&c, 0).unwrap();
+        (0..600).map(|_| s.next_sample().unwrap()).collect::<Vec<_>>()
+    };
+    let (rows, cols) = (64, 64);
+    let mut perfect = TeacherPredictor::new(1.0);
+    let mut out = vec![0.0; rows * cols];
+    let mut label_of_input = |input: &[f32]| {
+        perfect.predict(input, 1, rows, cols, &mut out).unwrap();
+        out.clone()
+    };
+    let filtered = samples(true);
+    for (k, s) in filtered.iter().enumerate() {
+        assert_eq!(s.input.len(), INPUT_CHANNELS * rows * cols);
+        assert_eq!(label_of_input(&s.input), s.target, "sample {k}");
+    }
+    let unfiltered = samples(false);
+    let mismatched = unfiltered
+        .iter()
+        .filter(|s| label_of_input(&s.input) != s.target)
+        .count();
+    assert!(mismatched > 0, "without the filter every label matched its input");
+    let bad = GeneratorConfig {
+        belief_filter: true,
+        ..config()
+    };
+    let e = Generator::start(&bad).err().expect("refused").to_string();
+    assert!(e.contains("belief_filter"), "{e}");
+}
