@@ -4,6 +4,7 @@ use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_generator::Generator;
 use gridnav_render::charts::{self, LossRow};
+use gridnav_trainer::config::Overrides;
 use gridnav_trainer::files;
 use gridnav_trainer::{TrainConfig, metrics, read_config, train_on};
 use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
@@ -64,15 +65,11 @@ pub struct TrainArgs {
 }
 
 pub fn run_train(args: TrainArgs) -> Result<()> {
-    let (mut config, dir, resume) = match &args.resume {
+    let (config, dir, resume) = match &args.resume {
         Some(dir) => (read_config(dir)?, dir.clone(), true),
         None => {
             let config = match &args.config {
-                Some(p) => {
-                    let text =
-                        std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-                    TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
-                }
+                Some(p) => TrainConfig::from_file(p).map_err(anyhow::Error::msg)?,
                 None => TrainConfig::default(),
             };
             if args.out.join(files::CHECKPOINT).exists() {
@@ -85,13 +82,24 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             (config, args.out.clone(), false)
         }
     };
-    if let Some(s) = args.steps {
-        config.steps = s;
+    if let Some(init) = &args.init {
+        gridnav_unet::checkpoint::read_manifest(init)
+            .with_context(|| format!("--init {} is not a U-Net checkpoint", init.display()))?;
     }
-    if let Some(k) = &args.keep_averages {
-        config.keep_averages.clone_from(k);
-    }
-    config.stop_at = args.stop_at;
+    let overrides = Overrides {
+        steps: args.steps,
+        stop_at: args.stop_at,
+        keep_averages: args.keep_averages.clone(),
+        batch: args.batch,
+        lr: args.lr,
+        workers: args.workers,
+        on_policy: args.on_policy,
+        seed: args.seed,
+        init: args.init.clone(),
+    };
+    let mut config = config
+        .with_overrides(&overrides, resume)
+        .map_err(anyhow::Error::msg)?;
     config.made_by = gridnav_trainer::config::MadeBy {
         commit: util::commit(),
         cpu: Some(format!(
@@ -100,40 +108,6 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             rayon::current_num_threads()
         )),
     };
-    if !resume {
-        if let Some(b) = args.batch {
-            config.batch = b;
-        }
-        if let Some(lr) = args.lr {
-            config.lr = lr;
-        }
-        if let Some(w) = args.workers {
-            config.generator.workers = w;
-        }
-        if let Some(f) = args.on_policy {
-            config.on_policy.fraction = f;
-        }
-        if let Some(s) = args.seed {
-            config.generator.seed = s;
-            config.init_seed = s;
-        }
-        if let Some(init) = &args.init {
-            gridnav_unet::checkpoint::read_manifest(init)
-                .with_context(|| format!("--init {} is not a U-Net checkpoint", init.display()))?;
-            config.init = Some(init.clone());
-        }
-    } else if args.batch.is_some()
-        || args.lr.is_some()
-        || args.workers.is_some()
-        || args.seed.is_some()
-        || args.on_policy.is_some()
-    {
-        bail!(
-            "--resume continues the saved configuration; only --steps, --stop-at and \
-             --keep-averages may change"
-        );
-    }
-    config.validate().map_err(anyhow::Error::msg)?;
     let devices = args.backend.devices()?;
     let stop = Arc::new(AtomicBool::new(false));
     {

@@ -218,3 +218,154 @@ impl TrainConfig {
         Ok(c)
     }
 }
+
+/// Settings given beside a config (the command line's flags), and which of them a resumed
+/// run may change: `steps`, `stop_at` and `keep_averages` only; the rest is the run's
+/// configuration, fixed when it started.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Overrides {
+    /// Optimiser steps in the run (a resumed run may be extended).
+    pub steps: Option<u64>,
+    /// Stop at this step with a checkpoint (for this invocation only; `None` clears it).
+    pub stop_at: Option<u64>,
+    /// Steps whose weight average is kept.
+    pub keep_averages: Option<Vec<u64>>,
+    /// Samples per step (a new run only).
+    pub batch: Option<usize>,
+    /// Peak learning rate (a new run only).
+    pub lr: Option<f64>,
+    /// Label worker threads (a new run only).
+    pub workers: Option<usize>,
+    /// The on-policy fraction of every batch (a new run only).
+    pub on_policy: Option<f64>,
+    /// Seed of the label stream and of the initial weights (a new run only).
+    pub seed: Option<u64>,
+    /// The checkpoint a new run starts from.
+    pub init: Option<PathBuf>,
+}
+
+impl Overrides {
+    /// The names of the settings given that a resumed run may not change.
+    fn frozen_given(&self) -> Vec<&'static str> {
+        [
+            ("batch", self.batch.is_some()),
+            ("lr", self.lr.is_some()),
+            ("workers", self.workers.is_some()),
+            ("on-policy", self.on_policy.is_some()),
+            ("seed", self.seed.is_some()),
+            ("init", self.init.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect()
+    }
+}
+
+impl TrainConfig {
+    /// Reads a TOML config file (missing fields take their defaults); errors name the file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, String> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        Self::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// This config with `overrides` applied, for a new run or (`resume`) the run saved with
+    /// it: a resumed run takes only `steps`, `stop_at` and `keep_averages` and refuses the
+    /// others, naming them. The result is validated.
+    pub fn with_overrides(mut self, overrides: &Overrides, resume: bool) -> Result<Self, String> {
+        if resume {
+            let frozen = overrides.frozen_given();
+            if !frozen.is_empty() {
+                return Err(format!(
+                    "--resume continues the saved configuration; only --steps, --stop-at and \
+                     --keep-averages may change (not --{})",
+                    frozen.join(", --")
+                ));
+            }
+        }
+        if let Some(s) = overrides.steps {
+            self.steps = s;
+        }
+        if let Some(k) = &overrides.keep_averages {
+            self.keep_averages.clone_from(k);
+        }
+        self.stop_at = overrides.stop_at;
+        if let Some(b) = overrides.batch {
+            self.batch = b;
+        }
+        if let Some(lr) = overrides.lr {
+            self.lr = lr;
+        }
+        if let Some(w) = overrides.workers {
+            self.generator.workers = w;
+        }
+        if let Some(f) = overrides.on_policy {
+            self.on_policy.fraction = f;
+        }
+        if let Some(s) = overrides.seed {
+            self.generator.seed = s;
+            self.init_seed = s;
+        }
+        if let Some(init) = &overrides.init {
+            self.init = Some(init.clone());
+        }
+        self.validate()?;
+        Ok(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_new_run_takes_every_override() {
+        let o = Overrides {
+            steps: Some(10),
+            batch: Some(4),
+            lr: Some(1e-4),
+            workers: Some(3),
+            seed: Some(7),
+            keep_averages: Some(vec![5]),
+            stop_at: Some(5),
+            ..Overrides::default()
+        };
+        let c = TrainConfig::default().with_overrides(&o, false).unwrap();
+        assert_eq!((c.steps, c.batch, c.lr, c.generator.workers), (10, 4, 1e-4, 3));
+        assert_eq!((c.generator.seed, c.init_seed, c.stop_at), (7, 7, Some(5)));
+        assert_eq!(c.keep_averages, [5]);
+    }
+
+    /// A resumed run may be extended, stopped elsewhere and keep other averages; anything
+    /// else would make it another run, and is refused by name.
+    #[test]
+    fn a_resumed_run_changes_only_its_length_stop_and_kept_averages() {
+        let saved = TrainConfig {
+            stop_at: Some(3),
+            ..TrainConfig::default()
+        };
+        let longer = Overrides {
+            steps: Some(5000),
+            ..Overrides::default()
+        };
+        let c = saved.clone().with_overrides(&longer, true).unwrap();
+        assert_eq!((c.steps, c.stop_at, c.batch), (5000, None, saved.batch));
+        let other = Overrides {
+            lr: Some(0.1),
+            seed: Some(1),
+            ..Overrides::default()
+        };
+        let e = saved.clone().with_overrides(&other, true).unwrap_err();
+        assert!(e.contains("--lr, --seed"), "{e}");
+        let bad = Overrides {
+            stop_at: Some(10_000),
+            ..Overrides::default()
+        };
+        assert!(
+            saved
+                .with_overrides(&bad, true)
+                .unwrap_err()
+                .contains("stop at step")
+        );
+    }
+}
