@@ -121,18 +121,15 @@ pub fn run(args: Args) -> Result<()> {
     }
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let start = std::time::Instant::now();
+    // Every `nn` entry in one lockstep run: one U-Net batch per step for all of them.
+    let controllers = plan.nn_controllers(args.controller);
     let hand_written = {
-        let bar = episodes::bar(
-            "eval",
-            (plan.names.len() - plan.nn_controllers(args.controller).len()) * seeds.len(),
-        );
+        let bar = episodes::bar("eval", (plan.names.len() - controllers.len()) * seeds.len());
         let records =
             evaluation::run_hand_written(&plan, &suite.scenario, &seeds, args.controller, || bar.inc(1))?;
         bar.finish_and_clear();
         records
     };
-    // Every `nn` entry in one lockstep run: one U-Net batch per step for all of them.
-    let controllers = plan.nn_controllers(args.controller);
     let nn = match &checkpoint {
         Some(dir) if !controllers.is_empty() => {
             let device = args.backend.device("eval")?;
@@ -145,8 +142,12 @@ pub fn run(args: Args) -> Result<()> {
     let summary = EvalSummary::new(&suite.name, &plan, &records);
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
-    let csv = evaluation::episodes_csv("policy", &plan.names, &records);
-    util::write_atomic(&args.out_dir.join("episodes.csv"), csv.as_bytes())?;
+    episodes::write_episodes_csv(
+        &args.out_dir.join("episodes.csv"),
+        "policy",
+        &plan.names,
+        &records,
+    )?;
     let json = summary.to_json();
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
     let series: Vec<EvalSeries> = summary
