@@ -64,6 +64,12 @@ pub struct Args {
     /// run.
     #[arg(long)]
     unfolded: bool,
+    /// unet: time inference on two paths, step by step in turn: the default (F(4x4, 3x3)
+    /// where it applies, transformed filters cached) and the training forward pass (F(2x2,
+    /// 3x3), filters transformed on every call, the inference path before F(4x4, 3x3)), and
+    /// print both with their ratio.
+    #[arg(long)]
+    compare_inference: bool,
     /// unet: time training steps with burn's Adam instead of gridnav's fused Adam (which is
     /// what `train` uses).
     #[arg(long)]
@@ -287,6 +293,10 @@ struct UnetBench {
     simd: String,
     train: std::collections::BTreeMap<usize, f64>,
     infer: std::collections::BTreeMap<usize, f64>,
+    /// With `--compare-inference`: inference on the training forward pass, timed in turn with
+    /// `infer`.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    infer_training_path: std::collections::BTreeMap<usize, f64>,
 }
 
 /// `bench unet --json` with `--compare-torch`: ours, PyTorch's (absent without torch) and
@@ -369,6 +379,12 @@ fn bench_unet(args: &Args) -> Result<()> {
             *ms,
             torch.as_ref().and_then(|t| t.infer.get(b).copied()),
         );
+        if let Some(before) = ours.infer_training_path.get(b) {
+            println!(
+                "      training path: {before:>8.1} ms/sample   default / training path {:>5.2}",
+                ms / before
+            );
+        }
     }
     println!("train = forward, masked RMSE, backward, Adam; infer = eval-mode forward");
     Ok(())
@@ -407,6 +423,7 @@ fn time_torch(args: &Args) -> Option<UnetBench> {
 fn time_unet(args: &Args) -> Result<UnetBench> {
     use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
     use gridnav_unet::burn::prelude::*;
+    use gridnav_unet::gemm_conv::InferencePath;
     use gridnav_unet::{UnetConfig, masked_rmse};
     let steps = args.unet_steps.max(1);
     let base = args.backend.device("bench unet")?;
@@ -453,6 +470,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
         train.insert(b, median(&times));
     }
     let mut infer = std::collections::BTreeMap::new();
+    let mut infer_training_path = std::collections::BTreeMap::new();
     let real_inputs = match &args.inputs {
         Some(path) => {
             let mut t = gridnav_unet::weights::read_f32_tensors(path)?;
@@ -486,15 +504,27 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
             }
             None => inputs(b, &base).0,
         };
-        let mut times = Vec::new();
+        let paths: &[InferencePath] = if args.compare_inference {
+            &[InferencePath::Fast, InferencePath::Training]
+        } else {
+            &[InferencePath::Fast]
+        };
+        let mut times = vec![Vec::new(); paths.len()];
         for k in 0..=steps {
-            let start = Instant::now();
-            let _ = model.forward(x.clone()).into_data();
-            if k > 0 {
-                times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+            for (path, times) in paths.iter().zip(&mut times) {
+                gridnav_unet::gemm_conv::set_inference_path(*path);
+                let start = Instant::now();
+                let _ = model.forward(x.clone()).into_data();
+                if k > 0 {
+                    times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+                }
             }
         }
-        infer.insert(b, median(&times));
+        gridnav_unet::gemm_conv::set_inference_path(InferencePath::Fast);
+        infer.insert(b, median(&times[0]));
+        if let Some(training) = times.get(1) {
+            infer_training_path.insert(b, median(training));
+        }
     }
     Ok(UnetBench {
         backend: args.backend.describe(),
@@ -503,6 +533,7 @@ fn time_unet(args: &Args) -> Result<UnetBench> {
         simd: gridnav_unet::gemm_conv::simd_level().into(),
         train,
         infer,
+        infer_training_path,
     })
 }
 

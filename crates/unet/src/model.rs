@@ -4,6 +4,7 @@
 use crate::decoder::{DECODER_CHANNELS, UnetDecoder};
 use crate::encoder::ResNet34Encoder;
 use crate::error::UnetError;
+use crate::gemm_conv::FilterCache;
 use crate::layers::{SeqLayer, forward_seq};
 use burn::module::Param;
 use burn::nn::conv::Conv2dConfig;
@@ -40,6 +41,7 @@ impl UnetConfig {
             encoder: ResNet34Encoder::new(self.in_channels, device),
             decoder: UnetDecoder::new(device),
             segmentation_head: vec![SeqLayer::Conv(head)],
+            filters: None,
         }
     }
 }
@@ -53,6 +55,10 @@ pub struct Unet {
     pub decoder: UnetDecoder,
     /// `[conv 3x3 16 -> classes]` (the sigmoid has no parameters).
     pub segmentation_head: Vec<SeqLayer>,
+    /// The transformed filters of a folded (inference-only) model, kept between forward
+    /// passes and shared by its clones; `None` for a model that trains, whose weights change.
+    #[module(skip)]
+    filters: Option<FilterCache>,
 }
 
 impl Unet {
@@ -89,9 +95,15 @@ impl Unet {
 
     /// Pre-sigmoid output: `[B, C, H, W]` to `[B, classes, H, W]`.
     pub fn forward_logits(&self, x: Tensor<4>) -> Tensor<4> {
-        let features = self.encoder.forward(x);
-        let logits = forward_seq(&self.segmentation_head, self.decoder.forward(features));
-        with_plain_strides(logits)
+        let run = || {
+            let features = self.encoder.forward(x);
+            let logits = forward_seq(&self.segmentation_head, self.decoder.forward(features));
+            with_plain_strides(logits)
+        };
+        match &self.filters {
+            Some(cache) => cache.scope(run),
+            None => run(),
+        }
     }
 
     /// The prediction in `[0, 1]`: `[B, C, H, W]` to `[B, classes, H, W]`. Panics on a wrong
@@ -104,13 +116,21 @@ impl Unet {
     /// (`W' = s W`, `b' = s (b - mean) + beta`, `s = gamma / sqrt(var + eps)`): one pass
     /// fewer over the activations per BatchNorm. For inference only: a folded model has no
     /// batch statistics, cannot be trained, and is refused by the checkpoint and smp writers
-    /// (its keys are no longer smp's).
+    /// (its keys are no longer smp's). It keeps its convolutions' Winograd-transformed filters
+    /// from its first forward pass on ([`FilterCache`]): its weights do not change.
     pub fn fold_batch_norm(self) -> Self {
         Self {
             encoder: self.encoder.fold_batch_norm(),
             decoder: self.decoder.fold_batch_norm(),
             segmentation_head: self.segmentation_head,
+            filters: Some(FilterCache::new()),
         }
+    }
+
+    /// The transformed filters a folded model holds (`None` before folding): for reports of
+    /// its memory ([`FilterCache::floats`]).
+    pub fn filter_cache(&self) -> Option<&FilterCache> {
+        self.filters.as_ref()
     }
 
     /// Whether [`Unet::fold_batch_norm`] has been applied.

@@ -1,10 +1,15 @@
-//! Which path computes a convolution: Winograd F(2 x 2, 3 x 3) for the 3 x 3 stride-1
-//! layers with enough tiles ([`winograd::applies`]), im2col and GEMM for everything else.
+//! Which path computes a convolution. Training: Winograd F(2 x 2, 3 x 3) for the 3 x 3
+//! stride-1 layers with enough tiles ([`winograd::applies`]), forward and backward, im2col
+//! and GEMM for everything else. Inference ([`inference`]): F(4 x 4, 3 x 3) where it applies
+//! ([`winograd4::applies`]: from 4 x 4 images on), then the same as training.
 
 use rayon::prelude::*;
+use std::sync::Arc;
 
+use super::filter_cache::Transform;
 use super::geometry::{ConvGeometry, ConvGradients, Wanted, check_lengths};
-use super::{im2col, winograd};
+use super::winograd::Orientation;
+use super::{im2col, winograd, winograd4};
 
 /// The convolution `y = W * x (+ b)`. Slices: `x` `[batch, channels_in, height, width]`,
 /// `weight` `[channels_out, channels_in, kernel, kernel]`, `bias` `[channels_out]`; the
@@ -16,6 +21,33 @@ pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry
     check_lengths(g, x, weight, bias);
     if winograd::applies(g) {
         winograd::forward(x, weight, bias, g)
+    } else {
+        im2col::forward(x, weight, bias, g)
+    }
+}
+
+/// The inference convolution: the same as [`forward`], with F(4 x 4, 3 x 3) where it applies
+/// and the transformed filters from `filters(transform, make)` (a cache, or `make()`).
+///
+/// # Panics
+/// If a slice's length disagrees with `g`.
+pub fn inference(
+    x: &[f32],
+    weight: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    filters: impl FnOnce(Transform, &dyn Fn() -> Vec<f32>) -> Arc<Vec<f32>>,
+) -> Vec<f32> {
+    check_lengths(g, x, weight, bias);
+    let (co, ci) = (g.channels_out, g.channels_in);
+    if winograd4::applies(g) {
+        let u = filters(Transform::F4, &|| winograd4::transform_filters(weight, co, ci));
+        winograd4::convolve(x, &u, bias, g)
+    } else if winograd::applies(g) {
+        let u = filters(Transform::F2, &|| {
+            winograd::transform_filters(weight, co, ci, Orientation::AsStored)
+        });
+        winograd::convolve(x, &u, bias, g)
     } else {
         im2col::forward(x, weight, bias, g)
     }
@@ -67,6 +99,26 @@ mod tests {
     #[test]
     fn forward_matches_the_definition() {
         on_pools(|| test_support::check_forward("dispatch", forward));
+    }
+
+    /// The inference dispatch (F(4 x 4, 3 x 3), F(2 x 2, 3 x 3) or im2col) against the
+    /// definition.
+    #[test]
+    fn inference_matches_the_definition() {
+        on_pools(|| {
+            test_support::check_forward("inference", |x, w, b, g| {
+                inference(x, w, b, g, |_, make| Arc::new(make()))
+            });
+        });
+    }
+
+    /// The test geometries reach all three inference paths.
+    #[test]
+    fn the_test_geometries_reach_every_inference_path() {
+        let gs = test_support::geometries();
+        assert!(gs.iter().any(winograd4::applies));
+        assert!(gs.iter().any(|g| !winograd4::applies(g) && winograd::applies(g)));
+        assert!(gs.iter().any(|g| !winograd4::applies(g) && !winograd::applies(g)));
     }
 
     /// The dispatch's backward pass is the adjoint of its forward one, every gradient.

@@ -9,6 +9,7 @@ use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
 
 use super::dispatch;
+use super::filter_cache;
 use super::geometry::{ConvGeometry, Wanted};
 
 /// This extension's name in its panics.
@@ -38,11 +39,32 @@ impl GemmConvBackend for Flex {
         stride: usize,
         padding: usize,
     ) -> FlexTensor {
-        let (x, weight, bias) = (x.to_contiguous(), weight.to_contiguous(), bias.to_contiguous());
+        // No gradient follows this forward pass (the autodiff backend's tracked one below
+        // calls `dispatch::forward` itself): it runs the inference convolution, with the
+        // transformed filters of the `FilterCache` installed on this thread, if any.
+        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
         let g = geometry(&x, &weight, stride, padding);
-        let y = dispatch::forward(f32s(&x, OP), f32s(&weight, OP), Some(f32s(&bias, OP)), &g);
+        if super::inference_path() == super::InferencePath::Training {
+            return training_forward(&x, &weight, bias, &g);
+        }
+        let bias = bias.to_contiguous();
+        let y = dispatch::inference(
+            f32s(&x, OP),
+            f32s(&weight, OP),
+            Some(f32s(&bias, OP)),
+            &g,
+            |transform, make| filter_cache::transformed(&weight, transform, make),
+        );
         flex_tensor(y, g.out_shape().to_vec())
     }
+}
+
+/// The training forward pass: F(2 x 2, 3 x 3) where Winograd applies, the convolution whose
+/// gradients the backward step computes.
+fn training_forward(x: &FlexTensor, weight: &FlexTensor, bias: FlexTensor, g: &ConvGeometry) -> FlexTensor {
+    let bias = bias.to_contiguous();
+    let y = dispatch::forward(f32s(x, OP), f32s(weight, OP), Some(f32s(&bias, OP)), g);
+    flex_tensor(y, g.out_shape().to_vec())
 }
 
 impl<C: CheckpointStrategy> GemmConvBackend for Autodiff<Flex, C> {
@@ -62,7 +84,7 @@ impl<C: CheckpointStrategy> GemmConvBackend for Autodiff<Flex, C> {
                 let xs = x.primitive().to_contiguous();
                 let ws = weight.primitive().to_contiguous();
                 let g = geometry(&xs, &ws, stride, padding);
-                let y = Flex::gemm_conv2d(xs.clone(), ws.clone(), bias.into_primitive(), stride, padding);
+                let y = training_forward(&xs, &ws, bias.into_primitive(), &g);
                 prep.finish((xs, ws, g), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::gemm_conv2d(

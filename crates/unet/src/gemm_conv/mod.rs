@@ -1,6 +1,8 @@
 //! This crate's own convolution for burn-flex, training and inference. The 3x3 stride-1
 //! layers (most of the U-Net's arithmetic) run Winograd's F(2x2, 3x3) (`winograd.rs`):
-//! forward, input gradient and weight gradient, 2.25x fewer multiplications. The others
+//! forward, input gradient and weight gradient, 2.25x fewer multiplications; inference runs
+//! F(4x4, 3x3) (`winograd4.rs`, 4x fewer) on those from 4 x 4 images on, with the
+//! transformed filters of an inference model kept between calls ([`FilterCache`]). The others
 //! (the 7x7 stem, the stride-2 and 1x1 layers, layers with too few tiles) run im2col and one
 //! well-shaped GEMM per chunk of samples (`im2col.rs`; `dispatch.rs` picks the path). The backward pass is written by hand
 //! (`extension.rs`, a burn backend extension for `Flex` and `Autodiff<Flex>`).
@@ -13,6 +15,7 @@
 
 mod dispatch;
 mod extension;
+mod filter_cache;
 mod geometry;
 mod im2col;
 mod matmul;
@@ -20,13 +23,45 @@ mod scratch;
 #[cfg(test)]
 mod test_support;
 mod winograd;
+mod winograd4;
 
 use burn::backend::Dispatch;
 use burn::prelude::*;
 use burn::tensor::DType;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 pub use extension::GemmConvBackend;
+pub use filter_cache::FilterCache;
 pub use geometry::ConvGeometry;
+
+/// Which convolutions a forward pass without gradients (inference) runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum InferencePath {
+    /// F(4x4, 3x3) where it applies, the transformed filters of a folded model cached: the
+    /// default.
+    #[default]
+    Fast,
+    /// The training forward pass: F(2x2, 3x3) with its filters transformed on every call. For
+    /// measuring what [`InferencePath::Fast`] gains, back to back in one process.
+    Training,
+}
+
+/// Whether inference runs [`InferencePath::Training`].
+static TRAINING_PATH: AtomicBool = AtomicBool::new(false);
+
+/// Sets the inference path of every later forward pass in this process.
+pub fn set_inference_path(path: InferencePath) {
+    TRAINING_PATH.store(path == InferencePath::Training, Ordering::Relaxed);
+}
+
+/// The inference path in force ([`set_inference_path`]).
+pub fn inference_path() -> InferencePath {
+    if TRAINING_PATH.load(Ordering::Relaxed) {
+        InferencePath::Training
+    } else {
+        InferencePath::Fast
+    }
+}
 
 /// The widest instruction set the convolution GEMMs (the `gemm` crate, built with its
 /// `x86-v4` kernels) dispatch to on this machine, decided at run time: `"AVX-512"` where the

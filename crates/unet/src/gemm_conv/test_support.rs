@@ -66,7 +66,8 @@ pub(crate) fn max_diff(a: &[f32], b: &[f64]) -> f64 {
 }
 
 /// Every kind of convolution the U-Net has, plus odd sizes and a kernel wider than the
-/// padding on a tiny input.
+/// padding on a tiny input; among the 3 x 3 stride-1 ones, some for each Winograd tile (a
+/// batch of 2 x 2 images, as the last encoder stage, runs F(2x2, 3x3) at inference).
 pub(crate) fn geometries() -> Vec<ConvGeometry> {
     [
         (2, 5, 9, 7, 4, 3, 1, 1),
@@ -77,6 +78,7 @@ pub(crate) fn geometries() -> Vec<ConvGeometry> {
         (2, 3, 5, 5, 2, 5, 1, 0),
         (4, 3, 8, 8, 5, 3, 1, 1),
         (5, 4, 9, 7, 3, 3, 1, 1),
+        (64, 3, 2, 2, 4, 3, 1, 1),
     ]
     .into_iter()
     .map(

@@ -75,7 +75,7 @@ pub fn input_gradient(dy: &[f32], weight: &[f32], g: &ConvGeometry) -> Vec<f32> 
 
 /// Which filters [`transform_filters`] transforms.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Orientation {
+pub(super) enum Orientation {
     /// `W [C_out, C_in, 3, 3]` as stored: the forward convolution.
     AsStored,
     /// `W'[i, o, kh, kw] = W[o, i, 2 - kh, 2 - kw]`: the convolution that is the input
@@ -201,7 +201,7 @@ fn pull_back_output_gradient(dy: &[f32], g: &ConvGeometry, first: usize, count: 
 /// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`) in the given orientation,
 /// laid out `[outputs][16][inputs]` (the GEMM for tap `t` reads row `t` of each output
 /// channel's block).
-fn transform_filters(weight: &[f32], co: usize, ci: usize, orientation: Orientation) -> Vec<f32> {
+pub(super) fn transform_filters(weight: &[f32], co: usize, ci: usize, orientation: Orientation) -> Vec<f32> {
     let (outputs, inputs) = match orientation {
         Orientation::AsStored => (co, ci),
         Orientation::Rotated => (ci, co),
@@ -239,7 +239,7 @@ fn transform_filters(weight: &[f32], co: usize, ci: usize, orientation: Orientat
 }
 
 /// The convolution of `x` by filters already transformed into `u` (`[C_out][16][C_in]`).
-fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+pub(super) fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     let (ci, co) = (g.channels_in, g.channels_out);
     let (h, w) = (g.height, g.width);
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
@@ -278,7 +278,7 @@ fn samples_per_chunk(g: &ConvGeometry, channels: usize, tiles: usize) -> usize {
 
 /// Whether a step spreads its work over every rayon thread or runs on the caller's.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Threads {
+pub(super) enum Threads {
     All,
     One,
 }
@@ -287,7 +287,7 @@ impl Threads {
     /// `f(scratch, (i, chunk))` for every `len`-long chunk of `data`, with a scratch buffer of
     /// `scratch` floats per thread, reused across that thread's chunks (zero only when new:
     /// `f` writes what it reads).
-    fn for_each_chunk<F>(self, data: &mut [f32], len: usize, scratch: usize, f: F)
+    pub(super) fn for_each_chunk<F>(self, data: &mut [f32], len: usize, scratch: usize, f: F)
     where
         F: Fn(&mut Vec<f32>, (usize, &mut [f32])) + Send + Sync,
     {

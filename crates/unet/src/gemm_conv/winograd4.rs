@@ -1,0 +1,510 @@
+//! Winograd's F(4 x 4, 3 x 3) for the inference forward pass of the 3 x 3, stride-1,
+//! padding-1 convolutions on images of at least 4 x 4 (Lavin and Gray, "Fast Algorithms for
+//! Convolutional Neural Networks", 2016, with the interpolation points 0, +-1, +-2).
+//!
+//! Each 4 x 4 block of outputs ("tile") is `Y = Aᵀ [(G g Gᵀ) ⊙ (Bᵀ d B)] A` for the 6 x 6
+//! input patch `d` (patches start every 4 rows and columns, minus the padding): 36 GEMMs
+//! `M_t [C_out, tiles] = U_t [C_out, C_in] x V_t [C_in, tiles]`, 36 multiplications per tile
+//! and channel pair where F(2 x 2, 3 x 3) ([`super::winograd`]) needs 64 for the same 16
+//! outputs and direct convolution 144: 1.78x fewer than F(2 x 2, 3 x 3), with a transformed
+//! input 2.25x the input's size instead of 4x.
+//!
+//! Its rounding error is larger than F(2 x 2, 3 x 3)'s (the transforms hold coefficients up
+//! to 8 and 1/24), still a few `f32` ulps of the outputs' scale (the tests bound it), and it
+//! is not differentiated: training keeps F(2 x 2, 3 x 3), forward and backward, so that its
+//! gradients are those of the forward pass it ran. The filters' transform `U = G g Gᵀ` is
+//! four times the weights' size; an inference model keeps it between calls
+//! ([`super::FilterCache`]).
+//!
+//! The transforms run on whole images at a time: the 36 patch values of every tile are
+//! gathered into 36 rows (one per patch position, a lane per tile), and `Bᵀ d B` and
+//! `Aᵀ M A` are then unit-stride combinations of whole rows, which the compiler vectorises.
+
+use super::geometry::ConvGeometry;
+use super::matmul::{Accumulate, MatMut, MatRef, matmul_serial};
+use super::scratch::{COLUMNS, PRODUCT, Scratch};
+use super::winograd::Threads;
+
+/// Products per tile: the 6 x 6 transformed patch.
+pub(crate) const TAPS: usize = 36;
+
+/// The side of a patch (and of `B`): 6.
+const PATCH: usize = 6;
+
+/// The side of a tile of outputs: 4.
+const TILE: usize = 4;
+
+/// The most `f32`s one chunk's transformed input may hold (4 MiB), as in
+/// [`super::winograd`].
+const TILE_BUDGET: usize = 1 << 20;
+
+/// The fewest tiles (GEMM columns) a chunk gets where the batch has them.
+const MIN_TILES: usize = 128;
+
+/// The fewest tiles in a batch for which F(4 x 4, 3 x 3) runs: below, GEMMs only a few
+/// columns wide over a transformed filter 4x the weights' size cost more than the
+/// multiplications saved.
+pub const MIN_TILES_IN_BATCH: usize = 16;
+
+/// Whether F(4 x 4, 3 x 3) computes this convolution: 3 x 3, stride 1, padding 1, an image
+/// of at least 4 x 4 (on 2 x 2 a 6 x 6 patch would be mostly padding) and at least
+/// [`MIN_TILES_IN_BATCH`] tiles in the batch.
+pub fn applies(g: &ConvGeometry) -> bool {
+    computes(g) && g.height >= TILE && g.width >= TILE && g.batch * tiles_of(g) >= MIN_TILES_IN_BATCH
+}
+
+/// Whether F(4 x 4, 3 x 3) can compute this convolution at all: 3 x 3, stride 1, padding 1.
+pub fn computes(g: &ConvGeometry) -> bool {
+    g.kernel == 3 && g.stride == 1 && g.padding == 1
+}
+
+/// Tiles per image.
+fn tiles_of(g: &ConvGeometry) -> usize {
+    g.height.div_ceil(TILE) * g.width.div_ceil(TILE)
+}
+
+/// The convolution `y = W * x (+ b)`, as [`super::dispatch::forward`] (same slices and
+/// shapes), transforming the filters on the way.
+#[cfg(test)]
+pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+    let u = transform_filters(weight, g.channels_out, g.channels_in);
+    convolve(x, &u, bias, g)
+}
+
+/// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`), laid out `[co][36][ci]`
+/// (the GEMM for tap `t` reads row `t` of each output channel's block), with
+///
+/// ```text
+/// G = [  1/4     0     0  ]
+///     [ -1/6  -1/6  -1/6  ]
+///     [ -1/6   1/6  -1/6  ]
+///     [ 1/24  1/12   1/6  ]
+///     [ 1/24 -1/12   1/6  ]
+///     [    0     0     1  ]
+/// ```
+pub fn transform_filters(weight: &[f32], co: usize, ci: usize) -> Vec<f32> {
+    use rayon::prelude::*;
+    assert_eq!(weight.len(), co * ci * 9, "weight length");
+    let mut u = vec![0.0; co * TAPS * ci];
+    u.par_chunks_mut(TAPS * ci).enumerate().for_each(|(o, dst)| {
+        for i in 0..ci {
+            let f = &weight[(o * ci + i) * 9..][..9];
+            // G g, column by column: h[r][c] for the six rows r of G.
+            let mut h = [[0.0f32; 3]; PATCH];
+            for c in 0..3 {
+                let column = g_times([f[c], f[3 + c], f[6 + c]]);
+                for (r, v) in column.into_iter().enumerate() {
+                    h[r][c] = v;
+                }
+            }
+            // (G g) Gᵀ, row by row.
+            for (r, row) in h.iter().enumerate() {
+                for (q, v) in g_times(*row).into_iter().enumerate() {
+                    dst[(PATCH * r + q) * ci + i] = v;
+                }
+            }
+        }
+    });
+    u
+}
+
+/// `G v` for one 3-vector `v`.
+fn g_times([a, b, c]: [f32; 3]) -> [f32; PATCH] {
+    [
+        a / 4.0,
+        -(a + b + c) / 6.0,
+        -(a - b + c) / 6.0,
+        a / 24.0 + b / 12.0 + c / 6.0,
+        a / 24.0 - b / 12.0 + c / 6.0,
+        c,
+    ]
+}
+
+/// The convolution of `x` by filters already transformed into `u` (`[C_out][36][C_in]`, from
+/// [`transform_filters`]). Shapes as [`super::dispatch::forward`].
+pub fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+    use rayon::prelude::*;
+    assert!(computes(g), "Winograd F(4x4, 3x3) of {g:?}");
+    let (ci, co) = (g.channels_in, g.channels_out);
+    let plane = g.height * g.width;
+    assert_eq!(x.len(), g.batch * ci * plane, "input length");
+    assert_eq!(u.len(), co * TAPS * ci, "transformed filter length");
+    let tiles = tiles_of(g);
+    let mut y = vec![0.0; g.batch * co * plane];
+    let threads = rayon::current_num_threads();
+    if g.batch >= 2 * threads {
+        // Each thread takes whole samples through input transform, the 36 GEMMs and output
+        // transform, so that its transformed tiles and products stay in its own caches.
+        let per_task = MIN_TILES.div_ceil(tiles).clamp(1, g.batch / threads);
+        y.par_chunks_mut(per_task * co * plane)
+            .enumerate()
+            .for_each(|(k, out)| {
+                let count = out.len() / (co * plane);
+                convolve_chunk(x, u, bias, g, k * per_task, count, out, Threads::One);
+            });
+    } else {
+        let by_budget = TILE_BUDGET / (TAPS * ci * tiles).max(1);
+        let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
+        for (k, out) in y.chunks_mut(chunk * co * plane).enumerate() {
+            let count = out.len() / (co * plane);
+            convolve_chunk(x, u, bias, g, k * chunk, count, out, Threads::All);
+        }
+    }
+    y
+}
+
+/// Samples `first..first + count` of [`convolve`], into `out` (`[count, C_out, H, W]`).
+#[allow(clippy::too_many_arguments)]
+fn convolve_chunk(
+    x: &[f32],
+    u: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    first: usize,
+    count: usize,
+    out: &mut [f32],
+    threads: Threads,
+) {
+    let (ci, co) = (g.channels_in, g.channels_out);
+    let n = count * tiles_of(g);
+    let mut v_buf = Scratch::take(&COLUMNS);
+    let mut m_buf = Scratch::take(&PRODUCT);
+    // The transformed input, then (once the GEMMs have read it) the output tiles.
+    let v = v_buf.get((ci * TAPS * n).max(co * TILE * TILE * n));
+    transform_input(x, g, first, count, &mut v[..ci * TAPS * n], threads);
+    let m = m_buf.get(TAPS * co * n);
+    {
+        let v = &v[..ci * TAPS * n];
+        // M_t [C_out, n] = U_t [C_out, C_in] x V_t [C_in, n].
+        threads.for_each_chunk(m, co * n, 0, |_, (t, mt)| {
+            matmul_serial(
+                MatMut::row_major(mt, co, n),
+                Accumulate::No,
+                MatRef::strided(&u[t * ci..], co, ci, TAPS * ci, 1),
+                MatRef::strided(&v[t * n..], ci, n, TAPS * n, 1),
+            );
+        });
+    }
+    let y = &mut v[..co * TILE * TILE * n];
+    transform_output(m, g, count, bias, y, threads);
+    scatter_output(y, g, count, out, threads);
+}
+
+/// Lanes (tiles, of one or more samples) the transforms combine at a time: whole images,
+/// several of them where an image has fewer tiles, so that a 4 x 4 image's single tile is
+/// not a loop of one.
+fn samples_per_group(tiles: usize, count: usize) -> usize {
+    (256 / tiles).clamp(1, count.max(1))
+}
+
+/// `o_j = Σ_k Bᵀ[j][k] d_k` lane by lane, for six input rows `src[k ss..][..len]` into six
+/// output rows `dst[j ds..][..len]`, with
+///
+/// ```text
+/// Bᵀ = [ 4   0  -5   0   1   0 ]
+///      [ 0  -4  -4   1   1   0 ]
+///      [ 0   4  -4  -1   1   0 ]
+///      [ 0  -2  -1   2   1   0 ]
+///      [ 0   2  -1  -2   1   0 ]
+///      [ 0   4   0  -5   0   1 ]
+/// ```
+#[inline(always)]
+fn b_transpose(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
+    let d0 = &src[..len];
+    let d1 = &src[ss..][..len];
+    let d2 = &src[2 * ss..][..len];
+    let d3 = &src[3 * ss..][..len];
+    let d4 = &src[4 * ss..][..len];
+    let d5 = &src[5 * ss..][..len];
+    let (o0, rest) = dst.split_at_mut(ds);
+    let (o1, rest) = rest.split_at_mut(ds);
+    let (o2, rest) = rest.split_at_mut(ds);
+    let (o3, rest) = rest.split_at_mut(ds);
+    let (o4, o5) = rest.split_at_mut(ds);
+    let (o0, o1, o2, o3, o4, o5) = (
+        &mut o0[..len],
+        &mut o1[..len],
+        &mut o2[..len],
+        &mut o3[..len],
+        &mut o4[..len],
+        &mut o5[..len],
+    );
+    for j in 0..len {
+        let (a0, a1, a2, a3, a4, a5) = (d0[j], d1[j], d2[j], d3[j], d4[j], d5[j]);
+        // Shared terms: a4 - 4 a2 and a3 - 4 a1; a4 - a2 and 2 (a3 - a1).
+        let (p, q) = (a4 - 4.0 * a2, a3 - 4.0 * a1);
+        let (r, s) = (a4 - a2, 2.0 * (a3 - a1));
+        o0[j] = 4.0 * a0 - 5.0 * a2 + a4;
+        o1[j] = p + q;
+        o2[j] = p - q;
+        o3[j] = r + s;
+        o4[j] = r - s;
+        o5[j] = 4.0 * a1 - 5.0 * a3 + a5;
+    }
+}
+
+/// `y_p = Σ_i Aᵀ[p][i] m_i + bias` lane by lane, for six input rows `src[i ss..][..len]` into
+/// four output rows `dst[p ds..][..len]`, with
+///
+/// ```text
+/// Aᵀ = [ 1   1   1   1   1   0 ]
+///      [ 0   1  -1   2  -2   0 ]
+///      [ 0   1   1   4   4   0 ]
+///      [ 0   1  -1   8  -8   1 ]
+/// ```
+#[inline(always)]
+fn a_transpose(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize, bias: f32) {
+    let m0 = &src[..len];
+    let m1 = &src[ss..][..len];
+    let m2 = &src[2 * ss..][..len];
+    let m3 = &src[3 * ss..][..len];
+    let m4 = &src[4 * ss..][..len];
+    let m5 = &src[5 * ss..][..len];
+    let (y0, rest) = dst.split_at_mut(ds);
+    let (y1, rest) = rest.split_at_mut(ds);
+    let (y2, y3) = rest.split_at_mut(ds);
+    let (y0, y1, y2, y3) = (&mut y0[..len], &mut y1[..len], &mut y2[..len], &mut y3[..len]);
+    for j in 0..len {
+        let (sum12, diff12) = (m1[j] + m2[j], m1[j] - m2[j]);
+        let (sum34, diff34) = (m3[j] + m4[j], m3[j] - m4[j]);
+        y0[j] = m0[j] + sum12 + sum34 + bias;
+        y1[j] = diff12 + 2.0 * diff34 + bias;
+        y2[j] = sum12 + 4.0 * sum34 + bias;
+        y3[j] = diff12 + 8.0 * diff34 + m5[j] + bias;
+    }
+}
+
+/// `V = Bᵀ d B` for every 6 x 6 patch of samples `first..first + count`, laid out
+/// `[C_in][36][count tiles]`. Per channel and group of samples
+/// ([`samples_per_group`]): the patches' 36 positions gathered into rows `P[r][k][lane]`,
+/// then `Bᵀ` on the patch rows `r` (one combination of runs `6 L` long), then `B` on the
+/// columns `k` (six of runs `L` long), written straight into `V`.
+fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &mut [f32], threads: Threads) {
+    let (ci, h, w) = (g.channels_in, g.height, g.width);
+    let (th, tw) = (h.div_ceil(TILE), w.div_ceil(TILE));
+    let tiles = th * tw;
+    let n = count * tiles;
+    let group = samples_per_group(tiles, count);
+    let most = group * tiles;
+    // A padded row: column j holds input column j - 1, zero beyond the image.
+    let padded_len = TILE * tw + 2;
+    // Phase q of a padded row: its columns 4 t + q, t in 0..=tw.
+    let phase_len = tw + 1;
+    let run = |buf: &mut Vec<f32>, (c, vc): (usize, &mut [f32])| {
+        let (padded, rest) = buf.split_at_mut(padded_len);
+        let (phases, rest) = rest.split_at_mut(TILE * phase_len);
+        let (p, d) = rest.split_at_mut(TAPS * most);
+        for s0 in (0..count).step_by(group) {
+            let samples = group.min(count - s0);
+            let lanes = samples * tiles;
+            // P[6 r + k][lane] = padded input (4 ty - 1 + r, 4 tx - 1 + k) of the lane's tile.
+            for s in 0..samples {
+                let src = &x[((first + s0 + s) * ci + c) * h * w..][..h * w];
+                for ty in 0..th {
+                    let lane0 = s * tiles + ty * tw;
+                    for r in 0..PATCH {
+                        padded.fill(0.0);
+                        if let Some(iy) = (TILE * ty + r).checked_sub(1).filter(|&iy| iy < h) {
+                            padded[1..=w].copy_from_slice(&src[iy * w..][..w]);
+                        }
+                        // Patch column k of tile tx is padded column 4 tx + k: phase k mod 4
+                        // of the padded row at tx + k / 4.
+                        let (p0, rest) = phases.split_at_mut(phase_len);
+                        let (p1, rest) = rest.split_at_mut(phase_len);
+                        let (p2, p3) = rest.split_at_mut(phase_len);
+                        let quads = padded.chunks_exact(TILE);
+                        let tail = quads.remainder();
+                        for (t, quad) in quads.enumerate() {
+                            (p0[t], p1[t], p2[t], p3[t]) = (quad[0], quad[1], quad[2], quad[3]);
+                        }
+                        (p0[tw], p1[tw]) = (tail[0], tail[1]);
+                        let row = &mut p[PATCH * r * lanes..][..PATCH * lanes];
+                        for (k, phase) in [&p0[..tw], &p1[..tw], &p2[..tw], &p3[..tw], &p0[1..], &p1[1..]]
+                            .into_iter()
+                            .enumerate()
+                        {
+                            row[k * lanes + lane0..][..tw].copy_from_slice(phase);
+                        }
+                    }
+                }
+            }
+            // D[i] = Σ_r Bᵀ[i][r] P[r], each row [k][lane].
+            b_transpose(p, PATCH * lanes, d, PATCH * lanes, PATCH * lanes);
+            // V[6 i + j] = Σ_k Bᵀ[j][k] D[i][k], at this group's lanes of V.
+            for i in 0..PATCH {
+                b_transpose(
+                    &d[PATCH * i * lanes..],
+                    lanes,
+                    &mut vc[PATCH * i * n + s0 * tiles..],
+                    n,
+                    lanes,
+                );
+            }
+        }
+    };
+    threads.for_each_chunk(v, TAPS * n, padded_len + TILE * phase_len + 2 * TAPS * most, run);
+}
+
+/// `Y = Aᵀ M A` (+ bias) for every tile, into `y` (`[C_out][16][count tiles]`, row `4 p + q`
+/// the output at `(4 ty + p, 4 tx + q)` of each tile): per output channel and group of
+/// samples, `Aᵀ` on the product rows `i` of each column `j`, then `A` on the columns.
+fn transform_output(
+    m: &[f32],
+    g: &ConvGeometry,
+    count: usize,
+    bias: Option<&[f32]>,
+    y: &mut [f32],
+    threads: Threads,
+) {
+    let co = g.channels_out;
+    let tiles = tiles_of(g);
+    let n = count * tiles;
+    let group = samples_per_group(tiles, count);
+    let most = group * tiles;
+    let run = |buf: &mut Vec<f32>, (c, yc): (usize, &mut [f32])| {
+        let b = bias.map_or(0.0, |b| b[c]);
+        for s0 in (0..count).step_by(group) {
+            let lanes = group.min(count - s0) * tiles;
+            let off = s0 * tiles;
+            // R[p][j] = Σ_i Aᵀ[p][i] M[6 i + j]: the rows i of column j are taps j, 6 + j, ...,
+            // 30 + j, 6 C_out n apart.
+            let r = &mut buf[..TILE * PATCH * lanes];
+            for j in 0..PATCH {
+                a_transpose(
+                    &m[(j * co + c) * n + off..],
+                    PATCH * co * n,
+                    &mut r[j * lanes..],
+                    PATCH * lanes,
+                    lanes,
+                    0.0,
+                );
+            }
+            // Y[4 p + q] = Σ_j Aᵀ[q][j] R[p][j] + bias.
+            for p in 0..TILE {
+                a_transpose(
+                    &r[PATCH * p * lanes..],
+                    lanes,
+                    &mut yc[TILE * p * n + off..],
+                    n,
+                    lanes,
+                    b,
+                );
+            }
+        }
+    };
+    threads.for_each_chunk(y, TILE * TILE * n, TILE * PATCH * most, run);
+}
+
+/// Writes the output tiles `y` (`[C_out][16][count tiles]`) into `out` (`[count, C_out, H,
+/// W]`): output (4 ty + p, 4 tx + q) of a tile is its row `4 p + q`.
+fn scatter_output(y: &[f32], g: &ConvGeometry, count: usize, out: &mut [f32], threads: Threads) {
+    let (co, h, w) = (g.channels_out, g.height, g.width);
+    let tw = w.div_ceil(TILE);
+    let tiles = tiles_of(g);
+    let n = count * tiles;
+    let run = |_: &mut Vec<f32>, (i, plane): (usize, &mut [f32])| {
+        let (s, c) = (i / co, i % co);
+        let yc = &y[c * TILE * TILE * n..][..TILE * TILE * n];
+        for oy in 0..h {
+            let (ty, p) = (oy / TILE, oy % TILE);
+            let at = s * tiles + ty * tw;
+            let row = |q: usize| &yc[(TILE * p + q) * n + at..][..tw];
+            let (y0, y1, y2, y3) = (row(0), row(1), row(2), row(3));
+            let line = &mut plane[oy * w..(oy + 1) * w];
+            let mut quads = line.chunks_exact_mut(TILE);
+            for (quad, (((&a, &b), &c), &d)) in (&mut quads).zip(y0.iter().zip(y1).zip(y2).zip(y3)) {
+                quad.copy_from_slice(&[a, b, c, d]);
+            }
+            let full = w / TILE;
+            for (q, value) in quads.into_remainder().iter_mut().enumerate() {
+                *value = [y0, y1, y2, y3][q][full];
+            }
+        }
+    };
+    threads.for_each_chunk(out, h * w, 0, run);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gemm_conv::test_support::{max_diff, naive, values};
+
+    fn geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
+        ConvGeometry {
+            batch,
+            channels_in: ci,
+            height: h,
+            width: w,
+            channels_out: co,
+            kernel: 3,
+            stride: 1,
+            padding: 1,
+        }
+    }
+
+    /// Sizes that are multiples of 4 and sizes that are not (partial tiles at the right and
+    /// bottom), a 4 x 4 image (one tile), a batch split over threads and one in chunks.
+    fn geometries() -> [ConvGeometry; 6] {
+        [
+            geometry(2, 5, 8, 8, 4),
+            geometry(3, 4, 7, 9, 6),
+            geometry(5, 16, 4, 4, 8),
+            geometry(2, 3, 5, 6, 2),
+            geometry(9, 64, 16, 16, 3),
+            geometry(1, 8, 64, 64, 5),
+        ]
+    }
+
+    /// Runs `check` on rayon pools of 1 and 4 threads, so that both branches of `convolve`
+    /// (whole samples per thread, or every thread on each chunk) run.
+    fn on_pools(check: impl Fn() + Send + Sync) {
+        for threads in [1, 4] {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool")
+                .install(&check);
+        }
+    }
+
+    /// The result equals the definition's (in f64) to within a few f32 ulps of its scale,
+    /// with and without a bias.
+    #[test]
+    fn forward_matches_the_definition() {
+        on_pools(|| {
+            for g in geometries() {
+                let x = values(g.batch * g.channels_in * g.height * g.width, 1);
+                let w = values(g.channels_out * g.channels_in * 9, 2);
+                let b = values(g.channels_out, 3);
+                for bias in [None, Some(&b[..])] {
+                    let want = naive(&x, &w, bias, &g);
+                    let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                    let err = max_diff(&forward(&x, &w, bias, &g), &want);
+                    assert!(
+                        err < 2e-6 * scale * (g.channels_in as f64).sqrt(),
+                        "{g:?}: differs by {err} (scale {scale})"
+                    );
+                }
+            }
+        });
+    }
+
+    /// Where it applies: the U-Net's 3 x 3 stride-1 layers from 4 x 4 on; not on 2 x 2 images,
+    /// other kernels or strides, or a batch of too few tiles.
+    #[test]
+    fn applies_to_the_u_nets_3x3_layers_from_4x4_on() {
+        assert!(applies(&geometry(1, 16, 64, 64, 16)));
+        assert!(applies(&geometry(16, 256, 4, 4, 256)));
+        assert!(!applies(&geometry(15, 256, 4, 4, 256)));
+        assert!(!applies(&geometry(64, 512, 2, 2, 512)));
+        assert!(!applies(&ConvGeometry {
+            stride: 2,
+            ..geometry(4, 8, 16, 16, 8)
+        }));
+        assert!(!applies(&ConvGeometry {
+            kernel: 1,
+            padding: 0,
+            ..geometry(4, 8, 16, 16, 8)
+        }));
+    }
+}
