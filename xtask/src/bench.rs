@@ -1,11 +1,8 @@
 //! `cargo xtask bench`: speed measurements, as medians of repeated runs on one core.
 
-use anyhow::{Context, Result, bail};
-use gridnav_env::{Action, Env, Scenario, Stream, episode_rng};
-use gridnav_policies::stats::median;
-use rand::Rng;
+use anyhow::Result;
+use gridnav_trainer::speed::{self, UnetSpeedConfig, UnetSpeed};
 use serde::Serialize;
-use std::time::Instant;
 
 /// What to measure.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -92,13 +89,6 @@ pub struct Args {
     python: std::path::PathBuf,
 }
 
-#[derive(Serialize)]
-struct EnvRow {
-    scenario: String,
-    generation_ms_per_map: f64,
-    steps_per_second: f64,
-}
-
 impl Args {
     /// Every count must be at least 1 (a batch of 0 has nothing to time).
     fn validate(&self) -> Result<()> {
@@ -136,51 +126,7 @@ pub fn run(args: Args) -> Result<()> {
 
 fn bench_env(args: &Args) -> Result<()> {
     let runs = args.runs;
-    let mut rows = Vec::new();
-    for scenario in [Scenario::detection(), Scenario::sweep()] {
-        let name = scenario.name.clone();
-        let mut env = Env::new(scenario)?;
-        let mut gen_ms = Vec::with_capacity(runs);
-        let mut sps = Vec::with_capacity(runs);
-        for run in 0..runs {
-            let t = Instant::now();
-            for i in 0..args.maps {
-                env.reset((run * args.maps + i) as u64)?;
-            }
-            gen_ms.push(t.elapsed().as_secs_f64() * 1e3 / args.maps as f64);
-            // Random actions; a finished episode is replaced, and resets are timed apart.
-            let mut rng = episode_rng(run as u64, Stream::Policy);
-            let mut seed = 1_000_000 + run as u64 * 10_000;
-            env.reset(seed)?;
-            let mut stepping = 0.0;
-            let mut done = 0;
-            while done < args.steps {
-                let t = Instant::now();
-                let chunk = (args.steps - done).min(10_000);
-                let mut k = 0;
-                while k < chunk {
-                    let a = Action::ALL[rng.random_range(0..4)];
-                    let s = env.step(a)?;
-                    k += 1;
-                    if s.terminated || s.truncated {
-                        break;
-                    }
-                }
-                stepping += t.elapsed().as_secs_f64();
-                done += k;
-                if env.is_done() {
-                    seed += 1;
-                    env.reset(seed)?;
-                }
-            }
-            sps.push(done as f64 / stepping);
-        }
-        rows.push(EnvRow {
-            scenario: name,
-            generation_ms_per_map: median(&gen_ms),
-            steps_per_second: median(&sps),
-        });
-    }
+    let rows = speed::env_speed(runs, args.maps, args.steps)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
@@ -202,63 +148,9 @@ fn bench_env(args: &Args) -> Result<()> {
     Ok(())
 }
 
-#[derive(Serialize)]
-struct PolicyRow {
-    scenario: String,
-    decisions_per_second: f64,
-    us_per_decision: f64,
-    map_update_us: f64,
-    act_us: f64,
-}
-
 fn bench_policy(args: &Args) -> Result<()> {
-    use gridnav_policies::{MentalMap, Policy, Weighted};
     let runs = args.runs;
-    let mut rows = Vec::new();
-    for scenario in [Scenario::detection(), Scenario::sweep()] {
-        let name = scenario.name.clone();
-        let mut map = MentalMap::new(scenario.rows, scenario.cols);
-        let mut env = Env::new(scenario)?;
-        let mut policy = Weighted::new(1.0);
-        let (mut dps, mut upd, mut act) = (Vec::new(), Vec::new(), Vec::new());
-        for run in 0..runs {
-            let (mut t_update, mut t_act, mut decisions) = (0.0, 0.0, 0usize);
-            let mut seed = 5_000_000 + run as u64 * 10_000;
-            while decisions < args.steps / 4 {
-                let first = env.reset(seed)?;
-                seed += 1;
-                let t = Instant::now();
-                map.reset(first);
-                t_update += t.elapsed().as_secs_f64();
-                loop {
-                    let t = Instant::now();
-                    let a = policy.act(&map);
-                    t_act += t.elapsed().as_secs_f64();
-                    decisions += 1;
-                    let step = env.step(a)?;
-                    let done = step.terminated || step.truncated;
-                    let t = Instant::now();
-                    map.update(step.observation);
-                    t_update += t.elapsed().as_secs_f64();
-                    if done {
-                        break;
-                    }
-                }
-            }
-            let total = t_update + t_act;
-            dps.push(decisions as f64 / total);
-            upd.push(t_update * 1e6 / decisions as f64);
-            act.push(t_act * 1e6 / decisions as f64);
-        }
-        let d = median(&dps);
-        rows.push(PolicyRow {
-            scenario: name,
-            decisions_per_second: d,
-            us_per_decision: 1e6 / d,
-            map_update_us: median(&upd),
-            act_us: median(&act),
-        });
-    }
+    let rows = speed::policy_speed(runs, args.steps / 4)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
@@ -280,32 +172,13 @@ fn bench_policy(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// One `bench unet` measurement, in milliseconds per sample by batch size.
-#[derive(Serialize, serde::Deserialize)]
-struct UnetBench {
-    backend: String,
-    threads: usize,
-    /// The CPU's model name (absent in PyTorch's line: the same machine).
-    #[serde(default)]
-    cpu: String,
-    /// The instruction set gridnav's GEMMs dispatch to (absent in PyTorch's line).
-    #[serde(default)]
-    simd: String,
-    train: std::collections::BTreeMap<usize, f64>,
-    infer: std::collections::BTreeMap<usize, f64>,
-    /// With `--compare-inference`: inference on the training forward pass, timed in turn with
-    /// `infer`.
-    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    infer_training_path: std::collections::BTreeMap<usize, f64>,
-}
-
 /// `bench unet --json` with `--compare-torch`: ours, PyTorch's (absent without torch) and
 /// gridnav's time over PyTorch's per configuration.
 #[derive(Serialize)]
 struct UnetComparison<'a> {
     #[serde(flatten)]
-    ours: &'a UnetBench,
-    torch: Option<&'a UnetBench>,
+    ours: &'a UnetSpeed,
+    torch: Option<&'a UnetSpeed>,
     ratio: Option<UnetRatios>,
 }
 
@@ -392,7 +265,7 @@ fn bench_unet(args: &Args) -> Result<()> {
 
 /// PyTorch's timings from `scripts/bench_torch.py`, or `None` (said on stderr) where the
 /// interpreter, torch or segmentation_models_pytorch is missing or the script fails.
-fn time_torch(args: &Args) -> Option<UnetBench> {
+fn time_torch(args: &Args) -> Option<UnetSpeed> {
     let script = crate::util::project_root().join("scripts/bench_torch.py");
     let list = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
     let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
@@ -405,7 +278,7 @@ fn time_torch(args: &Args) -> Option<UnetBench> {
         .output();
     let reason = match output {
         Err(e) => format!("cannot run {}: {e}", args.python.display()),
-        Ok(out) if out.status.success() => match serde_json::from_slice::<UnetBench>(&out.stdout) {
+        Ok(out) if out.status.success() => match serde_json::from_slice::<UnetSpeed>(&out.stdout) {
             Ok(b) => return Some(b),
             Err(e) => format!("{} printed no timings: {e}", script.display()),
         },
@@ -419,152 +292,28 @@ fn time_torch(args: &Args) -> Option<UnetBench> {
     None
 }
 
-/// Times our model: training steps and eval-mode inference, ms per sample by batch size.
-fn time_unet(args: &Args) -> Result<UnetBench> {
-    use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
-    use gridnav_unet::burn::prelude::*;
-    use gridnav_unet::gemm_conv::InferencePath;
-    use gridnav_unet::{UnetConfig, masked_rmse};
-    let steps = args.unet_steps.max(1);
-    let base = args.backend.device("bench unet")?;
-    let on_cpu = gridnav_unet::is_cpu_device(&base);
-    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    let inputs = |b: usize, device: &Device| {
-        // Deterministic inputs shaped like mental-map layers (scripts/bench_torch.py makes
-        // the same ones).
-        let n = b * gridnav_policies::INPUT_CHANNELS * 64 * 64;
-        let x: Vec<f32> = (0..n).map(|i| ((i * 2654435761) % 5) as f32 * 0.25).collect();
-        let t: Vec<f32> = (0..b * 4096)
-            .map(|i| ((i * 40503) % 101) as f32 / 100.0)
-            .collect();
-        let m: Vec<f32> = (0..b * 4096)
-            .map(|i| ((i * 7919) % 10 < 7) as u8 as f32)
-            .collect();
-        let t4 = |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [b, c, 64, 64]), device);
-        (t4(x, gridnav_policies::INPUT_CHANNELS), t4(t, 1), t4(m, 1))
+/// Times our model through [`speed::unet_speed`].
+fn time_unet(args: &Args) -> Result<UnetSpeed> {
+    let device = args.backend.device("bench unet")?;
+    let config = UnetSpeedConfig {
+        train_batches: args.batches.clone(),
+        infer_batches: args.infer_batches.clone(),
+        steps: args.unet_steps,
+        burn_adam: args.burn_adam,
+        unfolded: args.unfolded,
+        compare_inference: args.compare_inference,
+        checkpoint: args.checkpoint.clone(),
+        inputs: args.inputs.clone(),
     };
-    let mut train = std::collections::BTreeMap::new();
-    for &b in &args.batches {
-        let device = base.clone().autodiff();
-        let mut model = UnetConfig::new().init(&device);
-        // The optimizer `train` uses (the fused Adam on a CPU, burn's on a GPU); `--burn-adam`
-        // times burn's own Adam on a CPU too.
-        let mut optim = if args.burn_adam || !on_cpu {
-            AdamConfig::new().init()
-        } else {
-            gridnav_trainer::FusedAdam::default().init()
-        };
-        let (x, t, m) = inputs(b, &device);
-        let mut times = Vec::new();
-        for k in 0..=steps {
-            let start = Instant::now();
-            let loss = masked_rmse(model.forward(x.clone()), t.clone(), m.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(1e-3, model, grads);
-            // Wait for the step's results before stopping the clock.
-            let _ = model.encoder.conv1.weight.val().into_data();
-            if k > 0 {
-                times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
-            }
-        }
-        train.insert(b, median(&times));
-    }
-    let mut infer = std::collections::BTreeMap::new();
-    let mut infer_training_path = std::collections::BTreeMap::new();
-    let real_inputs = match &args.inputs {
-        Some(path) => {
-            let mut t = gridnav_unet::weights::read_f32_tensors(path)?;
-            let (shape, values) = t
-                .remove("input")
-                .with_context(|| format!("{} has no f32 tensor `input`", path.display()))?;
-            Some((shape, values))
-        }
-        None => None,
-    };
-    for &b in &args.infer_batches {
-        let model = match &args.checkpoint {
-            Some(dir) => gridnav_unet::checkpoint::load(dir, &base)?.0,
-            None => UnetConfig::new().init(&base),
-        };
-        let model = if args.unfolded {
-            model
-        } else {
-            model.fold_batch_norm()
-        };
-        let x = match &real_inputs {
-            Some((shape, values)) => {
-                if shape.len() != 4 || shape[0] < b {
-                    bail!("--inputs holds {shape:?}: fewer than {b} samples of [6, H, W]");
-                }
-                let per = shape[1..].iter().product::<usize>();
-                Tensor::<4>::from_data(
-                    TensorData::new(values[..b * per].to_vec(), [b, shape[1], shape[2], shape[3]]),
-                    &base,
-                )
-            }
-            None => inputs(b, &base).0,
-        };
-        let paths: &[InferencePath] = if args.compare_inference {
-            &[InferencePath::Fast, InferencePath::Training]
-        } else {
-            &[InferencePath::Fast]
-        };
-        let mut times = vec![Vec::new(); paths.len()];
-        for k in 0..=steps {
-            for (path, times) in paths.iter().zip(&mut times) {
-                gridnav_unet::gemm_conv::set_inference_path(*path);
-                let start = Instant::now();
-                let _ = model.forward(x.clone()).into_data();
-                if k > 0 {
-                    times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
-                }
-            }
-        }
-        gridnav_unet::gemm_conv::set_inference_path(InferencePath::Fast);
-        infer.insert(b, median(&times[0]));
-        if let Some(training) = times.get(1) {
-            infer_training_path.insert(b, median(training));
-        }
-    }
-    Ok(UnetBench {
-        backend: args.backend.describe(),
-        threads,
-        cpu: crate::util::cpu_model(),
-        simd: gridnav_unet::gemm_conv::simd_level().into(),
-        train,
-        infer,
-        infer_training_path,
-    })
+    let cpu = crate::util::cpu_model();
+    Ok(speed::unet_speed(&config, &device, args.backend.describe(), cpu)?)
 }
 
 /// Samples per second of the threaded stream (`Generator`, as `train` starts it) with each
 /// worker count of `--workers`: the median of `--runs` runs of `--steps / 20` samples, after
 /// the shuffle buffer's fill (not timed).
 fn bench_stream(args: &Args) -> Result<()> {
-    let mut rows = Vec::new();
-    for &workers in &args.workers {
-        let config = gridnav_generator::GeneratorConfig {
-            workers,
-            ..gridnav_generator::GeneratorConfig::default()
-        };
-        let n = (args.steps / 20).max(100);
-        let mut rates = Vec::new();
-        for run in 0..args.runs {
-            let mut generator = gridnav_generator::Generator::start(&gridnav_generator::GeneratorConfig {
-                seed: run as u64,
-                ..config.clone()
-            })?;
-            for _ in 0..config.shuffle_buffer {
-                generator.next_sample()?;
-            }
-            let t = Instant::now();
-            for _ in 0..n {
-                generator.next_sample()?;
-            }
-            rates.push(n as f64 / t.elapsed().as_secs_f64());
-        }
-        rows.push(serde_json::json!({"workers": workers, "samples_per_second": median(&rates)}));
-    }
+    let rows = speed::stream_speed(&args.workers, args.runs, (args.steps / 20).max(100))?;
     if args.json {
         println!(
             "{}",
@@ -579,8 +328,7 @@ fn bench_stream(args: &Args) -> Result<()> {
         for r in &rows {
             println!(
                 "{:>3} workers: {:>8.0} samples per second",
-                r["workers"],
-                r["samples_per_second"].as_f64().unwrap_or(0.0)
+                r.workers, r.samples_per_second
             );
         }
     }
@@ -595,18 +343,7 @@ fn bench_generator(args: &Args) -> Result<()> {
         return bench_stream(args);
     }
     let runs = args.runs;
-    let config = gridnav_generator::GeneratorConfig::default();
-    let mut rates = Vec::new();
-    for run in 0..runs {
-        let mut source = gridnav_generator::LabelSource::new(&config, run)?;
-        let n = (args.steps / 20).max(100);
-        let t = Instant::now();
-        for _ in 0..n {
-            source.next_sample()?;
-        }
-        rates.push(n as f64 / t.elapsed().as_secs_f64());
-    }
-    let rate = median(&rates);
+    let rate = speed::generator_speed(runs, (args.steps / 20).max(100))?;
     if args.json {
         println!(
             "{}",

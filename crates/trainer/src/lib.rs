@@ -17,6 +17,7 @@ pub mod on_policy;
 pub mod parallel;
 pub mod predictor;
 pub mod run_folder;
+pub mod speed;
 pub mod state;
 pub mod train;
 pub mod validation;

@@ -1,0 +1,387 @@
+//! Speed measurements of the pipeline's parts, each the median of repeated runs: the
+//! environment, the teacher's decisions, the label stream and the U-Net. `cargo xtask bench`
+//! prints them; BENCHMARKS.md quotes them with the CPU that made them.
+
+use gridnav_env::{Action, Env, EnvError, Scenario, Stream, episode_rng};
+use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource};
+use gridnav_policies::stats::median;
+use gridnav_policies::{INPUT_CHANNELS, MentalMap, Policy, Weighted};
+use gridnav_unet::UnetError;
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::burn::tensor::TensorData;
+use gridnav_unet::gemm_conv::{self, InferencePath};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Why a measurement could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SpeedError {
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The label stream failed.
+    #[error(transparent)]
+    Generator(#[from] GeneratorError),
+    /// The model could not be loaded.
+    #[error(transparent)]
+    Model(#[from] UnetError),
+    /// An input file does not hold what the measurement needs.
+    #[error("{0}")]
+    Input(String),
+}
+
+/// One scenario's environment speed.
+#[derive(Clone, Debug, Serialize)]
+pub struct EnvSpeed {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Milliseconds per generated map.
+    pub generation_ms_per_map: f64,
+    /// Random-action steps per second (line of sight and detection included, resets not).
+    pub steps_per_second: f64,
+}
+
+/// Map generation and random-action steps of the detection and sweep scenarios on one
+/// thread: per run, `maps` maps generated, then `steps` random actions (a finished episode
+/// is replaced; resets are timed apart). Medians of `runs` runs.
+pub fn env_speed(runs: usize, maps: usize, steps: usize) -> Result<Vec<EnvSpeed>, SpeedError> {
+    let mut rows = Vec::new();
+    for scenario in [Scenario::detection(), Scenario::sweep()] {
+        let name = scenario.name.clone();
+        let mut env = Env::new(scenario)?;
+        let mut gen_ms = Vec::with_capacity(runs);
+        let mut sps = Vec::with_capacity(runs);
+        for run in 0..runs {
+            let t = Instant::now();
+            for i in 0..maps {
+                env.reset((run * maps + i) as u64)?;
+            }
+            gen_ms.push(t.elapsed().as_secs_f64() * 1e3 / maps.max(1) as f64);
+            let mut rng = episode_rng(run as u64, Stream::Policy);
+            let mut seed = 1_000_000 + run as u64 * 10_000;
+            env.reset(seed)?;
+            let (mut stepping, mut done) = (0.0, 0);
+            while done < steps {
+                let t = Instant::now();
+                let chunk = (steps - done).min(10_000);
+                let mut k = 0;
+                while k < chunk {
+                    let s = env.step(Action::ALL[rng.random_range(0..4)])?;
+                    k += 1;
+                    if s.terminated || s.truncated {
+                        break;
+                    }
+                }
+                stepping += t.elapsed().as_secs_f64();
+                done += k;
+                if env.is_done() {
+                    seed += 1;
+                    env.reset(seed)?;
+                }
+            }
+            sps.push(done as f64 / stepping);
+        }
+        rows.push(EnvSpeed {
+            scenario: name,
+            generation_ms_per_map: median(&gen_ms),
+            steps_per_second: median(&sps),
+        });
+    }
+    Ok(rows)
+}
+
+/// One scenario's speed of the teacher's decisions.
+#[derive(Clone, Debug, Serialize)]
+pub struct PolicySpeed {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Decisions per second (mental-map update and action choice).
+    pub decisions_per_second: f64,
+    /// Microseconds per decision.
+    pub us_per_decision: f64,
+    /// Of it, the mental-map update.
+    pub map_update_us: f64,
+    /// Of it, the action choice (both BFS distance maps and the argmax).
+    pub act_us: f64,
+}
+
+/// Decisions of the weighted policy (theta = 1) on the detection and sweep scenarios, one
+/// thread, the environment's step excluded: medians of `runs` runs of at least `decisions`
+/// decisions each.
+pub fn policy_speed(runs: usize, decisions: usize) -> Result<Vec<PolicySpeed>, SpeedError> {
+    let mut rows = Vec::new();
+    for scenario in [Scenario::detection(), Scenario::sweep()] {
+        let name = scenario.name.clone();
+        let mut map = MentalMap::new(scenario.rows, scenario.cols);
+        let mut env = Env::new(scenario)?;
+        let mut policy = Weighted::new(1.0);
+        let (mut dps, mut upd, mut act) = (Vec::new(), Vec::new(), Vec::new());
+        for run in 0..runs {
+            let (mut t_update, mut t_act, mut made) = (0.0, 0.0, 0usize);
+            let mut seed = 5_000_000 + run as u64 * 10_000;
+            while made < decisions {
+                let first = env.reset(seed)?;
+                seed += 1;
+                let t = Instant::now();
+                map.reset(first);
+                t_update += t.elapsed().as_secs_f64();
+                loop {
+                    let t = Instant::now();
+                    let a = policy.act(&map);
+                    t_act += t.elapsed().as_secs_f64();
+                    made += 1;
+                    let step = env.step(a)?;
+                    let done = step.terminated || step.truncated;
+                    let t = Instant::now();
+                    map.update(step.observation);
+                    t_update += t.elapsed().as_secs_f64();
+                    if done {
+                        break;
+                    }
+                }
+            }
+            dps.push(made as f64 / (t_update + t_act));
+            upd.push(t_update * 1e6 / made as f64);
+            act.push(t_act * 1e6 / made as f64);
+        }
+        let d = median(&dps);
+        rows.push(PolicySpeed {
+            scenario: name,
+            decisions_per_second: d,
+            us_per_decision: 1e6 / d,
+            map_update_us: median(&upd),
+            act_us: median(&act),
+        });
+    }
+    Ok(rows)
+}
+
+/// Label samples per second of one bare teacher (the default generator's, no threads, no
+/// shuffle): the median of `runs` runs of `samples` samples.
+pub fn generator_speed(runs: usize, samples: usize) -> Result<f64, SpeedError> {
+    let config = GeneratorConfig::default();
+    let mut rates = Vec::new();
+    for run in 0..runs {
+        let mut source = LabelSource::new(&config, run)?;
+        let t = Instant::now();
+        for _ in 0..samples {
+            source.next_sample()?;
+        }
+        rates.push(samples as f64 / t.elapsed().as_secs_f64());
+    }
+    Ok(median(&rates))
+}
+
+/// The threaded label stream's speed with one worker count.
+#[derive(Clone, Debug, Serialize)]
+pub struct StreamSpeed {
+    /// Label workers.
+    pub workers: usize,
+    /// Samples per second out of the shuffle buffer.
+    pub samples_per_second: f64,
+}
+
+/// Samples per second of the threaded stream (`Generator`, as `train` starts it) with each
+/// of `workers`: the median of `runs` runs of `samples` samples after the shuffle buffer's
+/// fill (not timed).
+pub fn stream_speed(workers: &[usize], runs: usize, samples: usize) -> Result<Vec<StreamSpeed>, SpeedError> {
+    let mut rows = Vec::new();
+    for &workers in workers {
+        let config = GeneratorConfig {
+            workers,
+            ..GeneratorConfig::default()
+        };
+        let mut rates = Vec::new();
+        for run in 0..runs {
+            let mut generator = Generator::start(&GeneratorConfig {
+                seed: run as u64,
+                ..config.clone()
+            })?;
+            for _ in 0..config.shuffle_buffer {
+                generator.next_sample()?;
+            }
+            let t = Instant::now();
+            for _ in 0..samples {
+                generator.next_sample()?;
+            }
+            rates.push(samples as f64 / t.elapsed().as_secs_f64());
+        }
+        rows.push(StreamSpeed {
+            workers,
+            samples_per_second: median(&rates),
+        });
+    }
+    Ok(rows)
+}
+
+/// What [`unet_speed`] times.
+#[derive(Clone, Debug)]
+pub struct UnetSpeedConfig {
+    /// Training batch sizes.
+    pub train_batches: Vec<usize>,
+    /// Inference batch sizes.
+    pub infer_batches: Vec<usize>,
+    /// Timed steps per configuration, after one warm-up step.
+    pub steps: usize,
+    /// Train with burn's Adam instead of the fused one `train` uses on a CPU.
+    pub burn_adam: bool,
+    /// Infer with the plain model instead of the folded one that `eval` runs.
+    pub unfolded: bool,
+    /// Also time inference on the training forward pass ([`InferencePath::Training`]), step
+    /// by step in turn with the default path.
+    pub compare_inference: bool,
+    /// Infer with this checkpoint's weights instead of fresh ones.
+    pub checkpoint: Option<PathBuf>,
+    /// Infer on the `input` tensor of this safetensors file instead of synthetic inputs.
+    pub inputs: Option<PathBuf>,
+}
+
+impl Default for UnetSpeedConfig {
+    fn default() -> Self {
+        Self {
+            train_batches: vec![1, 8, 32],
+            infer_batches: vec![1, 32],
+            steps: 5,
+            burn_adam: false,
+            unfolded: false,
+            compare_inference: false,
+            checkpoint: None,
+            inputs: None,
+        }
+    }
+}
+
+/// The U-Net's milliseconds per sample by batch size.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct UnetSpeed {
+    /// The backend, as a report names it.
+    pub backend: String,
+    /// Threads available.
+    pub threads: usize,
+    /// The CPU's model name (absent in PyTorch's line: the same machine).
+    #[serde(default)]
+    pub cpu: String,
+    /// The instruction set gridnav's GEMMs dispatch to (absent in PyTorch's line).
+    #[serde(default)]
+    pub simd: String,
+    /// Training steps (forward, masked RMSE, backward, Adam).
+    pub train: BTreeMap<usize, f64>,
+    /// Eval-mode forward passes.
+    pub infer: BTreeMap<usize, f64>,
+    /// With [`UnetSpeedConfig::compare_inference`]: the training forward pass, timed in turn
+    /// with `infer`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub infer_training_path: BTreeMap<usize, f64>,
+}
+
+/// Deterministic inputs shaped like mental-map layers, a target and a mask, of batch `b` at
+/// 64 x 64 (`scripts/bench_torch.py` makes the same ones): `[b, 6, 64, 64]`, `[b, 1, 64, 64]`
+/// twice.
+fn synthetic_batch(b: usize, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<4>) {
+    let n = b * INPUT_CHANNELS * 64 * 64;
+    let x: Vec<f32> = (0..n).map(|i| ((i * 2654435761) % 5) as f32 * 0.25).collect();
+    let t: Vec<f32> = (0..b * 4096).map(|i| ((i * 40503) % 101) as f32 / 100.0).collect();
+    let m: Vec<f32> = (0..b * 4096).map(|i| ((i * 7919) % 10 < 7) as u8 as f32).collect();
+    let t4 = |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [b, c, 64, 64]), device);
+    (t4(x, INPUT_CHANNELS), t4(t, 1), t4(m, 1))
+}
+
+/// Times the U-Net on `device` (plain; training runs on its autodiff twin): training steps
+/// and eval-mode inference, the median milliseconds per sample of `config.steps` steps per
+/// batch size. `backend` and `cpu` are copied into the result for its report.
+pub fn unet_speed(config: &UnetSpeedConfig, device: &Device, backend: String, cpu: String) -> Result<UnetSpeed, SpeedError> {
+    let steps = config.steps.max(1);
+    let on_cpu = gridnav_unet::is_cpu_device(device);
+    let mut speed = UnetSpeed {
+        backend,
+        threads: std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
+        cpu,
+        simd: gemm_conv::simd_level().into(),
+        ..UnetSpeed::default()
+    };
+    for &b in &config.train_batches {
+        speed.train.insert(b, time_training(b, steps, config.burn_adam || !on_cpu, device));
+    }
+    let real_inputs = match &config.inputs {
+        Some(path) => {
+            let mut t = gridnav_unet::weights::read_f32_tensors(path)?;
+            let input = t
+                .remove("input")
+                .ok_or_else(|| SpeedError::Input(format!("{} has no f32 tensor `input`", path.display())))?;
+            Some(input)
+        }
+        None => None,
+    };
+    for &b in &config.infer_batches {
+        let model = match &config.checkpoint {
+            Some(dir) => gridnav_unet::checkpoint::load(dir, device)?.0,
+            None => gridnav_unet::UnetConfig::new().init(device),
+        };
+        let model = if config.unfolded { model } else { model.fold_batch_norm() };
+        let x = match &real_inputs {
+            Some((shape, values)) => {
+                if shape.len() != 4 || shape[0] < b {
+                    return Err(SpeedError::Input(format!(
+                        "the inputs hold {shape:?}: fewer than {b} samples of [6, H, W]"
+                    )));
+                }
+                let per = shape[1..].iter().product::<usize>();
+                let data = TensorData::new(values[..b * per].to_vec(), [b, shape[1], shape[2], shape[3]]);
+                Tensor::<4>::from_data(data, device)
+            }
+            None => synthetic_batch(b, device).0,
+        };
+        let paths: &[InferencePath] = if config.compare_inference {
+            &[InferencePath::Fast, InferencePath::Training]
+        } else {
+            &[InferencePath::Fast]
+        };
+        let mut times = vec![Vec::new(); paths.len()];
+        for k in 0..=steps {
+            for (path, times) in paths.iter().zip(&mut times) {
+                gemm_conv::set_inference_path(*path);
+                let start = Instant::now();
+                let _ = model.forward(x.clone()).into_data();
+                if k > 0 {
+                    times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+                }
+            }
+        }
+        gemm_conv::set_inference_path(InferencePath::Fast);
+        speed.infer.insert(b, median(&times[0]));
+        if let Some(training) = times.get(1) {
+            speed.infer_training_path.insert(b, median(training));
+        }
+    }
+    Ok(speed)
+}
+
+/// Median milliseconds per sample of `steps` training steps at batch `b` (after one warm-up
+/// step) of a fresh model, with burn's Adam or the fused one.
+fn time_training(b: usize, steps: usize, burn_adam: bool, device: &Device) -> f64 {
+    use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
+    let device = device.clone().autodiff();
+    let mut model = gridnav_unet::UnetConfig::new().init(&device);
+    let mut optim = if burn_adam {
+        AdamConfig::new().init()
+    } else {
+        crate::FusedAdam::default().init()
+    };
+    let (x, t, m) = synthetic_batch(b, &device);
+    let mut times = Vec::new();
+    for k in 0..=steps {
+        let start = Instant::now();
+        let loss = gridnav_unet::masked_rmse(model.forward(x.clone()), t.clone(), m.clone());
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(1e-3, model, grads);
+        // Wait for the step's results before stopping the clock.
+        let _ = model.encoder.conv1.weight.val().into_data();
+        if k > 0 {
+            times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+        }
+    }
+    median(&times)
+}
