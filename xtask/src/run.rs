@@ -1,16 +1,15 @@
 //! `cargo xtask run`: one episode of one policy, with a picture of its path (paper Fig. 8)
 //! and, optionally, an animation of the mental map (Figs. 4-7).
 
-use crate::draw::{self, Panel};
 use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::{Env, Pos};
 use gridnav_policies::{
     EpisodeRecord, MentalMap, NnPolicy, Policy, PolicySpec, Runner, UNOBSERVED, ValueMapConfig,
 };
+use gridnav_render::episode::{self, Animation, Layer, PathView, Shading};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
-use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -131,24 +130,24 @@ pub fn run(args: Args) -> Result<()> {
         // Replay the same deterministic episode, drawing frames as it goes.
         util::ensure_parent(gif)?;
         let tmp = util::temp_path(gif);
-        let mut frames = GifWriter::new(&tmp, runner.scenario().rows, runner.scenario().cols)?;
+        let mut animation = Animation::new(&tmp, runner.scenario().rows, runner.scenario().cols)?;
         let mut step = 0usize;
         let total = record.steps;
         let mut failure = None;
-        let mut draw_frame = |env: &Env, map: &MentalMap, policy: &dyn Policy| {
-            frames.path.push(env.agent());
-            let last = env.is_done();
+        let mut observe = |env: &Env, map: &MentalMap, policy: &dyn Policy| {
+            animation.visit(env.agent());
+            let title = format!("{name} · step {step} of {total}");
             if failure.is_none()
-                && (step.is_multiple_of(every) || last)
-                && let Err(e) = frames.frame(env, map, policy, &name, step, total)
+                && (step.is_multiple_of(every) || env.is_done())
+                && let Err(e) = draw_frame(&mut animation, env, map, policy, &title)
             {
                 failure = Some(e);
             }
             step += 1;
         };
         let mut policy = make()?;
-        let replay = runner.run_observed(policy.as_mut(), args.seed, &mut draw_frame);
-        drop(frames);
+        let replay = runner.run_observed(policy.as_mut(), args.seed, &mut observe);
+        drop(animation);
         if let Some(e) = failure.or(replay.err().map(anyhow::Error::from)) {
             let _ = std::fs::remove_file(&tmp);
             return Err(e);
@@ -197,192 +196,71 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Fig. 8: the path drawn over the true map, the start, the targets numbered in the order
-/// they were cleared.
+/// Fig. 8 of the episode into the PNG `out`, written atomically.
 fn path_picture(out: &Path, env: &Env, record: &EpisodeRecord, name: &str) -> Result<()> {
-    draw::init_fonts();
-    let world = env.world().expect("an episode ran");
-    let g = &world.grid;
-    let cell = (640 / g.cols().max(g.rows())).max(3) as i32;
-    let panel = Panel {
-        x: 20,
-        y: 50,
-        cell,
-        rows: g.rows(),
-        cols: g.cols(),
+    let view = PathView {
+        policy: name,
+        seed: record.seed,
+        steps: record.steps,
+        truncated: record.truncated,
+        oracle_steps: record.oracle_steps,
+        path: &record.path,
+        cleared: &record.cleared,
     };
-    let (w, h) = (panel.width() + 60, panel.height() + 80);
-    util::with_atomic_path(out, |tmp| {
-        let area = BitMapBackend::new(tmp, (w as u32, h as u32)).into_drawing_area();
-        area.fill(&WHITE).map_err(draw::de)?;
-        draw::label(
-            &area,
-            &format!(
-                "{name} · {} seed {} · {} steps{} · oracle {}",
-                env.scenario().name,
-                record.seed,
-                record.steps,
-                if record.truncated { " (truncated)" } else { "" },
-                record.oracle_steps
-            ),
-            (20, 14),
-            18,
-            Pos::new(0, 0),
-        )?;
-        panel.cells(&area, |i| draw::cell_colour(g.cells()[i]))?;
-        panel.path(&area, &record.path, draw::PATH)?;
-        for t in &world.targets {
-            let colour = if t.is_true {
-                draw::TRUE_TARGET
-            } else {
-                draw::TARGET
-            };
-            panel.target(&area, t.pos, colour)?;
-        }
-        for (k, p) in record.cleared.iter().enumerate() {
-            let (x, y) = panel.centre(*p);
-            draw::label(
-                &area,
-                &format!("{}", k + 1),
-                (x + cell, y - cell),
-                13,
-                Pos::new(2, 0),
-            )?;
-        }
-        panel.agent(&area, record.path[0])?;
-        area.present().map_err(draw::de)?;
-        Ok(())
-    })
+    util::with_atomic_path(out, |tmp| Ok(episode::path_picture(tmp, env, &view)?))
 }
 
-/// A per-cell colour function of one layer panel.
-type Colouring<'m> = Box<dyn Fn(usize) -> RGBColor + 'm>;
-
-/// Writes an animation frame by frame: the true map with the path so far beside the
-/// mental-map layers `M_O`, `M_P`, `M_T`, `M_R`.
-struct GifWriter<'a> {
-    area: DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
-    big: Panel,
-    small: [Panel; 4],
-    path: Vec<Pos>,
-}
-
-impl<'a> GifWriter<'a> {
-    /// A writer encoding into `file` (the caller renames it into place when done).
-    fn new(file: &'a Path, rows: usize, cols: usize) -> Result<Self> {
-        draw::init_fonts();
-        let big_cell = (320 / cols.max(rows)).max(2) as i32;
-        let small_cell = (big_cell / 2).max(1);
-        let big = Panel {
-            x: 16,
-            y: 44,
-            cell: big_cell,
-            rows,
-            cols,
+/// One animation frame: the mental-map layers `M_O`, `M_P`, `M_T`, `M_R`, where a policy with
+/// layers of its own (the NN policy's prediction and value map, Figs. 12 and 15) shows them
+/// in place of `M_T` and `M_R`.
+fn draw_frame(
+    animation: &mut Animation<'_>,
+    env: &Env,
+    map: &MentalMap,
+    policy: &dyn Policy,
+    title: &str,
+) -> Result<()> {
+    let inspected: Vec<(&str, &[f32])> = policy
+        .inspect()
+        .into_iter()
+        .filter(|(_, v)| v.len() == map.len())
+        .collect();
+    let viridis = |sqrt| Shading::Viridis { floor: 1.0, sqrt };
+    let mut layers = [
+        Layer {
+            title: "M_O occupancy",
+            values: map.occupancy(),
+            shading: Shading::Occupancy {
+                unobserved: UNOBSERVED,
+            },
+        },
+        Layer {
+            title: "M_P path history",
+            values: map.path(),
+            shading: viridis(true),
+        },
+        Layer {
+            title: "M_T target history",
+            values: map.targets(),
+            shading: viridis(false),
+        },
+        Layer {
+            title: "M_R time since seen",
+            values: map.recency(),
+            shading: Shading::Grey,
+        },
+    ];
+    for (k, (title, values)) in inspected.iter().take(2).enumerate() {
+        layers[2 + k] = Layer {
+            title,
+            values,
+            shading: Shading::Viridis {
+                floor: 1e-12,
+                sqrt: false,
+            },
         };
-        let sw = small_cell * cols as i32;
-        let sh = small_cell * rows as i32;
-        let x0 = big.x + big.width() + 24;
-        // Trail of every position so far (pushed by the caller each step).
-        let small = [0, 1, 2, 3].map(|k| Panel {
-            x: x0 + (k % 2) * (sw + 14),
-            y: big.y + (k / 2) * (sh + 26),
-            cell: small_cell,
-            rows,
-            cols,
-        });
-        let width = (x0 + 2 * (sw + 14) + 8) as u32;
-        let height = (big.y + big.height().max(2 * sh + 26) + 16) as u32;
-        let area = BitMapBackend::gif(file, (width, height), 80)
-            .map_err(draw::de)?
-            .into_drawing_area();
-        Ok(Self {
-            area,
-            big,
-            small,
-            path: Vec::new(),
-        })
     }
-
-    fn frame(
-        &mut self,
-        env: &Env,
-        map: &MentalMap,
-        policy: &dyn Policy,
-        name: &str,
-        step: usize,
-        total: usize,
-    ) -> Result<()> {
-        let area = &self.area;
-        area.fill(&WHITE).map_err(draw::de)?;
-        let world = env.world().expect("an episode is running");
-        let g = &world.grid;
-        draw::label(
-            area,
-            &format!("{name} · step {step} of {total}"),
-            (16, 10),
-            16,
-            Pos::new(0, 0),
-        )?;
-        let fov = env.field_of_view();
-        let big = self.big;
-        big.cells(area, |i| {
-            let c = draw::cell_colour(g.cells()[i]);
-            if fov.is_visible(i) { c } else { draw::dim(c) }
-        })?;
-        big.title(area, "True map (dim: out of sight now)", 12)?;
-        big.path(area, &self.path, draw::PATH)?;
-        for t in env.targets().iter().filter(|t| !t.cleared) {
-            big.target(
-                area,
-                t.pos,
-                if t.is_true {
-                    draw::TRUE_TARGET
-                } else {
-                    draw::TARGET
-                },
-            )?;
-        }
-        big.agent(area, env.agent())?;
-        let max_path = map.path().iter().copied().fold(1.0f32, f32::max);
-        let max_targets = map.targets().iter().copied().fold(1.0f32, f32::max);
-        let inspected = policy.inspect();
-        let mut layers: Vec<(&str, Colouring)> = vec![
-            (
-                "M_O occupancy",
-                Box::new(|i| {
-                    let v = map.occupancy()[i];
-                    if v == UNOBSERVED {
-                        draw::UNSEEN
-                    } else {
-                        draw::grey(v)
-                    }
-                }),
-            ),
-            (
-                "M_P path history",
-                Box::new(move |i| draw::viridis((map.path()[i].max(0.0) / max_path).sqrt())),
-            ),
-            (
-                "M_T target history",
-                Box::new(move |i| draw::viridis(map.targets()[i] / max_targets)),
-            ),
-            ("M_R time since seen", Box::new(|i| draw::grey(map.recency()[i]))),
-        ];
-        // A policy with layers of its own (the NN policy's prediction and value map, Figs. 12
-        // and 15) shows them in place of M_T and M_R.
-        let inspected = inspected.into_iter().filter(|(_, v)| v.len() == map.len());
-        for (k, (title, values)) in inspected.take(2).enumerate() {
-            let top = values.iter().copied().fold(1e-12f32, f32::max);
-            layers[2 + k] = (title, Box::new(move |i| draw::viridis(values[i] / top)));
-        }
-        for (panel, (title, colour)) in self.small.iter().zip(layers) {
-            panel.cells(area, colour)?;
-            panel.title(area, title, 12)?;
-        }
-        area.present().map_err(draw::de)?;
-        Ok(())
-    }
+    Ok(animation.frame(env, title, &layers)?)
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
 //! # gridnav-render
 //!
 //! Pictures of gridnav's world, shared by the command line and the Python package: grid
-//! panels in the paper's colours ([`draw`]), the charts of results ([`charts`]) and the scene of `cargo xtask render` and of
+//! panels in the paper's colours ([`draw`]), the charts of results ([`charts`]), one
+//! episode's path picture and animation ([`episode`]) and the scene of `cargo xtask render` and of
 //! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
 //! binary observation layers of the current step (paper Figs. 1-2).
 //!
@@ -15,6 +16,7 @@
 
 pub mod charts;
 pub mod draw;
+pub mod episode;
 pub mod scene;
 
 pub use scene::{RgbImage, draw_scene, scene_rgb, scene_size};
