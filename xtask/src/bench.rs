@@ -1,7 +1,7 @@
 //! `cargo xtask bench`: speed measurements, as medians of repeated runs on one core.
 
 use anyhow::Result;
-use gridnav_trainer::speed::{self, UnetSpeedConfig, UnetSpeed};
+use gridnav_trainer::speed::{self, UnetSpeed, UnetSpeedConfig};
 use serde::Serialize;
 
 /// What to measure.

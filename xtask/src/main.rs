@@ -6,7 +6,6 @@
 mod backend;
 mod bench;
 mod curve;
-use gridnav_render::draw;
 mod episodes;
 mod eval;
 mod map;

@@ -1,17 +1,16 @@
 //! `cargo xtask predict`: what the U-Net makes of one moment of an episode (Figs. 10-11) —
 //! the six input layers, the teacher's destination map `D'` and the prediction side by side.
 
-use crate::draw::{self, Panel};
 use crate::util;
 use anyhow::{Result, bail};
-use gridnav_env::{Env, Pos};
+use gridnav_env::Env;
 use gridnav_generator::Sample;
 use gridnav_policies::{INPUT_LAYERS, MentalMap, Policy, Predictor, Weighted};
+use gridnav_render::prediction::{PredictionView, prediction_picture};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
 use gridnav_unet::masked_rmse;
-use plotters::prelude::*;
 use std::path::PathBuf;
 
 /// Arguments of `predict`.
@@ -66,74 +65,40 @@ pub fn run(args: Args) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("the U-Net failed: {e}"))?;
     let rmse = sample_loss(&prediction, &sample, rows, cols)?;
     let (input, target) = (&sample.input, &sample.target);
-    draw::init_fonts();
-    let cell = (256 / cols.max(rows)).max(2) as i32;
-    let small = (cell / 2).max(1);
-    let (w, h) = (
-        3 * (cell * cols as i32 + 20) + 3 * (small * cols as i32 + 12) + 40,
-        cell * rows as i32 + 110,
+    let diff: Vec<f32> = (0..n)
+        .map(|i| {
+            if map.occupancy()[i] != 0.0 {
+                (prediction[i] - target[i]).abs()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let inputs: Vec<(&str, &[f32])> = INPUT_LAYERS
+        .iter()
+        .enumerate()
+        .map(|(k, name)| (*name, &input[k * n..(k + 1) * n]))
+        .collect();
+    let title = format!(
+        "seed {} step {} · checkpoint {} ({} training steps) · masked RMSE {rmse:.4}",
+        args.seed,
+        args.step,
+        args.checkpoint.display(),
+        manifest.provenance.steps
     );
-    util::with_atomic_path(&args.out, |tmp| {
-        let area = BitMapBackend::new(tmp, (w as u32, h as u32)).into_drawing_area();
-        area.fill(&WHITE).map_err(draw::de)?;
-        draw::label(
-            &area,
-            &format!(
-                "seed {} step {} · checkpoint {} ({} training steps) · masked RMSE {rmse:.4}",
-                args.seed,
-                args.step,
-                args.checkpoint.display(),
-                manifest.provenance.steps
-            ),
-            (16, 8),
-            15,
-            Pos::new(0, 0),
-        )?;
-        for (k, name) in INPUT_LAYERS.iter().enumerate() {
-            let layer = &input[k * n..(k + 1) * n];
-            let top = layer.iter().copied().fold(1e-12f32, f32::max);
-            let p = Panel {
-                x: 16 + (k % 3) as i32 * (small * cols as i32 + 12),
-                y: 50 + (k / 3) as i32 * (small * rows as i32 + 28),
-                cell: small,
-                rows,
-                cols,
-            };
-            p.cells(&area, |i| draw::grey(layer[i].max(0.0) / top))?;
-            p.title(&area, name, 12)?;
-        }
-        let x0 = 16 + 3 * (small * cols as i32 + 12) + 20;
-        let diff: Vec<f32> = (0..n)
-            .map(|i| {
-                if map.occupancy()[i] != 0.0 {
-                    (prediction[i] - target[i]).abs()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        for (k, (title, values)) in [
+    let view = PredictionView {
+        title: &title,
+        rows,
+        cols,
+        inputs: &inputs,
+        maps: &[
             ("teacher's D' (Eq. 7)", target),
             ("U-Net prediction P", &prediction),
             ("|P - D'| on the mask", &diff),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let p = Panel {
-                x: x0 + k as i32 * (cell * cols as i32 + 20),
-                y: 50,
-                cell,
-                rows,
-                cols,
-            };
-            p.cells(&area, |i| draw::viridis(values[i]))?;
-            p.title(&area, title, 13)?;
-            p.agent(&area, map.agent())?;
-        }
-        area.present().map_err(draw::de)?;
-        Ok(())
-    })?;
+        ],
+        agent: map.agent(),
+    };
+    util::with_atomic_path(&args.out, |tmp| Ok(prediction_picture(tmp, &view)?))?;
     println!("wrote {} (masked RMSE {rmse:.4})", args.out.display());
     Ok(())
 }
