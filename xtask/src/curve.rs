@@ -4,12 +4,11 @@
 use crate::episodes::{self, Driver};
 use crate::eval::eval_nn;
 use crate::util;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use gridnav_policies::{PolicySpec, Summary, ValueMapConfig};
 use gridnav_render::charts::{self, CurvePoint};
+use gridnav_trainer::curve::{self, CurveSuite};
 use gridnav_unet::burn::prelude::Device;
-use gridnav_unet::checkpoint;
-use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// Arguments of `curve`.
@@ -35,19 +34,6 @@ pub struct Args {
     out_dir: PathBuf,
 }
 
-/// One point of the curve: a checkpoint's NN policy on the suite.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Point {
-    checkpoint: String,
-    weights_sha256: String,
-    samples: u64,
-    suite: String,
-    controller: String,
-    #[serde(flatten)]
-    summary: Summary,
-    steps: Vec<usize>,
-}
-
 pub fn run(args: Args) -> Result<()> {
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     std::fs::create_dir_all(&args.out_dir)
@@ -55,55 +41,21 @@ pub fn run(args: Args) -> Result<()> {
     let controller = args.controller.to_string();
     let mut points = Vec::with_capacity(args.checkpoints.len());
     for dir in &args.checkpoints {
-        let manifest = checkpoint::read_manifest(dir)?;
-        let samples = gridnav_trainer::checkpoint_samples(&manifest);
-        if samples == 0 {
-            bail!(
-                "{}: the manifest records no training samples (samples_total), so the point has no place on the curve",
-                dir.display()
-            );
-        }
-        let key = format!(
-            "{}-{}-{}-{}",
-            &manifest.weights_sha256[..16],
-            suite.name,
-            seeds.len(),
-            controller.replace(['/', '='], "_")
-        );
-        let cache = args.out_dir.join(format!("{key}.json"));
-        let cached = std::fs::read_to_string(&cache)
-            .ok()
-            .and_then(|t| serde_json::from_str::<Point>(&t).ok());
-        let point = match cached {
-            Some(p) => {
-                eprintln!("{}: cached ({samples} samples)", dir.display());
-                // The same weights, wherever they are now.
-                Point {
-                    checkpoint: dir.display().to_string(),
-                    ..p
-                }
-            }
-            None => {
-                let records = eval_nn(dir, args.controller, &suite.scenario, &seeds, &Device::flex())?;
-                let point = Point {
-                    checkpoint: dir.display().to_string(),
-                    weights_sha256: manifest.weights_sha256.clone(),
-                    samples,
-                    suite: suite.name.clone(),
-                    controller: controller.clone(),
-                    summary: Summary::of(&records),
-                    steps: records.iter().map(|r| r.steps).collect(),
-                };
-                util::write_atomic(&cache, serde_json::to_string_pretty(&point)?.as_bytes())?;
-                point
-            }
+        let on = CurveSuite {
+            name: &suite.name,
+            episodes: seeds.len(),
+            controller: &controller,
         };
+        let (point, cached) = curve::point(dir, on, &args.out_dir, || {
+            eval_nn(dir, args.controller, &suite.scenario, &seeds, &Device::flex())
+        })?;
         eprintln!(
-            "{}: {} samples, mean {:.1}, median {:.1}",
+            "{}: {} samples, mean {:.1}, median {:.1}{}",
             dir.display(),
             point.samples,
             point.summary.mean,
-            point.summary.median
+            point.summary.median,
+            if cached { " (cached)" } else { "" }
         );
         points.push(point);
     }
@@ -121,14 +73,7 @@ pub fn run(args: Args) -> Result<()> {
     let teacher = Summary::of(&references[0]);
     let perfect = Summary::of(&references[1]);
 
-    let mut csv = String::from("samples,mean,median,std,truncated,checkpoint\n");
-    for p in &points {
-        let s = &p.summary;
-        csv += &format!(
-            "{},{:.2},{:.1},{:.2},{},{}\n",
-            p.samples, s.mean, s.median, s.std, s.truncated, p.checkpoint
-        );
-    }
+    let csv = curve::curve_csv(&points);
     util::write_atomic(&args.out_dir.join("curve.csv"), csv.as_bytes())?;
     let json = serde_json::json!({
         "suite": suite.name,

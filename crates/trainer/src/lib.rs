@@ -9,6 +9,7 @@ pub mod adam;
 pub mod average;
 pub mod batch;
 pub mod config;
+pub mod curve;
 pub mod error;
 pub mod init;
 pub mod metrics;

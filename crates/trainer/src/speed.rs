@@ -283,8 +283,12 @@ pub struct UnetSpeed {
 fn synthetic_batch(b: usize, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<4>) {
     let n = b * INPUT_CHANNELS * 64 * 64;
     let x: Vec<f32> = (0..n).map(|i| ((i * 2654435761) % 5) as f32 * 0.25).collect();
-    let t: Vec<f32> = (0..b * 4096).map(|i| ((i * 40503) % 101) as f32 / 100.0).collect();
-    let m: Vec<f32> = (0..b * 4096).map(|i| ((i * 7919) % 10 < 7) as u8 as f32).collect();
+    let t: Vec<f32> = (0..b * 4096)
+        .map(|i| ((i * 40503) % 101) as f32 / 100.0)
+        .collect();
+    let m: Vec<f32> = (0..b * 4096)
+        .map(|i| ((i * 7919) % 10 < 7) as u8 as f32)
+        .collect();
     let t4 = |v: Vec<f32>, c: usize| Tensor::<4>::from_data(TensorData::new(v, [b, c, 64, 64]), device);
     (t4(x, INPUT_CHANNELS), t4(t, 1), t4(m, 1))
 }
@@ -292,7 +296,12 @@ fn synthetic_batch(b: usize, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<4
 /// Times the U-Net on `device` (plain; training runs on its autodiff twin): training steps
 /// and eval-mode inference, the median milliseconds per sample of `config.steps` steps per
 /// batch size. `backend` and `cpu` are copied into the result for its report.
-pub fn unet_speed(config: &UnetSpeedConfig, device: &Device, backend: String, cpu: String) -> Result<UnetSpeed, SpeedError> {
+pub fn unet_speed(
+    config: &UnetSpeedConfig,
+    device: &Device,
+    backend: String,
+    cpu: String,
+) -> Result<UnetSpeed, SpeedError> {
     let steps = config.steps.max(1);
     let on_cpu = gridnav_unet::is_cpu_device(device);
     let mut speed = UnetSpeed {
@@ -303,7 +312,9 @@ pub fn unet_speed(config: &UnetSpeedConfig, device: &Device, backend: String, cp
         ..UnetSpeed::default()
     };
     for &b in &config.train_batches {
-        speed.train.insert(b, time_training(b, steps, config.burn_adam || !on_cpu, device));
+        speed
+            .train
+            .insert(b, time_training(b, steps, config.burn_adam || !on_cpu, device));
     }
     let real_inputs = match &config.inputs {
         Some(path) => {
@@ -320,7 +331,11 @@ pub fn unet_speed(config: &UnetSpeedConfig, device: &Device, backend: String, cp
             Some(dir) => gridnav_unet::checkpoint::load(dir, device)?.0,
             None => gridnav_unet::UnetConfig::new().init(device),
         };
-        let model = if config.unfolded { model } else { model.fold_batch_norm() };
+        let model = if config.unfolded {
+            model
+        } else {
+            model.fold_batch_norm()
+        };
         let x = match &real_inputs {
             Some((shape, values)) => {
                 if shape.len() != 4 || shape[0] < b {

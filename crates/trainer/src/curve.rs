@@ -1,0 +1,162 @@
+//! The learning curve's points (how much training buys what quality): a checkpoint's NN
+//! policy on a suite, placed by the training samples its weights had seen, and cached by the
+//! weights' hash, the suite and the controller, so that adding a checkpoint to a curve
+//! evaluates only that one.
+
+use gridnav_policies::{EpisodeRecord, Summary};
+use gridnav_unet::UnetError;
+use gridnav_unet::checkpoint::{self, write_atomic};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Why a point of the curve cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum CurveError {
+    /// The checkpoint's manifest records no training samples: the point has no place.
+    #[error(
+        "{0}: the manifest records no training samples (samples_total), so the point has no place on the curve"
+    )]
+    NoSamples(String),
+    /// The checkpoint cannot be read, or the cache not written.
+    #[error(transparent)]
+    Model(#[from] UnetError),
+    /// The evaluation failed.
+    #[error(transparent)]
+    Evaluate(Box<dyn std::error::Error + Send + Sync>),
+}
+
+/// One point of the curve: a checkpoint's NN policy on a suite.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CurvePoint {
+    /// The checkpoint folder, as given.
+    pub checkpoint: String,
+    /// The hash of its weights (the manifest's).
+    pub weights_sha256: String,
+    /// Training samples the weights had seen.
+    pub samples: u64,
+    /// The suite's name.
+    pub suite: String,
+    /// The controller, as `--controller` writes it.
+    pub controller: String,
+    /// The steps' statistics.
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// Steps per episode, in the suite's order.
+    pub steps: Vec<usize>,
+}
+
+/// The suite a point is measured on.
+#[derive(Clone, Copy, Debug)]
+pub struct CurveSuite<'a> {
+    /// The suite's name.
+    pub name: &'a str,
+    /// Episodes evaluated (the suite's first seeds).
+    pub episodes: usize,
+    /// The controller, as `--controller` writes it.
+    pub controller: &'a str,
+}
+
+/// The point of the checkpoint `dir` on `suite`: read from `cache_dir` where these weights
+/// were evaluated on this suite and controller before (`cached` is then true), else made
+/// from `evaluate()` (one record per episode) and stored there.
+pub fn point<E>(
+    dir: &Path,
+    suite: CurveSuite<'_>,
+    cache_dir: &Path,
+    evaluate: impl FnOnce() -> Result<Vec<EpisodeRecord>, E>,
+) -> Result<(CurvePoint, bool), CurveError>
+where
+    E: Into<Box<dyn std::error::Error + Send + Sync>>,
+{
+    let manifest = checkpoint::read_manifest(dir)?;
+    let samples = crate::checkpoint_samples(&manifest);
+    if samples == 0 {
+        return Err(CurveError::NoSamples(dir.display().to_string()));
+    }
+    let cache = cache_file(cache_dir, &manifest.weights_sha256, suite);
+    let cached = std::fs::read_to_string(&cache)
+        .ok()
+        .and_then(|t| serde_json::from_str::<CurvePoint>(&t).ok());
+    let checkpoint = dir.display().to_string();
+    if let Some(p) = cached {
+        // The same weights, wherever they are now.
+        return Ok((CurvePoint { checkpoint, ..p }, true));
+    }
+    let records = evaluate().map_err(|e| CurveError::Evaluate(e.into()))?;
+    let point = CurvePoint {
+        checkpoint,
+        weights_sha256: manifest.weights_sha256.clone(),
+        samples,
+        suite: suite.name.to_string(),
+        controller: suite.controller.to_string(),
+        summary: Summary::of(&records),
+        steps: records.iter().map(|r| r.steps).collect(),
+    };
+    let json = serde_json::to_string_pretty(&point).expect("a point serialises");
+    write_atomic(&cache, json.as_bytes())?;
+    Ok((point, false))
+}
+
+/// Where the point of the weights hashed `sha256` on `suite` is cached in `cache_dir`.
+pub fn cache_file(cache_dir: &Path, sha256: &str, suite: CurveSuite<'_>) -> PathBuf {
+    let key = format!(
+        "{}-{}-{}-{}",
+        &sha256[..sha256.len().min(16)],
+        suite.name,
+        suite.episodes,
+        suite.controller.replace(['/', '='], "_")
+    );
+    cache_dir.join(format!("{key}.json"))
+}
+
+/// `curve.csv`: one line per point, `samples,mean,median,std,truncated,checkpoint`.
+pub fn curve_csv(points: &[CurvePoint]) -> String {
+    let mut csv = String::from("samples,mean,median,std,truncated,checkpoint\n");
+    for p in points {
+        let s = &p.summary;
+        csv += &format!(
+            "{},{:.2},{:.1},{:.2},{},{}\n",
+            p.samples, s.mean, s.median, s.std, s.truncated, p.checkpoint
+        );
+    }
+    csv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cache key holds what decides the point: the weights, the suite, its length and
+    /// the controller; another of any of them is another file.
+    #[test]
+    fn the_cache_key_tells_weights_suites_and_controllers_apart() {
+        let dir = Path::new("cache");
+        let suite = CurveSuite {
+            name: "detection-val",
+            episodes: 100,
+            controller: "paper/walk=128",
+        };
+        let a = cache_file(dir, "0123456789abcdef0123", suite);
+        assert_eq!(
+            a,
+            dir.join("0123456789abcdef-detection-val-100-paper_walk_128.json")
+        );
+        assert_ne!(a, cache_file(dir, "1123456789abcdef0123", suite));
+        assert_ne!(
+            a,
+            cache_file(
+                dir,
+                "0123456789abcdef0123",
+                CurveSuite {
+                    episodes: 40,
+                    ..suite
+                }
+            )
+        );
+        let other = CurveSuite {
+            controller: "paper/walk=64",
+            ..suite
+        };
+        assert_ne!(a, cache_file(dir, "0123456789abcdef0123", other));
+    }
+}
