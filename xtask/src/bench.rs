@@ -252,6 +252,9 @@ fn bench_unet(args: &Args) -> Result<()> {
             *ms,
             torch.as_ref().and_then(|t| t.infer.get(b).copied()),
         );
+        if let Some(mb) = ours.filter_cache_mb.get(b) {
+            println!("      transformed filters kept: {mb:.0} MB");
+        }
         if let Some(before) = ours.infer_training_path.get(b) {
             println!(
                 "      training path: {before:>8.1} ms/sample   default / training path {:>5.2}",

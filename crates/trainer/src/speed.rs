@@ -275,6 +275,10 @@ pub struct UnetSpeed {
     /// with `infer`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub infer_training_path: BTreeMap<usize, f64>,
+    /// The megabytes of transformed filters the folded model held after its inference runs
+    /// at each batch size ([`gridnav_unet::gemm_conv::FilterCache`]).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub filter_cache_mb: BTreeMap<usize, f64>,
 }
 
 /// Deterministic inputs shaped like mental-map layers, a target and a mask, of batch `b` at
@@ -366,6 +370,9 @@ pub fn unet_speed(
             }
         }
         gemm_conv::set_inference_path(InferencePath::Fast);
+        if let Some(cache) = model.filter_cache() {
+            speed.filter_cache_mb.insert(b, cache.floats() as f64 * 4.0 / 1e6);
+        }
         speed.infer.insert(b, median(&times[0]));
         if let Some(training) = times.get(1) {
             speed.infer_training_path.insert(b, median(training));

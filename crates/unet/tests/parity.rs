@@ -103,8 +103,18 @@ fn folded_batch_norm_is_the_same_eval_network() {
         let cache = folded.filter_cache().expect("a folded model caches its filters");
         assert!(!cache.is_empty(), "{}: nothing cached", r.name);
         let cached = (cache.len(), cache.floats());
-        assert_eq!(values(folded.forward_logits(x)), fast, "{}: the cached pass differs", r.name);
-        assert_eq!((cache.len(), cache.floats()), cached, "{}: the cache grew", r.name);
+        assert_eq!(
+            values(folded.forward_logits(x)),
+            fast,
+            "{}: the cached pass differs",
+            r.name
+        );
+        assert_eq!(
+            (cache.len(), cache.floats()),
+            cached,
+            "{}: the cache grew",
+            r.name
+        );
         // float32 rounding of the folded weights, through 36 layers (measured 6.8e-5).
         let diff = max_abs(&plain, &fast);
         assert!(diff <= 1e-4, "{}: folded logits differ by {diff}", r.name);
