@@ -79,6 +79,9 @@ pub struct TrainConfig {
     /// (see [`crate::average`]): each step keeps this fraction of the average, so it spans
     /// about `1 / (1 - ema_decay)` steps. 0 makes the average the last weights.
     pub ema_decay: f64,
+    /// The loss minimised and reported by validation: SPEC 8's masked RMSE (the default) or
+    /// the masked RMSE of the logarithms (`[loss] kind = "log-rmse"`, `floor = ...`).
+    pub loss: crate::TrainLoss,
     /// Largest global L2 norm of a step's gradient: a larger one is scaled down to it before
     /// the Adam update (PyTorch's `clip_grad_norm_`). No clipping when absent.
     pub grad_clip: Option<f64>,
@@ -129,6 +132,7 @@ impl Default for TrainConfig {
             init_seed: 0,
             init: None,
             ema_decay: 0.999,
+            loss: crate::TrainLoss::Rmse,
             grad_clip: None,
             on_policy: OnPolicyConfig::default(),
             keep_averages: Vec::new(),
@@ -168,6 +172,7 @@ impl TrainConfig {
         if !(0.0..1.0).contains(&self.ema_decay) {
             return Err(format!("`ema_decay` = {} must be in [0, 1)", self.ema_decay));
         }
+        self.loss.validate()?;
         if let Some(c) = self.grad_clip
             && !(c.is_finite() && c > 0.0)
         {
@@ -317,6 +322,26 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every training config the repository ships (`configs/*.toml`) parses and is valid;
+    /// the log-loss one sets its loss.
+    #[test]
+    fn the_shipped_configs_parse() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).expect("configs/") {
+            let path = entry.expect("an entry").path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let config = TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                config.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                if path.ends_with("log-loss.toml") {
+                    assert!(matches!(config.loss, crate::TrainLoss::LogRmse { .. }));
+                }
+                seen += 1;
+            }
+        }
+        assert!(seen >= 7, "only {seen} configs found");
+    }
 
     #[test]
     fn a_new_run_takes_every_override() {

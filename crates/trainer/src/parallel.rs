@@ -20,7 +20,8 @@ use gridnav_unet::burn::module::{Module, ModuleVisitor, Param};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, MultiGradientsParams};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
-use gridnav_unet::{Unet, is_cpu_device, masked_rmse};
+use crate::TrainLoss;
+use gridnav_unet::{Unet, is_cpu_device};
 
 /// The gradient of one batch's loss and what the update needs to know about it.
 pub struct StepGradients {
@@ -41,12 +42,13 @@ pub fn forward_backward(
     rows: usize,
     cols: usize,
     devices: &[Device],
+    loss: TrainLoss,
 ) -> StepGradients {
     if devices.len() == 1 {
         let batch = Batch::from_samples(samples, rows, cols, &devices[0]);
-        let loss = masked_rmse(model.forward(batch.input), batch.target, batch.mask);
-        let loss_value = scalar(loss.clone());
-        let grads = GradientsParams::from_grads(loss.backward(), model);
+        let value = loss.of(model.forward(batch.input), batch.target, batch.mask);
+        let loss_value = scalar(value.clone());
+        let grads = GradientsParams::from_grads(value.backward(), model);
         return StepGradients {
             grads,
             loss: loss_value,
@@ -67,7 +69,7 @@ pub fn forward_backward(
                 scope.spawn(move || {
                     let replica = model.clone().fork(device);
                     let batch = Batch::from_samples(shard, rows, cols, device);
-                    let diff = replica.forward(batch.input) - batch.target;
+                    let diff = loss.compared(replica.forward(batch.input)) - loss.compared(batch.target);
                     let squared = (diff.clone() * diff * batch.mask).sum();
                     let squared_value = scalar(squared.clone());
                     let share = squared / count.max(f64::MIN_POSITIVE);

@@ -404,7 +404,7 @@ impl<'a> TrainingRun<'a> {
         let generator = &self.config.generator;
         let (rows, cols) = (generator.scenario.rows, generator.scenario.cols);
         let model = self.model.take().expect("a run holds its model between steps");
-        let step = forward_backward(&model, samples, rows, cols, &self.replicas);
+        let step = forward_backward(&model, samples, rows, cols, &self.replicas, self.config.loss);
         let loss = step.loss;
         if !loss.is_finite() {
             self.model = Some(model);
@@ -432,7 +432,7 @@ impl<'a> TrainingRun<'a> {
         let generator = &self.config.generator;
         let (rows, cols) = (generator.scenario.rows, generator.scenario.cols);
         let batch = self.config.batch;
-        let loss = |model: &Unet| validation_loss(model, &self.validation, batch, rows, cols, &self.plain);
+        let loss = |model: &Unet| validation_loss(model, &self.validation, batch, rows, cols, &self.plain, self.config.loss);
         self.state.val_loss = Some(loss(self.model()));
         self.state.val_loss_average = Some(loss(averaged));
     }

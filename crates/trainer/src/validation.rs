@@ -6,7 +6,8 @@ use crate::config::TrainConfig;
 use crate::error::TrainError;
 use gridnav_generator::{LabelSource, Sample};
 use gridnav_unet::burn::prelude::*;
-use gridnav_unet::{Unet, masked_rmse};
+use crate::TrainLoss;
+use gridnav_unet::Unet;
 
 /// A deterministic validation set of up to `validation_samples` samples spread over the
 /// validation episodes: from each seed once, the teacher's steps `stride, 2 stride, ...` (as
@@ -46,6 +47,7 @@ pub fn validation_loss(
     rows: usize,
     cols: usize,
     device: &Device,
+    loss: TrainLoss,
 ) -> f64 {
     let device = device.clone();
     // `valid()`, not `to_device` alone: moving an autodiff model to the plain device keeps its
@@ -57,8 +59,8 @@ pub fn validation_loss(
     let mut count = 0;
     for chunk in samples.chunks(batch.max(1)) {
         let b = Batch::from_samples(chunk, rows, cols, &device);
-        let loss = masked_rmse(model.forward(b.input), b.target, b.mask);
         let v = loss
+            .of(model.forward(b.input), b.target, b.mask)
             .into_data()
             .try_to_vec::<f32>()
             .map_or(f64::NAN, |v| v[0] as f64);

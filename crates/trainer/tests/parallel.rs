@@ -4,7 +4,7 @@
 use gridnav_generator::{GeneratorConfig, LabelSource, Sample};
 use gridnav_trainer::parallel::{TrainOptimizer, forward_backward};
 use gridnav_trainer::{LrSchedule, TrainConfig, metrics, train_on};
-use gridnav_trainer::{files, seeded_init};
+use gridnav_trainer::{TrainLoss, files, seeded_init};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::weights::state_dict;
 use std::sync::atomic::AtomicBool;
@@ -32,8 +32,8 @@ fn two_replicas_compute_the_one_device_loss_and_gradient() {
     let model = seeded_init(&device, 5);
     let ab = samples(2);
     let batch: Vec<Sample> = ab.iter().chain(&ab).cloned().collect();
-    let one = forward_backward(&model, &batch, 64, 64, std::slice::from_ref(&device));
-    let two = forward_backward(&model, &batch, 64, 64, &[device.clone(), device.clone()]);
+    let one = forward_backward(&model, &batch, 64, 64, std::slice::from_ref(&device), TrainLoss::Rmse);
+    let two = forward_backward(&model, &batch, 64, 64, &[device.clone(), device.clone()], TrainLoss::Rmse);
     assert!(
         (one.loss - two.loss).abs() <= 1e-5 * one.loss,
         "loss: one device {}, two {}",

@@ -3,7 +3,7 @@
 use gridnav_generator::{GeneratorConfig, LabelSource};
 use gridnav_trainer::batch::Batch;
 use gridnav_trainer::{LrSchedule, TrainConfig, train};
-use gridnav_trainer::{files, seeded_init, validation_loss};
+use gridnav_trainer::{TrainLoss, files, seeded_init, validation_loss};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::masked_rmse;
@@ -94,9 +94,9 @@ fn validation_is_eval_mode_and_leaves_the_trained_model_alone() {
     }
     let before = state_dict(&model.valid()).unwrap();
     let validation = &samples[4..];
-    let loss = validation_loss(&model, validation, 2, 64, 64, &plain);
+    let loss = validation_loss(&model, validation, 2, 64, 64, &plain, TrainLoss::Rmse);
     let folded = model.valid().fold_batch_norm();
-    let want = validation_loss(&folded, validation, 2, 64, 64, &plain);
+    let want = validation_loss(&folded, validation, 2, 64, 64, &plain, TrainLoss::Rmse);
     assert!(
         (loss - want).abs() < 1e-4 * want,
         "validation loss {loss} but the folded eval-mode network's is {want}"
