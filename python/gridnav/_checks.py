@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -19,6 +20,33 @@ def scenario_name(scenario) -> str:
             f"scenario must be 'detection', 'sweep' or a path to a scenario file, not {type(scenario).__name__}"
         )
     return scenario
+
+
+def scenario_spec(scenario, settings: dict) -> str:
+    """What the Rust core takes for ``scenario`` with keyword ``settings`` over it: the name or
+    path alone, or the whole scenario as JSON with the settings applied (a nested setting such
+    as ``detection={"false_alarm_rate": 0.1}`` changes only the keys it names). An unknown
+    setting is a ``TypeError`` naming the known ones; the values are checked in Rust, as a
+    scenario file's are (``ValueError``)."""
+    name = scenario_name(scenario)
+    if not settings:
+        return name
+    from . import _gridnav
+
+    base = json.loads(_gridnav.Core(name).scenario_json())
+    for key, value in settings.items():
+        if key not in base:
+            known = ", ".join(sorted(base))
+            raise TypeError(f"unknown scenario setting {key!r}; the settings are: {known}")
+        if isinstance(base[key], dict) and isinstance(value, dict):
+            for inner, v in value.items():
+                if inner not in base[key]:
+                    known = ", ".join(sorted(base[key]))
+                    raise TypeError(f"unknown setting {key}.{inner}; {key} has: {known}")
+                base[key][inner] = v
+        else:
+            base[key] = value
+    return json.dumps(base)
 
 
 def seed(value) -> int:

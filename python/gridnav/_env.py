@@ -32,6 +32,10 @@ class GridNavEnv(gymnasium.Env):
     render_mode:
         ``None`` or ``"rgb_array"``: :meth:`render` returns the picture of
         ``cargo xtask render`` for the current step, ``uint8 (height, width, 3)``.
+    **settings:
+        Scenario settings over the scenario's own, by their names in a scenario file:
+        ``gym.make("gridnav/Detection-v0", max_steps=500)``, or a nested one such as
+        ``detection={"false_alarm_rate": 0.1}``.
 
     ``reset(seed=N)`` starts the same map and episode as ``cargo xtask map --seed N``; a
     reset without a seed draws the episode seed from the environment's ``np_random``.
@@ -43,10 +47,10 @@ class GridNavEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
 
-    def __init__(self, scenario="detection", render_mode=None):
+    def __init__(self, scenario="detection", render_mode=None, **settings):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
-        self._core = _gridnav.Core(_checks.scenario_name(scenario))
+        self._core = _gridnav.Core(_checks.scenario_spec(scenario, settings))
         self.render_mode = render_mode
         self.rows = self._core.rows
         self.cols = self._core.cols

@@ -28,28 +28,34 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     0, ``terminated`` and ``truncated`` are False).
 
     ``reset(seed=S)`` starts environment ``i`` on episode seed ``S + i`` (the episode
-    ``GridNavEnv.reset(seed=S + i)`` starts); its ``k``-th automatic reset uses
-    ``S + i + k * num_envs``. With ``copy=False`` the returned observation array is the
-    vector's own buffer, overwritten by the next step (faster; copy it to keep it).
+    ``GridNavEnv.reset(seed=S + i)`` starts), ``reset(seed=[s_0, ..., s_n-1])`` on ``s_i``;
+    its ``k``-th automatic reset then uses the first seed plus ``k * num_envs``. With
+    ``copy=False`` the returned observation array is the vector's own buffer, overwritten by
+    the next step (faster; copy it to keep it). Keyword ``settings`` change the scenario as
+    :class:`GridNavEnv`'s do (``max_steps=500``).
 
-    ``infos`` has ``agent`` (``int64 (num_envs, 2)``), ``steps`` (this episode's step
-    count) and ``found_true_target``, each with Gymnasium's ``_key`` mask.
+    ``infos`` has the single environment's keys, each with Gymnasium's ``_key`` mask:
+    ``agent`` (``int64 (num_envs, 2)``), ``steps`` (this episode's step count), ``seed``
+    (the episode's seed, ``uint64``), ``detections`` (each environment's list of detected
+    cells this step), ``moved``, ``cleared`` (the cell cleared this step, or ``None``) and
+    ``found_true_target``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8, "autoreset_mode": _NEXT_STEP}
 
-    def __init__(self, num_envs: int, scenario="detection", render_mode=None, copy: bool = True):
+    def __init__(self, num_envs: int, scenario="detection", render_mode=None, copy: bool = True, **settings):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer, not {type(num_envs).__name__}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
-        self._core = _gridnav.VectorCore(int(num_envs), _checks.scenario_name(scenario))
+        spec = _checks.scenario_spec(scenario, settings)
+        self._core = _gridnav.VectorCore(int(num_envs), spec)
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.copy = bool(copy)
-        probe = _gridnav.Core(_checks.scenario_name(scenario))
+        probe = _gridnav.Core(spec)
         rows, cols, max_steps = probe.rows, probe.cols, probe.max_steps
         self.single_observation_space = observation_space(rows, cols, max_steps)
         self.single_action_space = spaces.Discrete(4)
@@ -60,20 +66,25 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self._rewards = np.zeros(n, dtype=np.float64)
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
-        self._agents = np.zeros((n, 4), dtype=np.int64)
+        self._agents = np.zeros((n, 5), dtype=np.int64)
         self._mask = np.ones(n, dtype=np.bool_)
         self._started = False
 
     def reset(self, *, seed=None, options=None):
         if seed is None:
-            seed = int(self.np_random.integers(0, 2**63))
-        elif isinstance(seed, (list, tuple)):
-            raise TypeError("seed must be one integer S (environment i gets S + i), not a list")
+            first = int(self.np_random.integers(0, 2**63))
+            seeds = [(first + i) % 2**64 for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = [_checks.seed(s) for s in seed]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed lists one seed per environment ({self.num_envs}), not {len(seeds)}")
+            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seeds[0])
         else:
-            seed = _checks.seed(seed)
-            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seed)
+            first = _checks.seed(seed)
+            seeds = [(first + i) % 2**64 for i in range(self.num_envs)]
+            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(first)
         self._fresh_buffer()
-        self._core.reset(seed, self._observations, self._agents)
+        self._core.reset(seeds, self._observations, self._agents)
         self._started = True
         return self._observations, self._infos()
 
@@ -122,11 +133,20 @@ class VectorEnv(gymnasium.vector.VectorEnv):
 
     def _infos(self) -> dict:
         agents = self._agents
-        return {
+        seeds, detections, cleared = zip(*self._core.events())
+        lists = np.empty(self.num_envs, dtype=object)
+        lists[:] = list(detections)
+        cells = np.empty(self.num_envs, dtype=object)
+        cells[:] = list(cleared)
+        infos = {
             "agent": agents[:, :2].copy(),
-            "_agent": self._mask.copy(),
             "steps": agents[:, 2].copy(),
-            "_steps": self._mask.copy(),
+            "seed": np.array(seeds, dtype=np.uint64),
+            "detections": lists,
+            "moved": agents[:, 4].astype(np.bool_),
+            "cleared": cells,
             "found_true_target": agents[:, 3].astype(np.bool_),
-            "_found_true_target": self._mask.copy(),
         }
+        for key in list(infos):
+            infos["_" + key] = self._mask.copy()
+        return infos

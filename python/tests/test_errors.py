@@ -85,8 +85,10 @@ def test_bad_vector_arguments():
         vector.step(np.array([0, 7]))
     with pytest.raises(TypeError):
         vector.step(np.array([0.0, 1.0]))
+    with pytest.raises(ValueError, match="one seed per environment"):
+        vector.reset(seed=[1, 2, 3])
     with pytest.raises(TypeError):
-        vector.reset(seed=[1, 2])
+        vector.reset(seed=[1, 2.5])
 
 
 def test_bad_label_stream_arguments():

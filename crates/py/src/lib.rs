@@ -45,7 +45,14 @@ pub(crate) fn env_error(e: EnvError) -> PyErr {
 
 /// A scenario by name (`detection`, `sweep`) or from a `.toml`/`.json` file.
 pub(crate) fn scenario(name_or_path: &str) -> PyResult<Scenario> {
-    Scenario::resolve(name_or_path).map_err(|e| PyValueError::new_err(chain(&e)))
+    // A whole scenario written as JSON (the Python side's keyword overrides of a scenario
+    // arrive this way), else a built-in name or a file.
+    let resolved = if name_or_path.trim_start().starts_with('{') {
+        Scenario::from_json(name_or_path)
+    } else {
+        Scenario::resolve(name_or_path)
+    };
+    resolved.map_err(|e| PyValueError::new_err(chain(&e)))
 }
 
 /// An action from its index in the SPEC's order (0 up, 1 down, 2 left, 3 right).

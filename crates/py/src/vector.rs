@@ -17,6 +17,8 @@ struct Slot {
     /// The episode ended on the last step: the next step resets it instead (Gymnasium's
     /// next-step autoreset).
     ended: bool,
+    /// The target cleared on the last step, if any.
+    cleared: Option<gridnav_env::Pos>,
 }
 
 /// The outputs of one step, one row or entry per environment.
@@ -25,7 +27,7 @@ struct Outputs<'a> {
     rewards: &'a mut [f64],
     terminated: &'a mut [bool],
     truncated: &'a mut [bool],
-    /// `(row, col, steps, found_true_target)` per environment.
+    /// `(row, col, steps, found_true_target, moved)` per environment.
     agents: &'a mut [i64],
 }
 
@@ -39,8 +41,9 @@ pub struct VectorCore {
     cols: usize,
 }
 
-/// Columns of the `agents` output of [`VectorCore::step`].
-const AGENT_COLUMNS: usize = 4;
+/// Columns of the `agents` output of [`VectorCore::step`]: row, col, steps this episode,
+/// found the true target on this step, moved on this step.
+const AGENT_COLUMNS: usize = 5;
 
 impl VectorCore {
     fn shape_error(what: &str, want: &[usize], got: &[usize]) -> PyErr {
@@ -66,7 +69,8 @@ impl VectorCore {
             .zip(agents.par_chunks_mut(AGENT_COLUMNS))
             .enumerate()
             .try_for_each(|(i, (((((slot, obs), reward), term), trunc), agent))| {
-                let mut found = false;
+                let (mut found, mut moved) = (false, false);
+                slot.cleared = None;
                 match actions {
                     Some(actions) if !slot.ended => {
                         let step = slot.core.env.step(actions[i])?;
@@ -74,6 +78,8 @@ impl VectorCore {
                         *term = step.terminated;
                         *trunc = step.truncated;
                         found = step.info.found_true_target;
+                        moved = step.info.moved;
+                        slot.cleared = step.info.cleared;
                         slot.ended = step.terminated || step.truncated;
                         slot.core.map.update(step.observation);
                     }
@@ -93,6 +99,7 @@ impl VectorCore {
                     a.col as i64,
                     slot.core.env.steps() as i64,
                     found as i64,
+                    moved as i64,
                 ]);
                 Ok(())
             })
@@ -115,6 +122,7 @@ impl VectorCore {
                     core: Core::with_scenario(s.clone())?,
                     next_seed: 0,
                     ended: true,
+                    cleared: None,
                 })
             })
             .collect::<PyResult<Vec<_>>>()?;
@@ -127,20 +135,24 @@ impl VectorCore {
         self.slots.len()
     }
 
-    /// Starts every environment: environment `i` on episode seed `seed + i`. Writes the first
-    /// observations into `observations` (`float32 (num_envs, 6, rows, cols)`) and
-    /// `(row, col, steps, found)` into `agents` (`int64 (num_envs, 4)`).
+    /// Starts every environment: environment `i` on episode seed `seeds[i]` (one per
+    /// environment). Writes the first observations into `observations` (`float32 (num_envs,
+    /// 6, rows, cols)`) and `(row, col, steps, found, moved)` into `agents` (`int64
+    /// (num_envs, 5)`).
     fn reset(
         &mut self,
         py: Python<'_>,
-        seed: u64,
+        seeds: Vec<u64>,
         mut observations: PyReadwriteArray4<'_, f32>,
         mut agents: PyReadwriteArray2<'_, i64>,
     ) -> PyResult<()> {
-        for (i, slot) in self.slots.iter_mut().enumerate() {
-            slot.next_seed = seed.wrapping_add(i as u64);
-        }
         let k = self.slots.len();
+        if seeds.len() != k {
+            return Err(Self::shape_error("seeds", &[k], &[seeds.len()]));
+        }
+        for (slot, seed) in self.slots.iter_mut().zip(seeds) {
+            slot.next_seed = seed;
+        }
         let mut rewards = vec![0.0; k];
         let mut terminated = vec![false; k];
         let mut truncated = vec![false; k];
@@ -165,7 +177,7 @@ impl VectorCore {
     /// whose episode ended on the previous step is reset instead (its action is ignored, its
     /// reward is 0). Writes into the given arrays: `observations float32 (num_envs, 6, rows,
     /// cols)`, `rewards float64 (num_envs,)`, `terminated bool`, `truncated bool`, `agents
-    /// int64 (num_envs, 4)` (row, col, steps this episode, found the true target).
+    /// int64 (num_envs, 5)` (row, col, steps this episode, found the true target, moved).
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
@@ -210,6 +222,32 @@ impl VectorCore {
             )
         })
         .map_err(env_error)
+    }
+
+    /// Per environment, what the single environment's `info` holds beside the agent and the
+    /// step count: `(seed, detections, cleared)`, the episode's seed, this step's detected
+    /// cells `[(row, col), ...]` and the target cleared on this step (`None` if none).
+    #[allow(clippy::type_complexity)]
+    fn events(&self) -> PyResult<Vec<(u64, Vec<(usize, usize)>, Option<(usize, usize)>)>> {
+        let cell = |p: gridnav_env::Pos| (p.row, p.col);
+        self.slots
+            .iter()
+            .map(|slot| {
+                let seed = slot
+                    .core
+                    .seed
+                    .ok_or_else(|| PyValueError::new_err("no episode yet: call reset() first"))?;
+                let detections = slot
+                    .core
+                    .env
+                    .observation()
+                    .detections()
+                    .iter()
+                    .map(|&p| cell(p))
+                    .collect();
+                Ok((seed, detections, slot.cleared.map(cell)))
+            })
+            .collect()
     }
 
     /// The RGB scene of environment `index` (see `Core.render`).

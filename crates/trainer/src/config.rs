@@ -333,7 +333,9 @@ mod tests {
             let path = entry.expect("an entry").path();
             if path.extension().is_some_and(|e| e == "toml") {
                 let config = TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
-                config.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                config
+                    .validate()
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
                 if path.ends_with("log-loss.toml") {
                     assert!(matches!(config.loss, crate::TrainLoss::LogRmse { .. }));
                 }

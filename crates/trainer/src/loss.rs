@@ -59,11 +59,14 @@ mod tests {
     use gridnav_unet::burn::tensor::TensorData;
 
     fn tensor(values: &[f32]) -> Tensor<4> {
-        Tensor::from_data(TensorData::new(values.to_vec(), [1, 1, 1, values.len()]), &Device::flex())
+        Tensor::from_data(
+            TensorData::new(values.to_vec(), [1, 1, 1, values.len()]),
+            &Device::flex(),
+        )
     }
 
     fn value(t: Tensor<1>) -> f32 {
-        t.into_data().to_vec::<f32>().unwrap()[0]
+        t.into_data().try_to_vec::<f32>().unwrap()[0]
     }
 
     /// The log loss is the RMSE of the logarithms over the mask, values below the floor

@@ -13,6 +13,7 @@
 //! its own shard's statistics (as PyTorch's DistributedDataParallel does without
 //! SyncBatchNorm), and burn averages the replicas' running statistics.
 
+use crate::TrainLoss;
 use crate::adam::{FusedAdam, clip_factor, gradient_norm};
 use crate::batch::Batch;
 use gridnav_generator::Sample;
@@ -20,7 +21,6 @@ use gridnav_unet::burn::module::{Module, ModuleVisitor, Param};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, MultiGradientsParams};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::Bytes;
-use crate::TrainLoss;
 use gridnav_unet::{Unet, is_cpu_device};
 
 /// The gradient of one batch's loss and what the update needs to know about it.

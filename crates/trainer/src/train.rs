@@ -432,7 +432,17 @@ impl<'a> TrainingRun<'a> {
         let generator = &self.config.generator;
         let (rows, cols) = (generator.scenario.rows, generator.scenario.cols);
         let batch = self.config.batch;
-        let loss = |model: &Unet| validation_loss(model, &self.validation, batch, rows, cols, &self.plain, self.config.loss);
+        let loss = |model: &Unet| {
+            validation_loss(
+                model,
+                &self.validation,
+                batch,
+                rows,
+                cols,
+                &self.plain,
+                self.config.loss,
+            )
+        };
         self.state.val_loss = Some(loss(self.model()));
         self.state.val_loss_average = Some(loss(averaged));
     }

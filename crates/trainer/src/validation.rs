@@ -1,13 +1,13 @@
 //! Validation: the fixed set of samples a run is validated on, and the masked RMSE of a model
 //! on it in eval mode.
 
+use crate::TrainLoss;
 use crate::batch::Batch;
 use crate::config::TrainConfig;
 use crate::error::TrainError;
 use gridnav_generator::{LabelSource, Sample};
-use gridnav_unet::burn::prelude::*;
-use crate::TrainLoss;
 use gridnav_unet::Unet;
+use gridnav_unet::burn::prelude::*;
 
 /// A deterministic validation set of up to `validation_samples` samples spread over the
 /// validation episodes: from each seed once, the teacher's steps `stride, 2 stride, ...` (as

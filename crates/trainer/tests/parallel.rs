@@ -32,8 +32,22 @@ fn two_replicas_compute_the_one_device_loss_and_gradient() {
     let model = seeded_init(&device, 5);
     let ab = samples(2);
     let batch: Vec<Sample> = ab.iter().chain(&ab).cloned().collect();
-    let one = forward_backward(&model, &batch, 64, 64, std::slice::from_ref(&device), TrainLoss::Rmse);
-    let two = forward_backward(&model, &batch, 64, 64, &[device.clone(), device.clone()], TrainLoss::Rmse);
+    let one = forward_backward(
+        &model,
+        &batch,
+        64,
+        64,
+        std::slice::from_ref(&device),
+        TrainLoss::Rmse,
+    );
+    let two = forward_backward(
+        &model,
+        &batch,
+        64,
+        64,
+        &[device.clone(), device.clone()],
+        TrainLoss::Rmse,
+    );
     assert!(
         (one.loss - two.loss).abs() <= 1e-5 * one.loss,
         "loss: one device {}, two {}",
