@@ -30,8 +30,9 @@ class GridNavEnv(gymnasium.Env):
         ``"detection"`` (the paper's target search), ``"sweep"`` (clear every target) or the
         path of a ``.toml``/``.json`` scenario file.
     render_mode:
-        ``None`` or ``"rgb_array"``: :meth:`render` returns the picture of
-        ``cargo xtask render`` for the current step, ``uint8 (height, width, 3)``.
+        ``None``, ``"rgb_array"`` (:meth:`render` returns the picture of ``cargo xtask
+        render`` for the current step, ``uint8 (height, width, 3)``) or ``"ansi"`` (the text
+        of ``cargo xtask map``: the true map and what the agent sees, as a string).
     **settings:
         Scenario settings over the scenario's own, by their names in a scenario file:
         ``gym.make("gridnav/Detection-v0", max_steps=500)``, or a nested one such as
@@ -45,11 +46,11 @@ class GridNavEnv(gymnasium.Env):
     target.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
+    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
 
     def __init__(self, scenario="detection", render_mode=None, **settings):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        if render_mode not in (None, "rgb_array", "ansi"):
+            raise ValueError(f"render_mode must be None, 'rgb_array' or 'ansi', not {render_mode!r}")
         self._core = _gridnav.Core(_checks.scenario_spec(scenario, settings))
         self.render_mode = render_mode
         self.rows = self._core.rows
@@ -77,6 +78,8 @@ class GridNavEnv(gymnasium.Env):
     def render(self):
         if self.render_mode == "rgb_array":
             return self._core.render()
+        if self.render_mode == "ansi":
+            return self._core.render_text()
         return None
 
     def world(self) -> dict:

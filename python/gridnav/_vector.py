@@ -41,15 +41,15 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     ``found_true_target``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 8, "autoreset_mode": _NEXT_STEP}
+    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8, "autoreset_mode": _NEXT_STEP}
 
     def __init__(self, num_envs: int, scenario="detection", render_mode=None, copy: bool = True, **settings):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer, not {type(num_envs).__name__}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        if render_mode not in (None, "rgb_array", "ansi"):
+            raise ValueError(f"render_mode must be None, 'rgb_array' or 'ansi', not {render_mode!r}")
         spec = _checks.scenario_spec(scenario, settings)
         self._core = _gridnav.VectorCore(int(num_envs), spec)
         self.num_envs = int(num_envs)
@@ -116,11 +116,13 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         )
 
     def render(self):
-        """The scenes of every environment (``render_mode="rgb_array"``), a tuple of
-        ``uint8 (height, width, 3)`` pictures."""
-        if self.render_mode != "rgb_array":
-            return None
-        return tuple(self._core.render(i) for i in range(self.num_envs))
+        """The scenes of every environment: a tuple of ``uint8 (height, width, 3)`` pictures
+        (``render_mode="rgb_array"``) or of texts (``"ansi"``)."""
+        if self.render_mode == "rgb_array":
+            return tuple(self._core.render(i) for i in range(self.num_envs))
+        if self.render_mode == "ansi":
+            return tuple(self._core.render_text(i) for i in range(self.num_envs))
+        return None
 
     def _fresh_buffer(self):
         # With copy=True every call writes into a new array (one write, no copy afterwards),

@@ -105,3 +105,20 @@ def test_rgb_array_is_the_picture_of_cargo_xtask_render(tmp_path):
     env.step(gridnav.WeightedPolicy(1.0)(env))
     assert not np.array_equal(env.render(), picture)
     assert gridnav.GridNavEnv().render() is None
+
+
+def test_ansi_is_the_text_of_cargo_xtask_map():
+    env = gridnav.GridNavEnv("detection", render_mode="ansi")
+    env.reset(seed=4)
+    text = env.render()
+    cli = xtask("map", "--scenario", "detection", "--seed", "4").splitlines()
+    # the CLI's first line names the scenario and counts; then the legend and the two panels
+    assert text.splitlines()[1:] == cli[1:]
+    assert text.startswith("seed 4 step 0")
+    env.step(gridnav.WeightedPolicy(1.0)(env))
+    assert env.render().startswith("seed 4 step 1") and env.render() != text
+    vector = gridnav.VectorEnv(2, "detection", render_mode="ansi")
+    vector.reset(seed=4)
+    assert vector.render()[0] == text
+    with pytest.raises(ValueError, match="render_mode"):
+        gridnav.GridNavEnv(render_mode="human")

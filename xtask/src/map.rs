@@ -61,8 +61,6 @@ pub fn run(args: Args) -> Result<()> {
         println!("{}", serde_json::to_string(&out)?);
         return Ok(());
     }
-    // Text drawing: the map, with `A` the agent, `T` the true target, `x` false alarms;
-    // cells out of sight in lower case brackets are shown as spaces on the right panel.
     println!(
         "scenario {} seed {}: {}x{}, {} free cells, agent {}, {} targets{}",
         env.scenario().name,
@@ -77,25 +75,7 @@ pub fn run(args: Args) -> Result<()> {
             .map(|t| format!(", true target {t}"))
             .unwrap_or_default()
     );
-    println!(
-        "legend: # wall  . free  m meadow  f forest  A agent  T true target  x target; right: what the agent sees"
-    );
-    for r in 0..grid.rows() {
-        let mut left = String::with_capacity(grid.cols());
-        let mut right = String::with_capacity(grid.cols());
-        for c in 0..grid.cols() {
-            let p = Pos::new(r, c);
-            let ch = if p == env.agent() {
-                'A'
-            } else if let Some(t) = world.targets.iter().find(|t| t.pos == p) {
-                if t.is_true { 'T' } else { 'x' }
-            } else {
-                grid.at(p).symbol()
-            };
-            left.push(ch);
-            right.push(if fov.is_visible(grid.index(p)) { ch } else { ' ' });
-        }
-        println!("{left}  {right}");
-    }
+    println!("{}", gridnav_render::text::LEGEND);
+    print!("{}", gridnav_render::text::text_scene(&env).unwrap_or_default());
     Ok(())
 }

@@ -184,6 +184,27 @@ impl Core {
     fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
         self.rgb_array(py)
     }
+
+    /// The scene of this step as text: the step, the legend and the two panels of `cargo
+    /// xtask map` (the true map, and what the agent sees now).
+    fn render_text(&self) -> PyResult<String> {
+        self.text()
+    }
+}
+
+impl Core {
+    /// [`Core::render_text`], for the vector environment too.
+    pub(crate) fn text(&self) -> PyResult<String> {
+        let seed = self.started()?;
+        let scene = gridnav_render::text::text_scene(&self.env)
+            .ok_or_else(|| PyRuntimeError::new_err("no episode"))?;
+        Ok(format!(
+            "seed {seed} step {}, agent {}\n{}\n{scene}",
+            self.env.steps(),
+            self.env.agent(),
+            gridnav_render::text::LEGEND
+        ))
+    }
 }
 
 impl Core {

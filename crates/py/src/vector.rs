@@ -250,6 +250,15 @@ impl VectorCore {
             .collect()
     }
 
+    /// The text scene of environment `index` (see `Core.render_text`).
+    fn render_text(&self, index: usize) -> PyResult<String> {
+        self.slots
+            .get(index)
+            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))?
+            .core
+            .text()
+    }
+
     /// The RGB scene of environment `index` (see `Core.render`).
     fn render<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
         self.slots

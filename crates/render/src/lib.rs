@@ -3,7 +3,7 @@
 //! Pictures of gridnav's world, shared by the command line and the Python package: grid
 //! panels in the paper's colours ([`draw`]), the charts of results ([`charts`]), one
 //! episode's path picture and animation ([`episode`]), a prediction against its label
-//! ([`prediction`]) and the scene of `cargo xtask render` and of
+//! ([`prediction`]), the world as text ([`text`]) and the scene of `cargo xtask render` and of
 //! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
 //! binary observation layers of the current step (paper Figs. 1-2).
 //!
@@ -20,6 +20,7 @@ pub mod draw;
 pub mod episode;
 pub mod prediction;
 pub mod scene;
+pub mod text;
 
 pub use scene::{RgbImage, draw_scene, scene_rgb, scene_size};
 
