@@ -6,7 +6,7 @@ use gridnav_generator::Generator;
 use gridnav_render::charts::{self, LossRow};
 use gridnav_trainer::config::Overrides;
 use gridnav_trainer::files;
-use gridnav_trainer::{TrainConfig, metrics, read_config, train_on};
+use gridnav_trainer::{RunRequest, metrics, prepare_run, train_on};
 use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -65,49 +65,31 @@ pub struct TrainArgs {
 }
 
 pub fn run_train(args: TrainArgs) -> Result<()> {
-    let (config, dir, resume) = match &args.resume {
-        Some(dir) => (read_config(dir)?, dir.clone(), true),
-        None => {
-            let config = match &args.config {
-                Some(p) => TrainConfig::from_file(p).map_err(anyhow::Error::msg)?,
-                None => TrainConfig::default(),
-            };
-            if args.out.join(files::CHECKPOINT).exists() {
-                bail!(
-                    "{} already holds a run: continue it with --resume {}, or choose another --out",
-                    args.out.display(),
-                    args.out.display()
-                );
-            }
-            (config, args.out.clone(), false)
-        }
+    let request = RunRequest {
+        config_file: args.config.clone(),
+        out: args.out.clone(),
+        resume: args.resume.clone(),
+        overrides: Overrides {
+            steps: args.steps,
+            stop_at: args.stop_at,
+            keep_averages: args.keep_averages.clone(),
+            batch: args.batch,
+            lr: args.lr,
+            workers: args.workers,
+            on_policy: args.on_policy,
+            seed: args.seed,
+            init: args.init.clone(),
+        },
+        made_by: gridnav_trainer::config::MadeBy {
+            commit: util::commit(),
+            cpu: Some(format!(
+                "{}, {} threads",
+                util::cpu_model(),
+                rayon::current_num_threads()
+            )),
+        },
     };
-    if let Some(init) = &args.init {
-        gridnav_unet::checkpoint::read_manifest(init)
-            .with_context(|| format!("--init {} is not a U-Net checkpoint", init.display()))?;
-    }
-    let overrides = Overrides {
-        steps: args.steps,
-        stop_at: args.stop_at,
-        keep_averages: args.keep_averages.clone(),
-        batch: args.batch,
-        lr: args.lr,
-        workers: args.workers,
-        on_policy: args.on_policy,
-        seed: args.seed,
-        init: args.init.clone(),
-    };
-    let mut config = config
-        .with_overrides(&overrides, resume)
-        .map_err(anyhow::Error::msg)?;
-    config.made_by = gridnav_trainer::config::MadeBy {
-        commit: util::commit(),
-        cpu: Some(format!(
-            "{}, {} threads",
-            util::cpu_model(),
-            rayon::current_num_threads()
-        )),
-    };
+    let (config, dir, resume) = prepare_run(&request)?;
     let devices = args.backend.devices()?;
     let stop = Arc::new(AtomicBool::new(false));
     {

@@ -10,6 +10,10 @@ pub enum TrainError {
     /// The configuration is invalid.
     #[error("invalid training config: {0}")]
     Config(String),
+    /// A training command asks for something it cannot have (a folder that already holds a
+    /// run, an `init` that is no checkpoint).
+    #[error("{0}")]
+    Request(String),
     /// The label stream failed.
     #[error(transparent)]
     Generator(#[from] GeneratorError),

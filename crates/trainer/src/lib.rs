@@ -34,7 +34,7 @@ pub use metrics::Progress;
 pub use nn_eval::{NnEvalError, NnRuns, run_nn};
 pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, Rollout};
 pub use predictor::UnetPredictor;
-pub use run_folder::{checkpoint_samples, files, read_config, recover_checkpoint};
+pub use run_folder::{RunRequest, checkpoint_samples, files, prepare_run, read_config, recover_checkpoint};
 pub use state::{Outcome, TrainState};
 pub use train::{StepEnd, TrainingRun, train, train_on};
 pub use validation::{validation_loss, validation_set};

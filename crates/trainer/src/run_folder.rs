@@ -37,6 +37,60 @@ pub mod files {
     pub const AVERAGES: &str = "averages";
 }
 
+/// What a training command asks for: a new run into `out` (from `config_file`, or the
+/// defaults) or the continuation of the run in `resume`, with command-line `overrides`.
+#[derive(Clone, Debug, Default)]
+pub struct RunRequest {
+    /// A TOML training config for a new run.
+    pub config_file: Option<std::path::PathBuf>,
+    /// The folder of a new run.
+    pub out: std::path::PathBuf,
+    /// The folder of a run to continue (its saved config; `config_file` and `out` unused).
+    pub resume: Option<std::path::PathBuf>,
+    /// Settings over the config (a resumed run takes only its length, stop and kept
+    /// averages).
+    pub overrides: crate::config::Overrides,
+    /// Who makes the weights, for the manifests.
+    pub made_by: crate::config::MadeBy,
+}
+
+/// The run a [`RunRequest`] names: its config (the file's or the saved one, overrides
+/// applied, validated), its folder, and whether it resumes. A new run refuses a folder that
+/// already holds a checkpoint (continue it with `resume` instead) and an `init` that is not
+/// a U-Net checkpoint.
+pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::PathBuf, bool), TrainError> {
+    let (config, dir, resume) = match &request.resume {
+        Some(dir) => (read_config(dir)?, dir.clone(), true),
+        None => {
+            let config = match &request.config_file {
+                Some(p) => TrainConfig::from_file(p).map_err(TrainError::Config)?,
+                None => TrainConfig::default(),
+            };
+            if request.out.join(files::CHECKPOINT).exists() {
+                return Err(TrainError::Request(format!(
+                    "{} already holds a run: continue it with --resume {}, or choose another --out",
+                    request.out.display(),
+                    request.out.display()
+                )));
+            }
+            (config, request.out.clone(), false)
+        }
+    };
+    if let Some(init) = &request.overrides.init {
+        checkpoint::read_manifest(init).map_err(|e| {
+            TrainError::Request(format!(
+                "--init {} is not a U-Net checkpoint: {e}",
+                init.display()
+            ))
+        })?;
+    }
+    let mut config = config
+        .with_overrides(&request.overrides, resume)
+        .map_err(TrainError::Config)?;
+    config.made_by = request.made_by.clone();
+    Ok((config, dir, resume))
+}
+
 pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     let text = serde_json::to_string_pretty(value).expect("serialisable");
     checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
