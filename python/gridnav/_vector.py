@@ -71,18 +71,15 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self._started = False
 
     def reset(self, *, seed=None, options=None):
-        if seed is None:
-            first = int(self.np_random.integers(0, 2**63))
-            seeds = [(first + i) % 2**64 for i in range(self.num_envs)]
-        elif isinstance(seed, (list, tuple, np.ndarray)):
+        if isinstance(seed, (list, tuple, np.ndarray)):
             seeds = [_checks.seed(s) for s in seed]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed lists one seed per environment ({self.num_envs}), not {len(seeds)}")
-            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seeds[0])
         else:
-            first = _checks.seed(seed)
+            first = int(self.np_random.integers(0, 2**63)) if seed is None else _checks.seed(seed)
             seeds = [(first + i) % 2**64 for i in range(self.num_envs)]
-            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(first)
+        if seed is not None:
+            self._np_random, self._np_random_seed = gymnasium.utils.seeding.np_random(seeds[0])
         self._fresh_buffer()
         self._core.reset(seeds, self._observations, self._agents)
         self._started = True

@@ -46,7 +46,8 @@ impl Core {
         Ok(())
     }
 
-    fn started(&self) -> PyResult<u64> {
+    /// The current episode's seed, or the error of a call before the first reset.
+    pub(crate) fn started(&self) -> PyResult<u64> {
         self.seed
             .ok_or_else(|| PyRuntimeError::new_err("no episode yet: call reset() first"))
     }
@@ -57,7 +58,8 @@ impl Core {
     }
 }
 
-fn cell(p: Pos) -> (usize, usize) {
+/// A cell as Python sees it, `(row, col)`.
+pub(crate) fn cell(p: Pos) -> (usize, usize) {
     (p.row, p.col)
 }
 
@@ -138,14 +140,7 @@ impl Core {
         let info = PyDict::new(py);
         info.set_item(intern!(py, "agent"), cell(self.env.agent()))?;
         info.set_item(intern!(py, "steps"), self.env.steps())?;
-        let detections: Vec<(usize, usize)> = self
-            .env
-            .observation()
-            .detections()
-            .iter()
-            .map(|&p| cell(p))
-            .collect();
-        info.set_item(intern!(py, "detections"), detections)?;
+        info.set_item(intern!(py, "detections"), self.detections())?;
         Ok(info)
     }
 
@@ -193,6 +188,16 @@ impl Core {
 }
 
 impl Core {
+    /// This step's detected cells, `[(row, col), ...]`.
+    pub(crate) fn detections(&self) -> Vec<(usize, usize)> {
+        self.env
+            .observation()
+            .detections()
+            .iter()
+            .map(|&p| cell(p))
+            .collect()
+    }
+
     /// [`Core::render_text`], for the vector environment too.
     pub(crate) fn text(&self) -> PyResult<String> {
         let seed = self.started()?;

@@ -1,6 +1,6 @@
 //! Many environments stepped together on all cores, writing straight into numpy arrays.
 
-use crate::env::{Core, LAYERS};
+use crate::env::{Core, LAYERS, cell};
 use crate::{action, env_error, scenario};
 use gridnav_env::{Action, EnvError};
 use gridnav_policies::InputScaling;
@@ -229,47 +229,38 @@ impl VectorCore {
     /// cells `[(row, col), ...]` and the target cleared on this step (`None` if none).
     #[allow(clippy::type_complexity)]
     fn events(&self) -> PyResult<Vec<(u64, Vec<(usize, usize)>, Option<(usize, usize)>)>> {
-        let cell = |p: gridnav_env::Pos| (p.row, p.col);
         self.slots
             .iter()
             .map(|slot| {
-                let seed = slot
-                    .core
-                    .seed
-                    .ok_or_else(|| PyValueError::new_err("no episode yet: call reset() first"))?;
-                let detections = slot
-                    .core
-                    .env
-                    .observation()
-                    .detections()
-                    .iter()
-                    .map(|&p| cell(p))
-                    .collect();
-                Ok((seed, detections, slot.cleared.map(cell)))
+                Ok((
+                    slot.core.started()?,
+                    slot.core.detections(),
+                    slot.cleared.map(cell),
+                ))
             })
             .collect()
     }
 
     /// The text scene of environment `index` (see `Core.render_text`).
     fn render_text(&self, index: usize) -> PyResult<String> {
-        self.slots
-            .get(index)
-            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))?
-            .core
-            .text()
+        self.core(index)?.text()
     }
 
     /// The RGB scene of environment `index` (see `Core.render`).
     fn render<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
-        self.slots
-            .get(index)
-            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))?
-            .core
-            .rgb_array(py)
+        self.core(index)?.rgb_array(py)
     }
 }
 
 impl VectorCore {
+    /// Environment `index`, or the error naming it.
+    fn core(&self, index: usize) -> PyResult<&Core> {
+        self.slots
+            .get(index)
+            .map(|slot| &slot.core)
+            .ok_or_else(|| PyValueError::new_err(format!("no environment {index}")))
+    }
+
     fn check_observations<'a>(
         &self,
         observations: &'a mut PyReadwriteArray4<'_, f32>,

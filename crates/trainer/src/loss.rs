@@ -44,12 +44,7 @@ impl TrainLoss {
     /// The loss of `prediction` against `target` over the cells where `mask` is 1; all three
     /// `[B, 1, H, W]`, the result `[1]`.
     pub fn of(&self, prediction: Tensor<4>, target: Tensor<4>, mask: Tensor<4>) -> Tensor<1> {
-        match self {
-            TrainLoss::Rmse => gridnav_unet::masked_rmse(prediction, target, mask),
-            TrainLoss::LogRmse { .. } => {
-                gridnav_unet::masked_rmse(self.compared(prediction), self.compared(target), mask)
-            }
-        }
+        gridnav_unet::masked_rmse(self.compared(prediction), self.compared(target), mask)
     }
 }
 

@@ -105,6 +105,8 @@ fn unbiased_running_var(before: Tensor<1>, after: Tensor<1>, momentum: f64, n: u
 #[cfg(test)]
 mod tests {
     use super::*;
+    use burn::nn::BatchNormConfig;
+    use burn::tensor::TensorData;
 
     /// The correction of burn's running variance is PyTorch's update, value by value.
     #[test]
@@ -129,8 +131,6 @@ mod tests {
             .unwrap();
         assert_eq!(one, burns.to_vec(), "no correction over one value");
     }
-    use burn::nn::BatchNormConfig;
-    use burn::tensor::TensorData;
 
     /// The fused layer computes what burn's BatchNorm (+ ReLU) computes: output, the
     /// gradients of input, gamma and beta, and the running mean after the step; its running

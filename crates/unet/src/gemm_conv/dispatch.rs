@@ -92,7 +92,9 @@ fn channel_sums(dy: &[f32], channels: usize, plane: usize) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gemm_conv::test_support::{self, INPUT_AND_WEIGHT, values};
+    use crate::gemm_conv::test_support::{
+        self, INPUT_AND_WEIGHT, on_pools, values, winograd_geometry as geometry,
+    };
     use crate::gemm_conv::{im2col, winograd};
 
     /// The dispatch (Winograd where it applies, im2col elsewhere) against the definition.
@@ -160,32 +162,6 @@ mod tests {
 
     fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
         a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max)
-    }
-
-    fn geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
-        ConvGeometry {
-            batch,
-            channels_in: ci,
-            height: h,
-            width: w,
-            channels_out: co,
-            kernel: 3,
-            stride: 1,
-            padding: 1,
-        }
-    }
-
-    /// Runs `check` inside rayon pools of 1 and 4 threads, so that both of `convolve`'s
-    /// branches (whole samples per thread when the batch holds two per thread, chunks on all
-    /// threads otherwise) run for the test geometries whatever this machine's core count.
-    fn on_pools(check: impl Fn() + Send + Sync) {
-        for threads in [1, 4] {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a thread pool")
-                .install(&check);
-        }
     }
 
     /// Both branches of `convolve` are reached by the geometries on the two pools.

@@ -206,3 +206,31 @@ pub(crate) fn chunked_equals_per_sample(path: &str, forward: Forward, backward: 
     let err = max_diff(grads.weight.as_ref().unwrap(), &dw);
     assert!(err < 1e-2, "{path}: chunked weight gradient differs by {err}");
 }
+
+/// A 3 x 3, stride-1, padding-1 geometry (the Winograd paths').
+pub(crate) fn winograd_geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
+    ConvGeometry {
+        batch,
+        channels_in: ci,
+        height: h,
+        width: w,
+        channels_out: co,
+        kernel: 3,
+        stride: 1,
+        padding: 1,
+    }
+}
+
+/// Runs `check` inside rayon pools of 1 and 4 threads, so that both branches of a Winograd
+/// convolution's batch split (whole samples per thread when the batch holds two per thread,
+/// chunks on all threads otherwise) run for the test geometries whatever this machine's core
+/// count.
+pub(crate) fn on_pools(check: impl Fn() + Send + Sync) {
+    for threads in [1, 4] {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a thread pool")
+            .install(&check);
+    }
+}

@@ -25,12 +25,61 @@ use super::scratch::{COLUMNS, PRODUCT, Scratch};
 /// Products per tile: the 4 x 4 transformed patch.
 const TAPS: usize = 16;
 
-/// The most `f32`s one chunk's transformed input may hold (4 MiB), so that each of the 16
-/// GEMMs' right-hand matrices (1/16 of it) stays in cache.
+/// The most `f32`s one chunk's transformed input may hold (4 MiB), so that each of the
+/// GEMMs' right-hand matrices (one tap's share of it) stays in cache.
 const TILE_BUDGET: usize = 1 << 20;
 
-/// The fewest tiles (GEMM columns) a chunk gets where the batch has them.
-const MIN_TILES: usize = 256;
+/// How a Winograd convolution splits its batch: its taps per tile and the fewest tiles (GEMM
+/// columns) a chunk gets where the batch has them.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Tiling {
+    /// Products per tile (16 for F(2x2, 3x3), 36 for F(4x4, 3x3)).
+    pub taps: usize,
+    /// The fewest tiles per chunk.
+    pub min_tiles: usize,
+}
+
+/// F(2 x 2, 3 x 3)'s tiling.
+const F2: Tiling = Tiling {
+    taps: TAPS,
+    min_tiles: 256,
+};
+
+impl Tiling {
+    /// Samples per chunk for transformed data of `channels` channels and `tiles` tiles per
+    /// sample: as many as [`TILE_BUDGET`] allows, but at least `min_tiles` tiles, at least
+    /// one sample and at most the batch.
+    fn samples_per_chunk(self, g: &ConvGeometry, channels: usize, tiles: usize) -> usize {
+        let by_budget = TILE_BUDGET / (self.taps * channels * tiles).max(1);
+        by_budget
+            .max(self.min_tiles.div_ceil(tiles))
+            .clamp(1, g.batch.max(1))
+    }
+
+    /// Runs a convolution of `g` (`tiles` tiles per image, `channels_in` transformed) into
+    /// `y` (`[B, C_out, H, W]`) as `chunk(first, count, out, threads)` calls over the batch:
+    /// with at least two samples per thread, each thread takes whole samples (its transformed
+    /// tiles and products stay in its own caches); otherwise chunks of
+    /// [`Tiling::samples_per_chunk`] samples, each spread over every thread.
+    pub(super) fn over_batch<F>(self, y: &mut [f32], g: &ConvGeometry, tiles: usize, chunk: F)
+    where
+        F: Fn(usize, usize, &mut [f32], Threads) + Sync,
+    {
+        let sample = g.channels_out * g.out_plane();
+        let threads = rayon::current_num_threads();
+        if g.batch >= 2 * threads {
+            let per_task = self.min_tiles.div_ceil(tiles).clamp(1, g.batch / threads);
+            y.par_chunks_mut(per_task * sample)
+                .enumerate()
+                .for_each(|(k, out)| chunk(k * per_task, out.len() / sample, out, Threads::One));
+        } else {
+            let per_chunk = self.samples_per_chunk(g, g.channels_in, tiles);
+            for (k, out) in y.chunks_mut(per_chunk * sample).enumerate() {
+                chunk(k * per_chunk, out.len() / sample, out, Threads::All);
+            }
+        }
+    }
+}
 
 /// The fewest tiles (batch x tiles per image) for which Winograd runs: below, the filter
 /// transform (per call, as large as 16/9 of the weights) and GEMMs only a few columns wide
@@ -94,7 +143,7 @@ pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(dy.len(), g.batch * co * h * w, "output gradient length");
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let chunk = samples_per_chunk(g, ci.max(co), tiles);
+    let chunk = F2.samples_per_chunk(g, ci.max(co), tiles);
     let mut du = vec![0.0f32; TAPS * co * ci];
     let mut v_buf = Scratch::take(&COLUMNS);
     let mut m_buf = Scratch::take(&PRODUCT);
@@ -245,35 +294,11 @@ pub(super) fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeome
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(u.len(), co * TAPS * ci, "transformed filter length");
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let plane = h * w;
-    let mut y = vec![0.0; g.batch * co * plane];
-    let threads = rayon::current_num_threads();
-    if g.batch >= 2 * threads {
-        // Each thread takes whole samples through input transform, the 16 GEMMs and output
-        // transform, so that its transformed tiles and products stay in its own caches.
-        let per_task = MIN_TILES.div_ceil(tiles).clamp(1, g.batch / threads);
-        y.par_chunks_mut(per_task * co * plane)
-            .enumerate()
-            .for_each(|(k, out)| {
-                let count = out.len() / (co * plane);
-                convolve_chunk(x, u, bias, g, k * per_task, count, out, Threads::One);
-            });
-    } else {
-        let chunk = samples_per_chunk(g, ci, tiles);
-        for (k, out) in y.chunks_mut(chunk * co * plane).enumerate() {
-            let count = out.len() / (co * plane);
-            convolve_chunk(x, u, bias, g, k * chunk, count, out, Threads::All);
-        }
-    }
+    let mut y = vec![0.0; g.batch * co * h * w];
+    F2.over_batch(&mut y, g, tiles, |first, count, out, threads| {
+        convolve_chunk(x, u, bias, g, first, count, out, threads);
+    });
     y
-}
-
-/// Samples per chunk for transformed data of `channels` channels and `tiles` tiles per
-/// sample: as many as [`TILE_BUDGET`] allows, but at least [`MIN_TILES`] tiles, at least one
-/// sample and at most the batch.
-fn samples_per_chunk(g: &ConvGeometry, channels: usize, tiles: usize) -> usize {
-    let by_budget = TILE_BUDGET / (TAPS * channels * tiles).max(1);
-    by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1))
 }
 
 /// Whether a step spreads its work over every rayon thread or runs on the caller's.

@@ -23,7 +23,7 @@
 use super::geometry::ConvGeometry;
 use super::matmul::{Accumulate, MatMut, MatRef, matmul_serial};
 use super::scratch::{COLUMNS, PRODUCT, Scratch};
-use super::winograd::Threads;
+use super::winograd::{Threads, Tiling};
 
 /// Products per tile: the 6 x 6 transformed patch.
 pub(crate) const TAPS: usize = 36;
@@ -34,12 +34,11 @@ const PATCH: usize = 6;
 /// The side of a tile of outputs: 4.
 const TILE: usize = 4;
 
-/// The most `f32`s one chunk's transformed input may hold (4 MiB), as in
-/// [`super::winograd`].
-const TILE_BUDGET: usize = 1 << 20;
-
-/// The fewest tiles (GEMM columns) a chunk gets where the batch has them.
-const MIN_TILES: usize = 128;
+/// How the batch is split: 36 taps, chunks of at least 128 tiles.
+const F4: Tiling = Tiling {
+    taps: TAPS,
+    min_tiles: 128,
+};
 
 /// The fewest tiles in a batch for which F(4 x 4, 3 x 3) runs: below, GEMMs only a few
 /// columns wide over a transformed filter 4x the weights' size cost more than the
@@ -123,33 +122,15 @@ fn g_times([a, b, c]: [f32; 3]) -> [f32; PATCH] {
 /// The convolution of `x` by filters already transformed into `u` (`[C_out][36][C_in]`, from
 /// [`transform_filters`]). Shapes as [`super::dispatch::forward`].
 pub fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
-    use rayon::prelude::*;
     assert!(computes(g), "Winograd F(4x4, 3x3) of {g:?}");
     let (ci, co) = (g.channels_in, g.channels_out);
     let plane = g.height * g.width;
     assert_eq!(x.len(), g.batch * ci * plane, "input length");
     assert_eq!(u.len(), co * TAPS * ci, "transformed filter length");
-    let tiles = tiles_of(g);
     let mut y = vec![0.0; g.batch * co * plane];
-    let threads = rayon::current_num_threads();
-    if g.batch >= 2 * threads {
-        // Each thread takes whole samples through input transform, the 36 GEMMs and output
-        // transform, so that its transformed tiles and products stay in its own caches.
-        let per_task = MIN_TILES.div_ceil(tiles).clamp(1, g.batch / threads);
-        y.par_chunks_mut(per_task * co * plane)
-            .enumerate()
-            .for_each(|(k, out)| {
-                let count = out.len() / (co * plane);
-                convolve_chunk(x, u, bias, g, k * per_task, count, out, Threads::One);
-            });
-    } else {
-        let by_budget = TILE_BUDGET / (TAPS * ci * tiles).max(1);
-        let chunk = by_budget.max(MIN_TILES.div_ceil(tiles)).clamp(1, g.batch.max(1));
-        for (k, out) in y.chunks_mut(chunk * co * plane).enumerate() {
-            let count = out.len() / (co * plane);
-            convolve_chunk(x, u, bias, g, k * chunk, count, out, Threads::All);
-        }
-    }
+    F4.over_batch(&mut y, g, tiles_of(g), |first, count, out, threads| {
+        convolve_chunk(x, u, bias, g, first, count, out, threads);
+    });
     y
 }
 
@@ -427,20 +408,7 @@ fn scatter_output(y: &[f32], g: &ConvGeometry, count: usize, out: &mut [f32], th
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gemm_conv::test_support::{max_diff, naive, values};
-
-    fn geometry(batch: usize, ci: usize, h: usize, w: usize, co: usize) -> ConvGeometry {
-        ConvGeometry {
-            batch,
-            channels_in: ci,
-            height: h,
-            width: w,
-            channels_out: co,
-            kernel: 3,
-            stride: 1,
-            padding: 1,
-        }
-    }
+    use crate::gemm_conv::test_support::{max_diff, naive, on_pools, values, winograd_geometry as geometry};
 
     /// Sizes that are multiples of 4 and sizes that are not (partial tiles at the right and
     /// bottom), a 4 x 4 image (one tile), a batch split over threads and one in chunks.
@@ -453,18 +421,6 @@ mod tests {
             geometry(9, 64, 16, 16, 3),
             geometry(1, 8, 64, 64, 5),
         ]
-    }
-
-    /// Runs `check` on rayon pools of 1 and 4 threads, so that both branches of `convolve`
-    /// (whole samples per thread, or every thread on each chunk) run.
-    fn on_pools(check: impl Fn() + Send + Sync) {
-        for threads in [1, 4] {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a thread pool")
-                .install(&check);
-        }
     }
 
     /// The result equals the definition's (in f64) to within a few f32 ulps of its scale,
