@@ -3,8 +3,6 @@
 
 use crate::layers::{SeqLayer, batch_norm, conv, decoder_init, fold_seq, forward_seq_relu};
 use burn::prelude::*;
-use burn::tensor::module::interpolate;
-use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 
 /// Output channels of the five decoder blocks (smp's default `decoder_channels`).
 pub const DECODER_CHANNELS: [usize; 5] = [256, 128, 64, 32, 16];
@@ -35,16 +33,7 @@ impl DecoderBlock {
 
     /// `[B, C_in, h, w]` (and a skip `[B, C_skip, 2h, 2w]`) to `[B, C_out, 2h, 2w]`.
     pub fn forward(&self, x: Tensor<4>, skip: Option<Tensor<4>>) -> Tensor<4> {
-        let [_, _, h, w] = x.dims();
-        let x = interpolate(
-            x,
-            InterpolateOptions::new(InterpolateMode::Nearest).with_output_size([2 * h, 2 * w]),
-        );
-        let x = match skip {
-            Some(s) => Tensor::cat(vec![x, s], 1),
-            None => x,
-        };
-        let x = forward_seq_relu(&self.conv1, x);
+        let x = forward_seq_relu(&self.conv1, crate::resample::upsample_cat(x, skip));
         forward_seq_relu(&self.conv2, x)
     }
 

@@ -33,24 +33,53 @@ impl SeqLayer {
 /// A convolution, as the layer computes it: [`gemm_conv::conv2d`] where it applies (flex,
 /// `f32`, square stride and padding), the layer's own forward elsewhere.
 pub fn conv_forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    match gemm_padding(conv, &x) {
+        Some(pad) => gemm_conv::conv2d(
+            x,
+            conv.weight.val(),
+            conv.bias.as_ref().map(Param::val),
+            conv.stride[0],
+            pad,
+        ),
+        None => conv.forward(x),
+    }
+}
+
+/// `relu(conv(x) + residual)` (`residual`, if any, of the output's shape): with the addition
+/// and the ReLU fused into [`gemm_conv::conv2d_relu`] where the convolution runs there, as
+/// burn's own operations elsewhere. What a folded model runs after each convolution whose
+/// BatchNorm it absorbed.
+pub fn conv_relu_forward(conv: &Conv2d, x: Tensor<4>, residual: Option<Tensor<4>>) -> Tensor<4> {
+    match gemm_padding(conv, &x) {
+        Some(pad) => gemm_conv::conv2d_relu(
+            x,
+            conv.weight.val(),
+            conv.bias.as_ref().map(Param::val),
+            residual,
+            conv.stride[0],
+            pad,
+        ),
+        None => {
+            let y = conv.forward(x);
+            relu(residual.map_or(y.clone(), |r| y + r))
+        }
+    }
+}
+
+/// The padding with which [`gemm_conv`] computes `conv` on `x`, or `None` where it does not
+/// (padding or stride not the same on both axes, dilation, groups, another device or dtype).
+fn gemm_padding(conv: &Conv2d, x: &Tensor<4>) -> Option<usize> {
     let pad = match conv.padding {
-        PaddingConfig2d::Explicit(t, l, b, r) if t == l && l == b && b == r => Some(t),
-        PaddingConfig2d::Valid => Some(0),
-        _ => None,
+        PaddingConfig2d::Explicit(t, l, b, r) if t == l && l == b && b == r => t,
+        PaddingConfig2d::Valid => 0,
+        _ => return None,
     };
     let [sh, sw] = conv.stride;
-    let weight = conv.weight.val();
-    match pad {
-        Some(pad)
-            if sh == sw
-                && conv.dilation == [1, 1]
-                && conv.groups == 1
-                && gemm_conv::supports(&x, &weight, sh, pad) =>
-        {
-            gemm_conv::conv2d(x, weight, conv.bias.as_ref().map(Param::val), sh, pad)
-        }
-        _ => conv.forward(x),
-    }
+    (sh == sw
+        && conv.dilation == [1, 1]
+        && conv.groups == 1
+        && gemm_conv::supports(x, &conv.weight.val(), sh, pad))
+    .then_some(pad)
 }
 
 /// Applies every layer of a sequential in order.
@@ -63,7 +92,8 @@ pub fn forward_seq(layers: &[SeqLayer], x: Tensor<4>) -> Tensor<4> {
 pub fn forward_seq_relu(layers: &[SeqLayer], x: Tensor<4>) -> Tensor<4> {
     match layers.split_last() {
         Some((SeqLayer::Norm(n), rest)) => fused_norm::norm_relu(n, forward_seq(rest, x), true),
-        _ => relu(forward_seq(layers, x)),
+        Some((SeqLayer::Conv(c), rest)) => conv_relu_forward(c, forward_seq(rest, x), None),
+        None => relu(x),
     }
 }
 
@@ -221,6 +251,55 @@ mod tests {
                     err <= 1e-4,
                     "k {k} stride {stride}: bias gradient differs by {err}"
                 );
+            }
+        }
+    }
+
+    /// `relu(conv(x) + residual)` through [`conv_relu_forward`] is burn's convolution, sum and
+    /// ReLU: fused on the plain device (every inference path the dispatch picks: 3x3 stride
+    /// 1 with F(4x4) and F(2x2) Winograd, stride 2 and the 7x7 stem with im2col), burn's own
+    /// operations on the autodiff device, with the input's gradient.
+    #[test]
+    fn fused_relu_and_residual_equal_burns_operations() {
+        for autodiff in [false, true] {
+            let device = if autodiff {
+                Device::flex().autodiff()
+            } else {
+                Device::flex()
+            };
+            for (batch, side, k, stride) in [(4, 8, 3, 1), (16, 3, 3, 1), (2, 9, 3, 2), (2, 12, 7, 2)] {
+                let (c_in, c_out) = (5, 6);
+                let conv = Conv2dConfig::new([c_in, c_out], [k, k])
+                    .with_stride([stride, stride])
+                    .with_padding(PaddingConfig2d::Explicit(k / 2, k / 2, k / 2, k / 2))
+                    .init(&device);
+                let values = |n: usize, m: usize| -> Vec<f32> {
+                    (0..n).map(|i| ((i * m) % 97) as f32 / 48.0 - 1.0).collect()
+                };
+                let shape = [batch, c_in, side, side];
+                let x = Tensor::<4>::from_data(
+                    TensorData::new(values(shape.iter().product(), 7919), shape),
+                    &device,
+                );
+                let x = if autodiff { x.require_grad() } else { x };
+                let out = side.div_ceil(stride);
+                let rshape = [batch, c_out, out, out];
+                let r = Tensor::<4>::from_data(
+                    TensorData::new(values(rshape.iter().product(), 613), rshape),
+                    &device,
+                );
+                for residual in [None, Some(r)] {
+                    let ours = conv_relu_forward(&conv, x.clone(), residual.clone());
+                    let y = conv.forward(x.clone());
+                    let burns = relu(residual.map_or(y.clone(), |r| y + r));
+                    let err = (ours.clone() - burns.clone()).abs().max().into_scalar::<f32>();
+                    assert!(err <= 1e-4, "{shape:?} k {k} stride {stride}: differs by {err}");
+                    if autodiff {
+                        let gx = |t: Tensor<4>| x.grad(&t.sum().backward()).unwrap();
+                        let err = (gx(ours) - gx(burns)).abs().max().into_scalar::<f32>();
+                        assert!(err <= 1e-4, "{shape:?} k {k}: input gradient differs by {err}");
+                    }
+                }
             }
         }
     }

@@ -16,6 +16,7 @@ pub mod fused_norm;
 pub mod gemm_conv;
 pub mod layers;
 pub mod model;
+pub mod resample;
 pub mod seeded;
 pub mod weights;
 

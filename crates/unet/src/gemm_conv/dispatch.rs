@@ -6,6 +6,7 @@
 use rayon::prelude::*;
 use std::sync::Arc;
 
+use super::epilogue::Epilogue;
 use super::filter_cache::Transform;
 use super::geometry::{ConvGeometry, ConvGradients, Wanted, check_lengths};
 use super::winograd::Orientation;
@@ -27,29 +28,38 @@ pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry
 }
 
 /// The inference convolution: the same as [`forward`], with F(4 x 4, 3 x 3) where it applies
-/// and the transformed filters from `filters(transform, make)` (a cache, or `make()`).
+/// and the transformed filters from `filters(transform, make)` (a cache, or `make()`), and
+/// `epilogue` applied to the output as it is written.
 ///
 /// # Panics
-/// If a slice's length disagrees with `g`.
+/// If a slice's length disagrees with `g` (the epilogue's residual: the output's).
 pub fn inference(
     x: &[f32],
     weight: &[f32],
     bias: Option<&[f32]>,
     g: &ConvGeometry,
     filters: impl FnOnce(Transform, &dyn Fn() -> Vec<f32>) -> Arc<Vec<f32>>,
+    epilogue: Epilogue,
 ) -> Vec<f32> {
     check_lengths(g, x, weight, bias);
+    if let Some(r) = epilogue.residual {
+        assert_eq!(
+            r.len(),
+            g.batch * g.channels_out * g.out_plane(),
+            "residual length"
+        );
+    }
     let (co, ci) = (g.channels_out, g.channels_in);
     if winograd4::applies(g) {
         let u = filters(Transform::F4, &|| winograd4::transform_filters(weight, co, ci));
-        winograd4::convolve(x, &u, bias, g)
+        winograd4::convolve(x, &u, bias, g, epilogue)
     } else if winograd::applies(g) {
         let u = filters(Transform::F2, &|| {
             winograd::transform_filters(weight, co, ci, Orientation::AsStored)
         });
-        winograd::convolve(x, &u, bias, g)
+        winograd::convolve(x, &u, bias, g, epilogue)
     } else {
-        im2col::forward(x, weight, bias, g)
+        im2col::forward_with(x, weight, bias, g, epilogue)
     }
 }
 
@@ -109,7 +119,7 @@ mod tests {
     fn inference_matches_the_definition() {
         on_pools(|| {
             test_support::check_forward("inference", |x, w, b, g| {
-                inference(x, w, b, g, |_, make| Arc::new(make()))
+                inference(x, w, b, g, |_, make| Arc::new(make()), Epilogue::NONE)
             });
         });
     }

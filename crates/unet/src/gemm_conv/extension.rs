@@ -6,9 +6,11 @@ use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::Checkpoi
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
+use burn::backend::ops::{ActivationOps, FloatTensorOps};
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
 
 use super::dispatch;
+use super::epilogue::Epilogue;
 use super::filter_cache;
 use super::geometry::{ConvGeometry, Wanted};
 
@@ -29,6 +31,28 @@ pub trait GemmConvBackend: Backend {
         stride: usize,
         padding: usize,
     ) -> FloatTensor<Self>;
+
+    /// `relu(conv(x, weight) + bias)`: a folded model's convolution with the ReLU that
+    /// follows it. Shapes and checks as [`GemmConvBackend::gemm_conv2d`].
+    fn gemm_conv2d_relu(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self>;
+
+    /// `relu(conv(x, weight) + bias + residual)`, `residual` of the result's shape: a folded
+    /// ResNet block's second convolution, its residual addition and the ReLU after it.
+    /// Shapes and checks as [`GemmConvBackend::gemm_conv2d`].
+    fn gemm_conv2d_add_relu(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        residual: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self>;
 }
 
 impl GemmConvBackend for Flex {
@@ -39,24 +63,72 @@ impl GemmConvBackend for Flex {
         stride: usize,
         padding: usize,
     ) -> FlexTensor {
-        // No gradient follows this forward pass (the autodiff backend's tracked one below
-        // calls `dispatch::forward` itself): it runs the inference convolution, with the
-        // transformed filters of the `FilterCache` installed on this thread, if any.
-        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
-        let g = geometry(&x, &weight, stride, padding);
-        if super::inference_path() == super::InferencePath::Training {
-            return training_forward(&x, &weight, bias, &g);
-        }
-        let bias = bias.to_contiguous();
-        let y = dispatch::inference(
+        inference(x, weight, bias, None, false, stride, padding)
+    }
+
+    fn gemm_conv2d_relu(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        inference(x, weight, bias, None, true, stride, padding)
+    }
+
+    fn gemm_conv2d_add_relu(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        residual: FlexTensor,
+        stride: usize,
+        padding: usize,
+    ) -> FlexTensor {
+        inference(x, weight, bias, Some(residual), true, stride, padding)
+    }
+}
+
+/// A convolution without gradients, `conv(x, weight) + bias`, then the residual's addition
+/// and the ReLU where asked. No gradient follows it (the autodiff backend's tracked pass
+/// below calls `dispatch::forward` itself): it runs the inference convolution, with the
+/// transformed filters of the `FilterCache` installed on this thread, if any, and the
+/// epilogue fused into it.
+fn inference(
+    x: FlexTensor,
+    weight: FlexTensor,
+    bias: FlexTensor,
+    residual: Option<FlexTensor>,
+    relu: bool,
+    stride: usize,
+    padding: usize,
+) -> FlexTensor {
+    let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
+    let g = geometry(&x, &weight, stride, padding);
+    let residual = residual.map(|r| {
+        let shape: &[usize] = r.layout().shape();
+        assert_eq!(shape, &g.out_shape()[..], "{OP}: the residual's shape");
+        r.to_contiguous()
+    });
+    let epilogue = Epilogue {
+        residual: residual.as_ref().map(|r| f32s(r, OP)),
+        relu,
+    };
+    let bias = bias.to_contiguous();
+    let y = if super::inference_path() == super::InferencePath::Training {
+        let mut y = dispatch::forward(f32s(&x, OP), f32s(&weight, OP), Some(f32s(&bias, OP)), &g);
+        epilogue.apply(&mut y, 0, true);
+        y
+    } else {
+        dispatch::inference(
             f32s(&x, OP),
             f32s(&weight, OP),
             Some(f32s(&bias, OP)),
             &g,
             |transform, make| filter_cache::transformed(&weight, transform, make),
-        );
-        flex_tensor(y, g.out_shape().to_vec())
-    }
+            epilogue,
+        )
+    };
+    flex_tensor(y, g.out_shape().to_vec())
 }
 
 /// The training forward pass: F(2 x 2, 3 x 3) where Winograd applies, the convolution whose
@@ -95,6 +167,34 @@ impl<C: CheckpointStrategy> GemmConvBackend for Autodiff<Flex, C> {
                 padding,
             )),
         }
+    }
+
+    /// burn's own ReLU after [`GemmConvBackend::gemm_conv2d`], so that the gradients flow
+    /// through both.
+    fn gemm_conv2d_relu(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        Self::relu(Self::gemm_conv2d(x, weight, bias, stride, padding))
+    }
+
+    /// burn's own addition and ReLU after [`GemmConvBackend::gemm_conv2d`], so that the
+    /// gradients flow through all three.
+    fn gemm_conv2d_add_relu(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        residual: FloatTensor<Self>,
+        stride: usize,
+        padding: usize,
+    ) -> FloatTensor<Self> {
+        Self::relu(Self::float_add(
+            Self::gemm_conv2d(x, weight, bias, stride, padding),
+            residual,
+        ))
     }
 }
 

@@ -17,6 +17,7 @@
 //! to call on each thread. [`forward`] and [`backward`] hand 3x3 stride-1 convolutions with
 //! enough tiles to [`super::winograd`].
 
+use super::epilogue::Epilogue;
 use rayon::prelude::*;
 
 use super::geometry::{ConvGeometry, ConvGradients, Wanted, check_lengths};
@@ -66,6 +67,17 @@ impl ConvGeometry {
 /// The convolution `y = W * x (+ b)` through im2col and GEMM, whatever the geometry (slices
 /// and shapes as [`super::dispatch::forward`]).
 pub(crate) fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+    forward_with(x, weight, bias, g, Epilogue::NONE)
+}
+
+/// [`forward`], then `epilogue` on each output plane as it is written.
+pub(crate) fn forward_with(
+    x: &[f32],
+    weight: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    epilogue: Epilogue,
+) -> Vec<f32> {
     check_lengths(g, x, weight, bias);
     let p = g.out_plane();
     let mut y = vec![0.0; g.batch * g.channels_out * p];
@@ -90,6 +102,7 @@ pub(crate) fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvG
                 Some(b) => plane.iter_mut().zip(src).for_each(|(o, &v)| *o = v + b[c]),
                 None => plane.copy_from_slice(src),
             }
+            epilogue.apply(plane, (first * g.channels_out + i) * p, false);
         });
     }
     y

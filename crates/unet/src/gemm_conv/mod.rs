@@ -14,6 +14,7 @@
 //! change did").
 
 mod dispatch;
+mod epilogue;
 mod extension;
 mod filter_cache;
 mod geometry;
@@ -111,4 +112,31 @@ pub fn conv2d(
         stride,
         padding,
     ))
+}
+
+/// `relu(conv(x, weight) + bias + residual)`, `residual` (if any) of the result's shape
+/// `[B, C_out, H', W']`: on a plain flex device the addition and the ReLU are fused into the
+/// convolution's output pass; on an autodiff device they are burn's own, differentiable.
+/// Shapes as [`conv2d`]; call only where [`supports`] holds.
+pub fn conv2d_relu(
+    x: Tensor<4>,
+    weight: Tensor<4>,
+    bias: Option<Tensor<1>>,
+    residual: Option<Tensor<4>>,
+    stride: usize,
+    padding: usize,
+) -> Tensor<4> {
+    let bias = bias.unwrap_or_else(|| Tensor::zeros([weight.dims()[0]], &x.device()));
+    let (x, weight, bias) = (x.into_dispatch(), weight.into_dispatch(), bias.into_dispatch());
+    Tensor::from_dispatch(match residual {
+        Some(r) => <Dispatch as GemmConvBackend>::gemm_conv2d_add_relu(
+            x,
+            weight,
+            bias,
+            r.into_dispatch(),
+            stride,
+            padding,
+        ),
+        None => <Dispatch as GemmConvBackend>::gemm_conv2d_relu(x, weight, bias, stride, padding),
+    })
 }

@@ -16,6 +16,7 @@
 //! transform, its 16 GEMMs and the output transform, so that its tiles and products stay in
 //! its own caches; smaller batches split each step across the threads instead.
 
+use super::epilogue::Epilogue;
 use rayon::prelude::*;
 
 use super::geometry::ConvGeometry;
@@ -102,7 +103,7 @@ pub fn computes(g: &ConvGeometry) -> bool {
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     assert!(computes(g), "Winograd F(2x2, 3x3) of {g:?}");
     let u = transform_filters(weight, g.channels_out, g.channels_in, Orientation::AsStored);
-    convolve(x, &u, bias, g)
+    convolve(x, &u, bias, g, Epilogue::NONE)
 }
 
 /// The input gradient `dx [B, C_in, H, W]` of the convolution of `g` given `dy [B, C_out, H,
@@ -119,7 +120,7 @@ pub fn input_gradient(dy: &[f32], weight: &[f32], g: &ConvGeometry) -> Vec<f32> 
         width: g.out_width(),
         ..*g
     };
-    convolve(dy, &u, None, &transposed)
+    convolve(dy, &u, None, &transposed, Epilogue::NONE)
 }
 
 /// Which filters [`transform_filters`] transforms.
@@ -287,8 +288,15 @@ pub(super) fn transform_filters(weight: &[f32], co: usize, ci: usize, orientatio
     u
 }
 
-/// The convolution of `x` by filters already transformed into `u` (`[C_out][16][C_in]`).
-pub(super) fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+/// The convolution of `x` by filters already transformed into `u` (`[C_out][16][C_in]`), then
+/// `epilogue` on each chunk of samples as it is written.
+pub(super) fn convolve(
+    x: &[f32],
+    u: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    epilogue: Epilogue,
+) -> Vec<f32> {
     let (ci, co) = (g.channels_in, g.channels_out);
     let (h, w) = (g.height, g.width);
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
@@ -297,6 +305,7 @@ pub(super) fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeome
     let mut y = vec![0.0; g.batch * co * h * w];
     F2.over_batch(&mut y, g, tiles, |first, count, out, threads| {
         convolve_chunk(x, u, bias, g, first, count, out, threads);
+        epilogue.apply(out, first * co * h * w, threads == Threads::All);
     });
     y
 }

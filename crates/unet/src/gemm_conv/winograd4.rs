@@ -20,10 +20,12 @@
 //! gathered into 36 rows (one per patch position, a lane per tile), and `Bᵀ d B` and
 //! `Aᵀ M A` are then unit-stride combinations of whole rows, which the compiler vectorises.
 
+use super::epilogue::Epilogue;
 use super::geometry::ConvGeometry;
 use super::matmul::{Accumulate, MatMut, MatRef, matmul_serial};
 use super::scratch::{COLUMNS, PRODUCT, Scratch};
 use super::winograd::{Threads, Tiling};
+use multiversion::multiversion;
 
 /// Products per tile: the 6 x 6 transformed patch.
 pub(crate) const TAPS: usize = 36;
@@ -67,7 +69,7 @@ fn tiles_of(g: &ConvGeometry) -> usize {
 #[cfg(test)]
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     let u = transform_filters(weight, g.channels_out, g.channels_in);
-    convolve(x, &u, bias, g)
+    convolve(x, &u, bias, g, Epilogue::NONE)
 }
 
 /// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`), laid out `[co][36][ci]`
@@ -120,8 +122,15 @@ fn g_times([a, b, c]: [f32; 3]) -> [f32; PATCH] {
 }
 
 /// The convolution of `x` by filters already transformed into `u` (`[C_out][36][C_in]`, from
-/// [`transform_filters`]). Shapes as [`super::dispatch::forward`].
-pub fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
+/// [`transform_filters`]), then `epilogue` on each chunk of samples as it is written. Shapes
+/// as [`super::dispatch::forward`].
+pub fn convolve(
+    x: &[f32],
+    u: &[f32],
+    bias: Option<&[f32]>,
+    g: &ConvGeometry,
+    epilogue: Epilogue,
+) -> Vec<f32> {
     assert!(computes(g), "Winograd F(4x4, 3x3) of {g:?}");
     let (ci, co) = (g.channels_in, g.channels_out);
     let plane = g.height * g.width;
@@ -130,6 +139,7 @@ pub fn convolve(x: &[f32], u: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) ->
     let mut y = vec![0.0; g.batch * co * plane];
     F4.over_batch(&mut y, g, tiles_of(g), |first, count, out, threads| {
         convolve_chunk(x, u, bias, g, first, count, out, threads);
+        epilogue.apply(out, first * co * plane, threads == Threads::All);
     });
     y
 }
@@ -189,7 +199,7 @@ fn samples_per_group(tiles: usize, count: usize) -> usize {
 ///      [ 0   2  -1  -2   1   0 ]
 ///      [ 0   4   0  -5   0   1 ]
 /// ```
-#[inline(always)]
+#[multiversion(targets = "simd")]
 fn b_transpose(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
     let d0 = &src[..len];
     let d1 = &src[ss..][..len];
@@ -233,7 +243,7 @@ fn b_transpose(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
 ///      [ 0   1   1   4   4   0 ]
 ///      [ 0   1  -1   8  -8   1 ]
 /// ```
-#[inline(always)]
+#[multiversion(targets = "simd")]
 fn a_transpose(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize, bias: f32) {
     let m0 = &src[..len];
     let m1 = &src[ss..][..len];
@@ -267,13 +277,12 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
     let n = count * tiles;
     let group = samples_per_group(tiles, count);
     let most = group * tiles;
-    // A padded row: column j holds input column j - 1, zero beyond the image.
-    let padded_len = TILE * tw + 2;
-    // Phase q of a padded row: its columns 4 t + q, t in 0..=tw.
-    let phase_len = tw + 1;
+    // A padded row: column j holds input column j - 1, zero beyond the image (columns 0 and
+    // w + 1.. are never written: the scratch buffer starts zeroed), and two more zeros for
+    // `gather_patch_columns`.
+    let padded_len = TILE * tw + TILE;
     let run = |buf: &mut Vec<f32>, (c, vc): (usize, &mut [f32])| {
         let (padded, rest) = buf.split_at_mut(padded_len);
-        let (phases, rest) = rest.split_at_mut(TILE * phase_len);
         let (p, d) = rest.split_at_mut(TAPS * most);
         for s0 in (0..count).step_by(group) {
             let samples = group.min(count - s0);
@@ -284,28 +293,15 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
                 for ty in 0..th {
                     let lane0 = s * tiles + ty * tw;
                     for r in 0..PATCH {
-                        padded.fill(0.0);
-                        if let Some(iy) = (TILE * ty + r).checked_sub(1).filter(|&iy| iy < h) {
-                            padded[1..=w].copy_from_slice(&src[iy * w..][..w]);
-                        }
-                        // Patch column k of tile tx is padded column 4 tx + k: phase k mod 4
-                        // of the padded row at tx + k / 4.
-                        let (p0, rest) = phases.split_at_mut(phase_len);
-                        let (p1, rest) = rest.split_at_mut(phase_len);
-                        let (p2, p3) = rest.split_at_mut(phase_len);
-                        let quads = padded.chunks_exact(TILE);
-                        let tail = quads.remainder();
-                        for (t, quad) in quads.enumerate() {
-                            (p0[t], p1[t], p2[t], p3[t]) = (quad[0], quad[1], quad[2], quad[3]);
-                        }
-                        (p0[tw], p1[tw]) = (tail[0], tail[1]);
                         let row = &mut p[PATCH * r * lanes..][..PATCH * lanes];
-                        for (k, phase) in [&p0[..tw], &p1[..tw], &p2[..tw], &p3[..tw], &p0[1..], &p1[1..]]
-                            .into_iter()
-                            .enumerate()
-                        {
-                            row[k * lanes + lane0..][..tw].copy_from_slice(phase);
-                        }
+                        let Some(iy) = (TILE * ty + r).checked_sub(1).filter(|&iy| iy < h) else {
+                            for k in 0..PATCH {
+                                row[k * lanes + lane0..][..tw].fill(0.0);
+                            }
+                            continue;
+                        };
+                        padded[1..=w].copy_from_slice(&src[iy * w..][..w]);
+                        gather_patch_columns(padded, row, lanes, lane0, tw);
                     }
                 }
             }
@@ -323,7 +319,31 @@ fn transform_input(x: &[f32], g: &ConvGeometry, first: usize, count: usize, v: &
             }
         }
     };
-    threads.for_each_chunk(v, TAPS * n, padded_len + TILE * phase_len + 2 * TAPS * most, run);
+    threads.for_each_chunk(v, TAPS * n, padded_len + 2 * TAPS * most, run);
+}
+
+/// Patch column `k` of every tile of one padded input row into row `k` of a tile row's
+/// patch rows: `row[k lanes + lane0 + tx] = padded[4 tx + k]` for `tx` in `0..tw` and `k` in
+/// `0..6` (`padded` at least `4 tw + 4` long). Written as one pass of stride-4 loads, which
+/// the compiler turns into vector shuffles, instead of six strided copies.
+#[multiversion(targets = "simd")]
+fn gather_patch_columns(padded: &[f32], row: &mut [f32], lanes: usize, lane0: usize, tw: usize) {
+    let (o0, rest) = row.split_at_mut(lanes);
+    let (o1, rest) = rest.split_at_mut(lanes);
+    let (o2, rest) = rest.split_at_mut(lanes);
+    let (o3, rest) = rest.split_at_mut(lanes);
+    let (o4, o5) = rest.split_at_mut(lanes);
+    let quads = padded[..TILE * tw].chunks_exact(TILE);
+    let next = padded[TILE..TILE * tw + TILE].chunks_exact(TILE);
+    let outs = o0[lane0..][..tw]
+        .iter_mut()
+        .zip(&mut o1[lane0..][..tw])
+        .zip(&mut o2[lane0..][..tw])
+        .zip(&mut o3[lane0..][..tw])
+        .zip(o4[lane0..][..tw].iter_mut().zip(&mut o5[lane0..][..tw]));
+    for ((q, n), ((((a, b), c), d), (e, f))) in quads.zip(next).zip(outs) {
+        (*a, *b, *c, *d, *e, *f) = (q[0], q[1], q[2], q[3], n[0], n[1]);
+    }
 }
 
 /// `Y = Aᵀ M A` (+ bias) for every tile, into `y` (`[C_out][16][count tiles]`, row `4 p + q`
