@@ -24,6 +24,7 @@ from __future__ import annotations
 import gymnasium
 
 from . import _gridnav
+from ._controller import Controller
 from ._env import GridNavEnv
 from ._evaluate import evaluate
 from ._labels import LabelStream
@@ -37,6 +38,7 @@ ACTIONS: tuple = tuple(_gridnav.ACTIONS)
 
 __all__ = [
     "ACTIONS",
+    "Controller",
     "INPUT_LAYERS",
     "GreedyPolicy",
     "GridNavEnv",

@@ -2,23 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
 import gymnasium
 from gymnasium import spaces
 
-from . import _checks, _gridnav
+from . import _checks, _gridnav, _observations
 
 
-def observation_space(rows: int, cols: int, max_steps: int) -> spaces.Box:
-    """The Box of one observation: ``M_O``, ``M_t1``, ``M_t2``, ``M_A`` in [0, 1]; the visit
-    counts ``M_P`` in [-1, max_steps + 1] (-1 on walls) and the detection counts ``M_T`` in
-    [0, max_steps + 1]."""
-    low = np.zeros((6, rows, cols), dtype=np.float32)
-    high = np.ones((6, rows, cols), dtype=np.float32)
-    low[1] = -1.0
-    high[1] = max_steps + 1
-    high[4] = max_steps + 1
-    return spaces.Box(low=low, high=high, dtype=np.float32)
+def observation_space(rows: int, cols: int, max_steps: int, observation: str = "layers") -> spaces.Box:
+    """The Box of one observation of the variant ``observation`` (``"layers"``: ``M_O``,
+    ``M_t1``, ``M_t2``, ``M_A`` in [0, 1]; the visit counts ``M_P`` in [-1, max_steps + 1]
+    (-1 on walls) and the detection counts ``M_T`` in [0, max_steps + 1]; ``"uint8"`` and
+    ``"normalized"`` as :func:`gridnav._observations.space` says)."""
+    return _observations.space(_observations.check(observation), rows, cols, max_steps)
 
 
 class GridNavEnv(gymnasium.Env):
@@ -33,6 +28,11 @@ class GridNavEnv(gymnasium.Env):
         ``None``, ``"rgb_array"`` (:meth:`render` returns the picture of ``cargo xtask
         render`` for the current step, ``uint8 (height, width, 3)``) or ``"ansi"`` (the text
         of ``cargo xtask map``: the true map and what the agent sees, as a string).
+    observation:
+        ``"layers"`` (default: the U-Net's six input layers, ``float32``, counts as they
+        are), ``"uint8"`` (a ``uint8`` image that stable-baselines3's ``CnnPolicy`` takes as
+        is) or ``"normalized"`` (``float32`` in [0, 1], the counts on a log scale); see
+        :func:`gridnav._observations.space` for each one's ``observation_space``.
     **settings:
         Scenario settings over the scenario's own, by their names in a scenario file:
         ``gym.make("gridnav/Detection-v0", max_steps=500)``, or a nested one such as
@@ -48,15 +48,16 @@ class GridNavEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
 
-    def __init__(self, scenario="detection", render_mode=None, **settings):
+    def __init__(self, scenario="detection", render_mode=None, observation="layers", **settings):
         if render_mode not in (None, "rgb_array", "ansi"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'ansi', not {render_mode!r}")
+        self.observation = _observations.check(observation)
         self._core = _gridnav.Core(_checks.scenario_spec(scenario, settings))
         self.render_mode = render_mode
         self.rows = self._core.rows
         self.cols = self._core.cols
         self.max_steps = self._core.max_steps
-        self.observation_space = observation_space(self.rows, self.cols, self.max_steps)
+        self.observation_space = observation_space(self.rows, self.cols, self.max_steps, observation)
         self.action_space = spaces.Discrete(4)
         self.episode_seed = None
 
@@ -70,10 +71,14 @@ class GridNavEnv(gymnasium.Env):
         observation = self._core.reset(seed)
         info = self._core.info()
         info["seed"] = seed
-        return observation, info
+        return self._observe(observation), info
 
     def step(self, action):
-        return self._core.step(_checks.action(action))
+        observation, reward, terminated, truncated, info = self._core.step(_checks.action(action))
+        return self._observe(observation), reward, terminated, truncated, info
+
+    def _observe(self, layers):
+        return _observations.convert(self.observation, layers, self.max_steps)
 
     def render(self):
         if self.render_mode == "rgb_array":

@@ -7,7 +7,7 @@ import gymnasium
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from . import _checks, _gridnav
+from . import _checks, _gridnav, _observations
 from ._env import observation_space
 
 try:  # Gymnasium >= 1.1 names its autoreset modes
@@ -31,8 +31,10 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     ``GridNavEnv.reset(seed=S + i)`` starts), ``reset(seed=[s_0, ..., s_n-1])`` on ``s_i``;
     its ``k``-th automatic reset then uses the first seed plus ``k * num_envs``. With
     ``copy=False`` the returned observation array is the vector's own buffer, overwritten by
-    the next step (faster; copy it to keep it). Keyword ``settings`` change the scenario as
-    :class:`GridNavEnv`'s do (``max_steps=500``).
+    the next step (faster; copy it to keep it). ``observation`` picks the variant as
+    :class:`GridNavEnv`'s does (``"layers"``, ``"uint8"``, ``"normalized"``; the last two
+    are new arrays at every step whatever ``copy`` says). Keyword ``settings`` change the
+    scenario as :class:`GridNavEnv`'s do (``max_steps=500``).
 
     ``infos`` has the single environment's keys, each with Gymnasium's ``_key`` mask:
     ``agent`` (``int64 (num_envs, 2)``), ``steps`` (this episode's step count), ``seed``
@@ -43,13 +45,22 @@ class VectorEnv(gymnasium.vector.VectorEnv):
 
     metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8, "autoreset_mode": _NEXT_STEP}
 
-    def __init__(self, num_envs: int, scenario="detection", render_mode=None, copy: bool = True, **settings):
+    def __init__(
+        self,
+        num_envs: int,
+        scenario="detection",
+        render_mode=None,
+        copy: bool = True,
+        observation="layers",
+        **settings,
+    ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer, not {type(num_envs).__name__}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
         if render_mode not in (None, "rgb_array", "ansi"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'ansi', not {render_mode!r}")
+        self.observation = _observations.check(observation)
         spec = _checks.scenario_spec(scenario, settings)
         self._core = _gridnav.VectorCore(int(num_envs), spec)
         self.num_envs = int(num_envs)
@@ -57,7 +68,8 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self.copy = bool(copy)
         probe = _gridnav.Core(spec)
         rows, cols, max_steps = probe.rows, probe.cols, probe.max_steps
-        self.single_observation_space = observation_space(rows, cols, max_steps)
+        self.max_steps = max_steps
+        self.single_observation_space = observation_space(rows, cols, max_steps, observation)
         self.single_action_space = spaces.Discrete(4)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -83,7 +95,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self._fresh_buffer()
         self._core.reset(seeds, self._observations, self._agents)
         self._started = True
-        return self._observations, self._infos()
+        return self._observed(), self._infos()
 
     def step(self, actions):
         if not self._started:
@@ -105,7 +117,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             self._agents,
         )
         return (
-            self._observations,
+            self._observed(),
             self._output(self._rewards),
             self._output(self._terminated),
             self._output(self._truncated),
@@ -126,6 +138,9 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         # so that observations handed out earlier stay as they were.
         if self.copy:
             self._observations = np.empty_like(self._observations)
+
+    def _observed(self):
+        return _observations.convert(self.observation, self._observations, self.max_steps)
 
     def _output(self, array):
         return array.copy() if self.copy else array

@@ -11,6 +11,7 @@
 //! worker); nothing here panics on bad input.
 
 pub mod baselines;
+pub mod controller;
 pub mod env;
 pub mod evaluate;
 pub mod labels;
@@ -73,6 +74,7 @@ fn _gridnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::Core>()?;
     m.add_class::<vector::VectorCore>()?;
     m.add_class::<baselines::Baseline>()?;
+    m.add_class::<controller::Controller>()?;
     m.add_class::<labels::LabelStream>()?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add("INPUT_LAYERS", gridnav_policies::INPUT_LAYERS.to_vec())?;

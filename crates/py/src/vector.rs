@@ -41,6 +41,17 @@ pub struct VectorCore {
     cols: usize,
 }
 
+/// What [`VectorCore::run`] does to each environment.
+#[derive(Clone, Copy)]
+enum Mode<'a> {
+    /// Step it with its action, or reset it where its episode ended on the last step.
+    Step(&'a [Action]),
+    /// Reset it.
+    ResetAll,
+    /// Reset it where its episode ended on the last step; leave the others' outputs alone.
+    ResetEnded,
+}
+
 /// Columns of the `agents` output of [`VectorCore::step`]: row, col, steps this episode,
 /// found the true target on this step, moved on this step.
 const AGENT_COLUMNS: usize = 5;
@@ -50,7 +61,7 @@ impl VectorCore {
         PyValueError::new_err(format!("{what} must have shape {want:?}, not {got:?}"))
     }
 
-    fn run(&mut self, actions: Option<&[Action]>, out: Outputs<'_>) -> Result<(), EnvError> {
+    fn run(&mut self, mode: Mode<'_>, out: Outputs<'_>) -> Result<(), EnvError> {
         let n = self.rows * self.cols;
         let stride = self.slots.len() as u64;
         let Outputs {
@@ -69,10 +80,13 @@ impl VectorCore {
             .zip(agents.par_chunks_mut(AGENT_COLUMNS))
             .enumerate()
             .try_for_each(|(i, (((((slot, obs), reward), term), trunc), agent))| {
+                if matches!(mode, Mode::ResetEnded) && !slot.ended {
+                    return Ok(());
+                }
                 let (mut found, mut moved) = (false, false);
                 slot.cleared = None;
-                match actions {
-                    Some(actions) if !slot.ended => {
+                match mode {
+                    Mode::Step(actions) if !slot.ended => {
                         let step = slot.core.env.step(actions[i])?;
                         *reward = step.reward;
                         *term = step.terminated;
@@ -160,7 +174,7 @@ impl VectorCore {
         let agents = Self::check_agents(&mut agents, k)?;
         py.detach(|| {
             self.run(
-                None,
+                Mode::ResetAll,
                 Outputs {
                     observations: obs,
                     rewards: &mut rewards,
@@ -211,7 +225,7 @@ impl VectorCore {
         let truncated = truncated.as_slice_mut()?;
         py.detach(|| {
             self.run(
-                Some(&actions),
+                Mode::Step(&actions),
                 Outputs {
                     observations: obs,
                     rewards,
@@ -222,6 +236,38 @@ impl VectorCore {
             )
         })
         .map_err(env_error)
+    }
+
+    /// Starts the next episode (its next seed) of every environment whose episode ended on
+    /// the last step, at once instead of on the next step (stable-baselines3's autoreset):
+    /// writes its first observation into its row of `observations` and its `(row, col, 0,
+    /// 0, 0)` into `agents`, and leaves the other environments' rows as they are. Returns
+    /// how many it started.
+    fn reset_ended(
+        &mut self,
+        py: Python<'_>,
+        mut observations: PyReadwriteArray4<'_, f32>,
+        mut agents: PyReadwriteArray2<'_, i64>,
+    ) -> PyResult<usize> {
+        let k = self.slots.len();
+        let ended = self.slots.iter().filter(|s| s.ended).count();
+        let obs = self.check_observations(&mut observations)?;
+        let agents = Self::check_agents(&mut agents, k)?;
+        let (mut rewards, mut terminated, mut truncated) = (vec![0.0; k], vec![false; k], vec![false; k]);
+        py.detach(|| {
+            self.run(
+                Mode::ResetEnded,
+                Outputs {
+                    observations: obs,
+                    rewards: &mut rewards,
+                    terminated: &mut terminated,
+                    truncated: &mut truncated,
+                    agents,
+                },
+            )
+        })
+        .map_err(env_error)?;
+        Ok(ended)
     }
 
     /// Per environment, what the single environment's `info` holds beside the agent and the

@@ -1,0 +1,162 @@
+//! Algorithm 1's value-map controller, driven by predictions from any model (a PyTorch U-Net,
+//! say), acting on a [`Core`] exactly as the NN policy of `cargo xtask eval` acts.
+
+use crate::env::{Core, LAYERS};
+use gridnav_env::{EpisodeRng, Stream, episode_rng};
+use gridnav_policies::evidence::BeliefFilter;
+use gridnav_policies::{InputScaling, MentalMap, Predictor, TeacherPredictor, ValueMap, ValueMapConfig};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// What the controller keeps of one episode.
+struct Episode {
+    /// `(core address, episode)` it belongs to.
+    key: (usize, u64),
+    /// The environment's step the belief filter last took in (it takes in each step's
+    /// observation once).
+    filtered_at: Option<usize>,
+    values: ValueMap,
+    rng: EpisodeRng,
+    filter: Option<BeliefFilter>,
+}
+
+/// The controller of `--controller SPEC` (`paper/walk=128` is `eval`'s default): the value
+/// map `V` over the predicted destination map and its action choice (SPEC 9), with its own
+/// random stream seeded by the episode's seed as the Rust evaluation seeds it.
+#[pyclass(module = "gridnav._gridnav")]
+pub struct Controller {
+    config: ValueMapConfig,
+    episode: Option<Episode>,
+    /// The flawless predictor of `teacher_prediction`.
+    teacher: TeacherPredictor,
+}
+
+impl Controller {
+    /// This episode's state, new at the first call of an episode, with its belief filter
+    /// (if any) brought up to the environment's current step.
+    fn episode(&mut self, core: &Bound<'_, Core>) -> PyResult<&mut Episode> {
+        let key = (core.as_ptr() as usize, core.borrow().episode);
+        let core = core.borrow();
+        let seed = core.started()?;
+        if self.episode.as_ref().is_none_or(|e| e.key != key) {
+            let mut values = ValueMap::new(self.config);
+            values.reset(core.map.len());
+            let filter = self
+                .config
+                .belief
+                .map(|t| BeliefFilter::new(t, core.env.scenario().detection.clone()));
+            self.episode = Some(Episode {
+                key,
+                filtered_at: None,
+                values,
+                rng: episode_rng(seed, Stream::Policy),
+                filter,
+            });
+        }
+        let episode = self.episode.as_mut().expect("set above");
+        let step = core.env.steps();
+        if let Some(f) = &mut episode.filter
+            && episode.filtered_at != Some(step)
+        {
+            f.filter(&core.map);
+            episode.filtered_at = Some(step);
+        }
+        Ok(episode)
+    }
+
+    /// The input layers of the map the controller acts on (with `belief=...`, only the
+    /// detections the filter keeps), `[6, rows, cols]` flattened, scaled by `scaling`.
+    fn input(&mut self, core: &Bound<'_, Core>, scaling: InputScaling) -> PyResult<Vec<f32>> {
+        let episode = self.episode(core)?;
+        let core = core.borrow();
+        Ok(match &episode.filter {
+            Some(f) => f.last().expect("filtered in episode()").input(scaling),
+            None => core.map.input(scaling),
+        })
+    }
+}
+
+#[pymethods]
+impl Controller {
+    /// The controller of a spec as `--controller` takes it: `paper` or `tuned`, then
+    /// `/key=value` overrides (`paper/walk=128/belief=0.1`).
+    #[new]
+    fn new(spec: &str) -> PyResult<Self> {
+        let config: ValueMapConfig = spec
+            .parse()
+            .map_err(|e| PyValueError::new_err(format!("controller `{spec}`: {e}")))?;
+        Ok(Self {
+            config,
+            episode: None,
+            teacher: TeacherPredictor::new(1.0),
+        })
+    }
+
+    /// The spec, every setting written out.
+    #[getter]
+    fn spec(&self) -> String {
+        self.config.to_string()
+    }
+
+    /// The network's input for the environment's current step: the six layers
+    /// `float32 (6, rows, cols)`, `M_P` and `M_T` multiplied by `path` and `targets` (the
+    /// model's `input_scaling`), of the map the controller acts on (with `belief=...`, only
+    /// the detections the belief filter keeps).
+    fn network_input<'py>(
+        &mut self,
+        py: Python<'py>,
+        core: &Bound<'py, Core>,
+        path: f32,
+        targets: f32,
+    ) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let (rows, cols) = shape_of(core);
+        let values = self.input(core, InputScaling { path, targets })?;
+        PyArray1::from_vec(py, values).reshape([LAYERS, rows, cols])
+    }
+
+    /// The teacher's destination map `D'` (weighted theta = 1, Eqs. 3 and 7) for the
+    /// environment's current step, `float32 (rows, cols)`, of the map the controller acts on:
+    /// the prediction of a flawless model. Fed to `act`, the controller is the
+    /// `nn-perfect` policy of `cargo xtask eval`.
+    fn teacher_prediction<'py>(
+        &mut self,
+        py: Python<'py>,
+        core: &Bound<'py, Core>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (rows, cols) = shape_of(core);
+        let input = self.input(core, InputScaling::RAW)?;
+        let mut out = vec![0.0; rows * cols];
+        self.teacher
+            .predict(&input, 1, rows, cols, &mut out)
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        PyArray1::from_vec(py, out).reshape([rows, cols])
+    }
+
+    /// The action (0 up, 1 down, 2 left, 3 right) for the environment's current step, given
+    /// the model's prediction of the destination map `D'` (`float32 (rows, cols)`, the
+    /// sigmoid output) for the input of `network_input`.
+    fn act(&mut self, core: &Bound<'_, Core>, prediction: PyReadonlyArray2<'_, f32>) -> PyResult<usize> {
+        let (rows, cols) = shape_of(core);
+        let shape = prediction.as_array().shape().to_vec();
+        if shape != [rows, cols] {
+            return Err(PyValueError::new_err(format!(
+                "the prediction must have shape [{rows}, {cols}], not {shape:?}"
+            )));
+        }
+        let prediction = prediction.as_slice()?;
+        let episode = self.episode(core)?;
+        let core = core.borrow();
+        let seen: &MentalMap = match &episode.filter {
+            Some(f) => f.last().expect("filtered in episode()"),
+            None => &core.map,
+        };
+        Ok(episode.values.update(seen, prediction, &mut episode.rng).index())
+    }
+}
+
+/// The environment's grid size.
+fn shape_of(core: &Bound<'_, Core>) -> (usize, usize) {
+    let core = core.borrow();
+    (core.map.rows(), core.map.cols())
+}

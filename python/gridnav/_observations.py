@@ -1,0 +1,65 @@
+"""The observation variants: the mental map's six layers as they are, as ``uint8`` images, or
+scaled into [0, 1]."""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+#: The variants, by the name ``observation=`` takes.
+KINDS = ("layers", "uint8", "normalized")
+
+# Layer indices (``gridnav.INPUT_LAYERS``): M_O, M_P, M_t1, M_t2, M_T, M_A.
+_PATH, _TARGETS = 1, 4
+_UNIT = (0, 2, 3, 5)
+
+
+def check(kind) -> str:
+    """``kind`` if it is one of :data:`KINDS`, else a ``ValueError`` naming them."""
+    if kind not in KINDS:
+        raise ValueError(f"observation must be one of {', '.join(map(repr, KINDS))}, not {kind!r}")
+    return kind
+
+
+def space(kind: str, rows: int, cols: int, max_steps: int) -> spaces.Box:
+    """The Box of one observation of variant ``kind``.
+
+    - ``"layers"``: ``float32 (6, rows, cols)``, ``M_O``, ``M_t1``, ``M_t2``, ``M_A`` in
+      [0, 1] (``M_O`` is 0.5 on unobserved cells), the visit counts ``M_P`` in
+      [-1, max_steps + 1] (-1 on walls) and the detection counts ``M_T`` in
+      [0, max_steps + 1]: the U-Net's input.
+    - ``"uint8"``: ``uint8 (6, rows, cols)`` in [0, 255], a channel-first image that
+      stable-baselines3's ``CnnPolicy`` takes as is: the [0, 1] layers times 255 (rounded;
+      an unobserved cell is 128), the counts saturated at 255 (a wall's -1 is 0).
+    - ``"normalized"``: ``float32 (6, rows, cols)`` in [0, 1]: the [0, 1] layers as they
+      are, the counts ``c`` as ``log(1 + c) / log(2 + max_steps)`` (a wall's -1 is 0).
+    """
+    shape = (6, rows, cols)
+    if kind == "uint8":
+        return spaces.Box(low=0, high=255, shape=shape, dtype=np.uint8)
+    if kind == "normalized":
+        return spaces.Box(low=0.0, high=1.0, shape=shape, dtype=np.float32)
+    low = np.zeros(shape, dtype=np.float32)
+    high = np.ones(shape, dtype=np.float32)
+    low[_PATH] = -1.0
+    high[_PATH] = max_steps + 1
+    high[_TARGETS] = max_steps + 1
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def convert(kind: str, layers: np.ndarray, max_steps: int) -> np.ndarray:
+    """``layers`` (``float32 (..., 6, rows, cols)``, one observation or a batch) as variant
+    ``kind``: the same array for ``"layers"``, a new one otherwise (see :func:`space`)."""
+    if kind == "layers":
+        return layers
+    counts = layers[..., (_PATH, _TARGETS), :, :]
+    unit = layers[..., _UNIT, :, :]
+    if kind == "uint8":
+        out = np.empty(layers.shape, dtype=np.uint8)
+        out[..., _UNIT, :, :] = np.rint(unit * 255.0)
+        out[..., (_PATH, _TARGETS), :, :] = np.clip(counts, 0.0, 255.0)
+        return out
+    out = np.empty(layers.shape, dtype=np.float32)
+    out[..., _UNIT, :, :] = unit
+    out[..., (_PATH, _TARGETS), :, :] = np.log1p(np.maximum(counts, 0.0)) / np.log(2.0 + max_steps)
+    return out

@@ -1,0 +1,85 @@
+"""gridnav.Controller is Algorithm 1 as the Rust evaluation runs it: fed the teacher's own
+destination map it is `nn-perfect`, episode for episode, and it checks what it is given."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import gridnav
+from conftest import ROOT
+
+SUITE = ROOT / "datasets" / "detection-val.json"
+
+
+def controlled_steps(spec: str, seeds, scenario_file) -> list:
+    steps = []
+    for seed in seeds:
+        env = gridnav.GridNavEnv(str(scenario_file))
+        controller = gridnav.Controller(spec)
+        env.reset(seed=seed)
+        while True:
+            x = controller.network_input(env)
+            assert x.shape == (6, 64, 64) and x.dtype == np.float32
+            action = controller.act(env, controller.teacher_prediction(env))
+            _, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                steps.append(info["steps"])
+                break
+    return steps
+
+
+@pytest.mark.parametrize("spec", ["paper/walk=128", "paper/walk=128/belief=0.1"])
+def test_fed_the_teachers_map_it_is_nn_perfect_episode_for_episode(tmp_path, spec):
+    suite = json.loads(SUITE.read_text())
+    scenario_file = tmp_path / "scenario.json"
+    scenario_file.write_text(json.dumps(suite["scenario"]))
+    seeds = suite["seeds"][:4]
+    rust = gridnav.evaluate(SUITE, f"nn-perfect@{spec}", episodes=4)["policies"][0]["steps"]
+    assert controlled_steps(spec, seeds, scenario_file) == rust
+
+
+def test_a_new_episode_starts_the_controller_afresh():
+    env = gridnav.GridNavEnv("detection")
+    controller = gridnav.Controller()
+    runs = []
+    for _ in range(2):
+        env.reset(seed=11)
+        actions = []
+        for _ in range(30):
+            a = controller.act(env, controller.teacher_prediction(env))
+            actions.append(a)
+            env.step(a)
+        runs.append(actions)
+    assert runs[0] == runs[1]
+
+
+def test_input_scaling_multiplies_the_path_and_target_layers():
+    env = gridnav.GridNavEnv("detection")
+    env.reset(seed=3)
+    for _ in range(20):
+        env.step(1)
+    controller = gridnav.Controller()
+    raw = controller.network_input(env)
+    scaled = controller.network_input(env, {"path": 0.5, "targets": 2.0})
+    np.testing.assert_array_equal(scaled[1], raw[1] * 0.5)
+    np.testing.assert_array_equal(scaled[4], raw[4] * 2.0)
+    np.testing.assert_array_equal(np.delete(scaled, [1, 4], axis=0), np.delete(raw, [1, 4], axis=0))
+
+
+def test_bad_specs_predictions_and_environments_are_clear_errors():
+    with pytest.raises(ValueError, match="controller `paper/gamma=x`"):
+        gridnav.Controller("paper/gamma=x")
+    with pytest.raises(TypeError):
+        gridnav.Controller(3)
+    env = gridnav.GridNavEnv("detection")
+    controller = gridnav.Controller()
+    with pytest.raises(RuntimeError, match="reset"):
+        controller.network_input(env)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \[64, 64\]"):
+        controller.act(env, np.zeros((32, 32), dtype=np.float32))
+    with pytest.raises(TypeError, match="GridNavEnv"):
+        controller.act(object(), np.zeros((64, 64), dtype=np.float32))
