@@ -27,5 +27,7 @@ def test_readme_example_runs(index, capsys):
     code = BLOCKS[index]
     if "import torch" in code:
         pytest.importorskip("torch")
+    if "stable_baselines3" in code:
+        pytest.importorskip("stable_baselines3")
     exec(compile(code, f"python block {index} of the READMEs", "exec"), {})
     assert capsys.readouterr().out.strip(), "every example prints its result"

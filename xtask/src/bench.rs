@@ -1,8 +1,8 @@
 //! `cargo xtask bench`: speed measurements, as medians of repeated runs on one core.
 
 use anyhow::Result;
-use gridnav_trainer::speed::{self, UnetSpeed, UnetSpeedConfig};
-use serde::Serialize;
+use gridnav_trainer::speed::report::{self, UnetComparison};
+use gridnav_trainer::speed::{self, UnetSpeedConfig};
 
 /// What to measure.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -125,179 +125,26 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 fn bench_env(args: &Args) -> Result<()> {
-    let runs = args.runs;
-    let rows = speed::env_speed(runs, args.maps, args.steps)?;
+    let rows = speed::env_speed(args.runs, args.maps, args.steps)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
-        println!(
-            "bench env: median of {runs} runs, {} maps and {} random-action steps per run, one thread",
-            args.maps, args.steps
-        );
-        println!(
-            "{:<10} {:>18} {:>18}",
-            "scenario", "generation ms/map", "steps per second"
-        );
-        for r in &rows {
-            println!(
-                "{:<10} {:>18.3} {:>18.0}",
-                r.scenario, r.generation_ms_per_map, r.steps_per_second
-            );
-        }
+        print!("{}", report::env_table(&rows, args.runs, args.maps, args.steps));
     }
     Ok(())
 }
 
 fn bench_policy(args: &Args) -> Result<()> {
-    let runs = args.runs;
-    let rows = speed::policy_speed(runs, args.steps / 4)?;
+    let rows = speed::policy_speed(args.runs, args.steps / 4)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
-        println!(
-            "bench policy: weighted theta = 1, median of {runs} runs of {} decisions, one thread",
-            args.steps / 4
-        );
-        println!(
-            "{:<10} {:>18} {:>14} {:>16} {:>10}",
-            "scenario", "decisions/second", "us/decision", "map update us", "act us"
-        );
-        for r in &rows {
-            println!(
-                "{:<10} {:>18.0} {:>14.1} {:>16.1} {:>10.1}",
-                r.scenario, r.decisions_per_second, r.us_per_decision, r.map_update_us, r.act_us
-            );
-        }
+        print!("{}", report::policy_table(&rows, args.runs, args.steps / 4));
     }
     Ok(())
-}
-
-/// `bench unet --json` with `--compare-torch`: ours, PyTorch's (absent without torch) and
-/// gridnav's time over PyTorch's per configuration.
-#[derive(Serialize)]
-struct UnetComparison<'a> {
-    #[serde(flatten)]
-    ours: &'a UnetSpeed,
-    torch: Option<&'a UnetSpeed>,
-    ratio: Option<UnetRatios>,
-}
-
-/// Our milliseconds per sample over PyTorch's, by batch size.
-#[derive(Serialize)]
-struct UnetRatios {
-    train: std::collections::BTreeMap<usize, f64>,
-    infer: std::collections::BTreeMap<usize, f64>,
 }
 
 fn bench_unet(args: &Args) -> Result<()> {
-    let torch = if args.compare_torch {
-        time_torch(args)
-    } else {
-        None
-    };
-    let ours = time_unet(args)?;
-    let ratio = torch.as_ref().map(|t| {
-        let over = |a: &std::collections::BTreeMap<usize, f64>,
-                    b: &std::collections::BTreeMap<usize, f64>| {
-            a.iter()
-                .filter_map(|(k, v)| b.get(k).map(|w| (*k, v / w)))
-                .collect()
-        };
-        UnetRatios {
-            train: over(&ours.train, &t.train),
-            infer: over(&ours.infer, &t.infer),
-        }
-    });
-    if args.json {
-        if args.compare_torch {
-            let all = UnetComparison {
-                ours: &ours,
-                torch: torch.as_ref(),
-                ratio,
-            };
-            println!("{}", serde_json::to_string(&all)?);
-        } else {
-            println!("{}", serde_json::to_string(&ours)?);
-        }
-        return Ok(());
-    }
-    let steps = args.unet_steps.max(1);
-    println!(
-        "bench unet: {} backend, {} threads, median of {steps} steps after a warm-up, ms per sample",
-        ours.backend, ours.threads
-    );
-    println!("CPU: {}, GEMM kernels: {}", ours.cpu, ours.simd);
-    let row = |what: &str, b: usize, ms: f64, theirs: Option<f64>| match theirs {
-        Some(t) => println!(
-            "{what} batch {b:>3}: {ms:>8.1} ms/sample   PyTorch {t:>7.1}   ratio {:>5.2}",
-            ms / t
-        ),
-        None => println!("{what} batch {b:>3}: {ms:>8.1} ms/sample"),
-    };
-    if let Some(t) = &torch {
-        println!("PyTorch: {}, {} threads, timed just before", t.backend, t.threads);
-    }
-    for (b, ms) in &ours.train {
-        row(
-            "train",
-            *b,
-            *ms,
-            torch.as_ref().and_then(|t| t.train.get(b).copied()),
-        );
-    }
-    for (b, ms) in &ours.infer {
-        row(
-            "infer",
-            *b,
-            *ms,
-            torch.as_ref().and_then(|t| t.infer.get(b).copied()),
-        );
-        if let Some(mb) = ours.filter_cache_mb.get(b) {
-            println!("      transformed filters kept: {mb:.0} MB");
-        }
-        if let Some(before) = ours.infer_training_path.get(b) {
-            println!(
-                "      training path: {before:>8.1} ms/sample   default / training path {:>5.2}",
-                ms / before
-            );
-        }
-    }
-    println!("train = forward, masked RMSE, backward, Adam; infer = eval-mode forward");
-    Ok(())
-}
-
-/// PyTorch's timings from `scripts/bench_torch.py`, or `None` (said on stderr) where the
-/// interpreter, torch or segmentation_models_pytorch is missing or the script fails.
-fn time_torch(args: &Args) -> Option<UnetSpeed> {
-    let script = crate::util::project_root().join("scripts/bench_torch.py");
-    let list = |v: &[usize]| v.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
-    let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    let output = std::process::Command::new(&args.python)
-        .arg(&script)
-        .args(["--batches", &list(&args.batches)])
-        .args(["--infer-batches", &list(&args.infer_batches)])
-        .args(["--steps", &args.unet_steps.max(1).to_string()])
-        .args(["--threads", &threads.to_string()])
-        .output();
-    let reason = match output {
-        Err(e) => format!("cannot run {}: {e}", args.python.display()),
-        Ok(out) if out.status.success() => match serde_json::from_slice::<UnetSpeed>(&out.stdout) {
-            Ok(b) => return Some(b),
-            Err(e) => format!("{} printed no timings: {e}", script.display()),
-        },
-        Ok(out) => String::from_utf8_lossy(&out.stderr)
-            .lines()
-            .last()
-            .unwrap_or("the script failed")
-            .to_owned(),
-    };
-    eprintln!("no PyTorch comparison ({reason}); timing gridnav alone");
-    None
-}
-
-/// Times our model through [`speed::unet_speed`].
-fn time_unet(args: &Args) -> Result<UnetSpeed> {
-    let device = args.backend.device("bench unet")?;
     let config = UnetSpeedConfig {
         train_batches: args.batches.clone(),
         infer_batches: args.infer_batches.clone(),
@@ -308,8 +155,31 @@ fn time_unet(args: &Args) -> Result<UnetSpeed> {
         checkpoint: args.checkpoint.clone(),
         inputs: args.inputs.clone(),
     };
-    let cpu = crate::util::cpu_model();
-    Ok(speed::unet_speed(&config, &device, args.backend.describe(), cpu)?)
+    let torch = if args.compare_torch {
+        let script = crate::util::project_root().join("scripts/bench_torch.py");
+        let threads = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+        report::torch_speed(&args.python, &script, &config, threads)
+            .inspect_err(|reason| eprintln!("no PyTorch comparison ({reason}); timing gridnav alone"))
+            .ok()
+    } else {
+        None
+    };
+    let device = args.backend.device("bench unet")?;
+    let ours = speed::unet_speed(
+        &config,
+        &device,
+        args.backend.describe(),
+        crate::util::cpu_model(),
+    )?;
+    let comparison = UnetComparison::new(&ours, torch.as_ref());
+    if args.json && args.compare_torch {
+        println!("{}", serde_json::to_string(&comparison)?);
+    } else if args.json {
+        println!("{}", serde_json::to_string(&ours)?);
+    } else {
+        print!("{}", comparison.table(args.unet_steps.max(1)));
+    }
+    Ok(())
 }
 
 /// Samples per second of the threaded stream (`Generator`, as `train` starts it) with each
@@ -317,23 +187,14 @@ fn time_unet(args: &Args) -> Result<UnetSpeed> {
 /// the shuffle buffer's fill (not timed).
 fn bench_stream(args: &Args) -> Result<()> {
     let rows = speed::stream_speed(&args.workers, args.runs, (args.steps / 20).max(100))?;
+    let cpu = crate::util::cpu_model();
     if args.json {
         println!(
             "{}",
-            serde_json::json!({"stream": rows, "runs": args.runs, "cpu": crate::util::cpu_model()})
+            serde_json::json!({"stream": rows, "runs": args.runs, "cpu": cpu})
         );
     } else {
-        println!(
-            "bench generator: the threaded label stream (teachers, queues, shuffle buffer), {}, median of {} runs",
-            crate::util::cpu_model(),
-            args.runs
-        );
-        for r in &rows {
-            println!(
-                "{:>3} workers: {:>8.0} samples per second",
-                r.workers, r.samples_per_second
-            );
-        }
+        print!("{}", report::stream_table(&rows, args.runs, &cpu));
     }
     Ok(())
 }
@@ -345,18 +206,14 @@ fn bench_generator(args: &Args) -> Result<()> {
     if !args.workers.is_empty() {
         return bench_stream(args);
     }
-    let runs = args.runs;
-    let rate = speed::generator_speed(runs, (args.steps / 20).max(100))?;
+    let rate = speed::generator_speed(args.runs, (args.steps / 20).max(100))?;
     if args.json {
         println!(
             "{}",
-            serde_json::json!({"samples_per_second": rate, "runs": runs})
+            serde_json::json!({"samples_per_second": rate, "runs": args.runs})
         );
     } else {
-        println!(
-            "bench generator: one teacher (weighted theta = 1) on detection episodes, one thread, median of {runs} runs"
-        );
-        println!("{rate:.0} samples per second (input layers, D' and mask, then the teacher's step)");
+        print!("{}", report::generator_line(rate, args.runs));
     }
     Ok(())
 }

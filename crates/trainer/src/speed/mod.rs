@@ -2,6 +2,8 @@
 //! environment, the teacher's decisions, the label stream and the U-Net. `cargo xtask bench`
 //! prints them; BENCHMARKS.md quotes them with the CPU that made them.
 
+pub mod report;
+
 use gridnav_env::{Action, Env, EnvError, Scenario, Stream, episode_rng};
 use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource};
 use gridnav_policies::stats::median;
