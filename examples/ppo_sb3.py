@@ -81,6 +81,21 @@ def main() -> int:
     check_env(gridnav.GridNavEnv(args.scenario, observation=observation, **settings))
     print("SB3's check_env: passed on GridNavEnv")
 
+    # Stepping speed without a policy: random actions, the Rust vector against DummyVecEnv.
+    makers = (
+        ("gridnav.sb3.VecEnv", lambda: VecEnv(args.envs, args.scenario, observation=observation, **settings)),
+        ("DummyVecEnv", lambda: DummyVecEnv([lambda: gridnav.GridNavEnv(args.scenario, observation=observation, **settings)] * args.envs)),
+    )
+    for name, make in makers:
+        env = make()
+        env.seed(args.seed)
+        env.reset()
+        actions = np.random.default_rng(args.seed).integers(0, 4, (args.speed_steps // args.envs, args.envs))
+        start = time.perf_counter()
+        for a in actions:
+            env.step(a)
+        print(f"random stepping on {name:<19} {actions.size / (time.perf_counter() - start):8.0f} environment steps/s")
+
     # Collection speed: the same PPO, rollouts only timed, on the Rust vector and on DummyVecEnv.
     for name, make in (
         ("gridnav.sb3.VecEnv", lambda: VecEnv(args.envs, args.scenario, observation=observation, **settings)),

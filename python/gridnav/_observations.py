@@ -49,17 +49,36 @@ def space(kind: str, rows: int, cols: int, max_steps: int) -> spaces.Box:
 
 def convert(kind: str, layers: np.ndarray, max_steps: int) -> np.ndarray:
     """``layers`` (``float32 (..., 6, rows, cols)``, one observation or a batch) as variant
-    ``kind``: the same array for ``"layers"``, a new one otherwise (see :func:`space`)."""
+    ``kind``: the same array for ``"layers"``, a new one otherwise (see :func:`space`).
+    Layer by layer on views, so that a batch costs a few passes and no gathered copies."""
     if kind == "layers":
         return layers
-    counts = layers[..., (_PATH, _TARGETS), :, :]
-    unit = layers[..., _UNIT, :, :]
-    if kind == "uint8":
-        out = np.empty(layers.shape, dtype=np.uint8)
-        out[..., _UNIT, :, :] = np.rint(unit * 255.0)
-        out[..., (_PATH, _TARGETS), :, :] = np.clip(counts, 0.0, 255.0)
-        return out
-    out = np.empty(layers.shape, dtype=np.float32)
-    out[..., _UNIT, :, :] = unit
-    out[..., (_PATH, _TARGETS), :, :] = np.log1p(np.maximum(counts, 0.0)) / np.log(2.0 + max_steps)
+    dtype = np.uint8 if kind == "uint8" else np.float32
+    out = np.empty(layers.shape, dtype=dtype)
+    # The counts are whole numbers of at most max_steps + 1: their logarithms from a table.
+    table = None if kind == "uint8" else _log_table(max_steps)
+    for k in range(layers.shape[-3]):
+        x = layers[..., k, :, :]
+        if k in _UNIT:
+            if kind == "uint8":
+                out[..., k, :, :] = np.rint(x * np.float32(255.0))
+            else:
+                out[..., k, :, :] = x
+        elif kind == "uint8":
+            out[..., k, :, :] = np.clip(x, 0.0, 255.0)
+        else:
+            out[..., k, :, :] = table[np.clip(x, 0, max_steps + 1).astype(np.intp)]
     return out
+
+
+_LOG_TABLES: dict = {}
+
+
+def _log_table(max_steps: int) -> np.ndarray:
+    """``log(1 + c) / log(2 + max_steps)`` for every count ``c`` in ``0..=max_steps + 1``."""
+    table = _LOG_TABLES.get(max_steps)
+    if table is None:
+        c = np.arange(max_steps + 2, dtype=np.float64)
+        table = (np.log1p(c) / np.log(2.0 + max_steps)).astype(np.float32)
+        _LOG_TABLES[max_steps] = table
+    return table
