@@ -6,6 +6,7 @@ import gymnasium
 from gymnasium import spaces
 
 from . import _checks, _gridnav, _observations
+from ._window import Window
 
 
 def observation_space(rows: int, cols: int, max_steps: int, observation: str = "layers") -> spaces.Box:
@@ -26,8 +27,10 @@ class GridNavEnv(gymnasium.Env):
         path of a ``.toml``/``.json`` scenario file.
     render_mode:
         ``None``, ``"rgb_array"`` (:meth:`render` returns the picture of ``cargo xtask
-        render`` for the current step, ``uint8 (height, width, 3)``) or ``"ansi"`` (the text
-        of ``cargo xtask map``: the true map and what the agent sees, as a string).
+        render`` for the current step, ``uint8 (height, width, 3)``), ``"ansi"`` (the text
+        of ``cargo xtask map``: the true map and what the agent sees, as a string) or
+        ``"human"`` (that picture in a window after every reset and step, at most
+        ``metadata["render_fps"]`` a second, as Minigrid's; needs pygame).
     observation:
         ``"layers"`` (default: the U-Net's six input layers, ``float32``, counts as they
         are), ``"uint8"`` (a ``uint8`` image that stable-baselines3's ``CnnPolicy`` takes as
@@ -46,11 +49,12 @@ class GridNavEnv(gymnasium.Env):
     target.
     """
 
-    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 8}
+    metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 8}
 
     def __init__(self, scenario="detection", render_mode=None, observation="layers", **settings):
-        if render_mode not in (None, "rgb_array", "ansi"):
-            raise ValueError(f"render_mode must be None, 'rgb_array' or 'ansi', not {render_mode!r}")
+        if render_mode not in (None, "human", "rgb_array", "ansi"):
+            raise ValueError(f"render_mode must be None, 'human', 'rgb_array' or 'ansi', not {render_mode!r}")
+        self._window = Window("gridnav", self.metadata["render_fps"]) if render_mode == "human" else None
         self.observation = _observations.check(observation)
         self._core = _gridnav.Core(_checks.scenario_spec(scenario, settings))
         self.render_mode = render_mode
@@ -71,21 +75,33 @@ class GridNavEnv(gymnasium.Env):
         observation = self._core.reset(seed)
         info = self._core.info()
         info["seed"] = seed
+        if self._window is not None:
+            self.render()
         return self._observe(observation), info
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self._core.step(_checks.action(action))
+        if self._window is not None:
+            self.render()
         return self._observe(observation), reward, terminated, truncated, info
 
     def _observe(self, layers):
         return _observations.convert(self.observation, layers, self.max_steps)
 
     def render(self):
+        if self.render_mode == "human":
+            self._window.show(self._core.render())
+            return None
         if self.render_mode == "rgb_array":
             return self._core.render()
         if self.render_mode == "ansi":
             return self._core.render_text()
         return None
+
+    def close(self):
+        if self._window is not None:
+            self._window.close()
+        super().close()
 
     def world(self) -> dict:
         """The episode's ground truth (cells, start, targets), as ``cargo xtask map --json``

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import gymnasium as gym
@@ -121,4 +122,24 @@ def test_ansi_is_the_text_of_cargo_xtask_map():
     vector.reset(seed=4)
     assert vector.render()[0] == text
     with pytest.raises(ValueError, match="render_mode"):
-        gridnav.GridNavEnv(render_mode="human")
+        gridnav.GridNavEnv(render_mode="window")
+
+
+def test_human_mode_shows_each_step_in_a_window_at_render_fps(monkeypatch):
+    pygame = pytest.importorskip("pygame")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # a window without a display
+    env = gridnav.GridNavEnv("detection", render_mode="human")
+    picture = gridnav.GridNavEnv("detection", render_mode="rgb_array")
+    env.reset(seed=4)
+    picture.reset(seed=4)
+    assert env._window.is_open
+    start = time.perf_counter()
+    for action in (1, 1, 3, 3):
+        env.step(action)
+        picture.step(action)
+        shown = pygame.surfarray.array3d(pygame.display.get_surface()).transpose(1, 0, 2)
+        np.testing.assert_array_equal(shown, picture.render())
+    # Four frames after the reset's, at most 8 a second: at least 4 / 8 s.
+    assert time.perf_counter() - start >= 4 / env.metadata["render_fps"] - 0.02
+    env.close()
+    assert not env._window.is_open

@@ -18,7 +18,7 @@ def test_bad_scenarios():
     with pytest.raises(TypeError):
         gridnav.GridNavEnv(3)
     with pytest.raises(ValueError, match="render_mode"):
-        gridnav.GridNavEnv(render_mode="human")
+        gridnav.GridNavEnv(render_mode="window")
 
 
 def test_bad_scenario_file_content(tmp_path):
