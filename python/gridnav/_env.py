@@ -6,7 +6,7 @@ import gymnasium
 from gymnasium import spaces
 
 from . import _checks, _gridnav, _observations
-from ._window import Window
+from ._window import HAS_WINDOW, Window
 
 
 def observation_space(rows: int, cols: int, max_steps: int, observation: str = "layers") -> spaces.Box:
@@ -49,7 +49,9 @@ class GridNavEnv(gymnasium.Env):
     target.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 8}
+    # "human" only where pygame is installed, so that Gymnasium's checker (which opens every
+    # listed mode) passes without it.
+    metadata = {"render_modes": (["human"] if HAS_WINDOW else []) + ["rgb_array", "ansi"], "render_fps": 8}
 
     def __init__(self, scenario="detection", render_mode=None, observation="layers", **settings):
         if render_mode not in (None, "human", "rgb_array", "ansi"):

@@ -3,7 +3,12 @@ with pygame (``pip install pygame``) at the environment's ``render_fps``."""
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
+
+#: Whether pygame is installed (looked up, not imported).
+HAS_WINDOW = importlib.util.find_spec("pygame") is not None
 
 
 class Window:

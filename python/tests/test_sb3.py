@@ -51,7 +51,7 @@ def test_it_steps_as_dummyvecenv_and_resets_on_the_same_step():
     np.testing.assert_array_equal(o[0], first)
 
 
-@pytest.mark.parametrize("policy, observation", [("CnnPolicy", "uint8"), ("MlpPolicy", "normalized")])
+@pytest.mark.parametrize("policy, observation", [("CnnPolicy", "uint8"), ("MlpPolicy", "uint8"), ("MlpPolicy", "normalized")])
 def test_ppo_learns_on_it_without_extra_arguments(policy, observation):
     env = VecEnv(4, "sweep", observation=observation, max_steps=64)
     model = sb3.PPO(policy, env, n_steps=32, batch_size=64, n_epochs=1, seed=0, verbose=0)
