@@ -6,13 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _gridnav
-
-
-def _core(env):
-    core = getattr(getattr(env, "unwrapped", env), "_core", None)
-    if not isinstance(core, _gridnav.Core):
-        raise TypeError(f"expected a gridnav.GridNavEnv (or a wrapper of one), not {type(env).__name__}")
-    return core
+from ._policies import _core
 
 
 class Controller:

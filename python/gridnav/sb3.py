@@ -102,10 +102,12 @@ class VecEnv(_SB3VecEnv):
         infos = self._infos()
         for i, info in enumerate(infos):
             info["TimeLimit.truncated"] = bool(self._truncated[i] and not self._terminated[i])
-        if dones.any():
-            last = self._observed()
-            for i in np.flatnonzero(dones):
-                infos[i]["terminal_observation"] = last[i].copy()
+        ended = np.flatnonzero(dones)
+        if ended.size:
+            # The ended rows alone, converted before the reset overwrites them.
+            last = _observations.convert(self.observation, self._layers[ended], self.max_steps)
+            for i, observation in zip(ended, last):
+                infos[i]["terminal_observation"] = observation
             self._core.reset_ended(self._layers, self._agents)
         return self._observed(), self._rewards.astype(np.float32), dones, infos
 

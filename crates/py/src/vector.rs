@@ -167,24 +167,7 @@ impl VectorCore {
         for (slot, seed) in self.slots.iter_mut().zip(seeds) {
             slot.next_seed = seed;
         }
-        let mut rewards = vec![0.0; k];
-        let mut terminated = vec![false; k];
-        let mut truncated = vec![false; k];
-        let obs = self.check_observations(&mut observations)?;
-        let agents = Self::check_agents(&mut agents, k)?;
-        py.detach(|| {
-            self.run(
-                Mode::ResetAll,
-                Outputs {
-                    observations: obs,
-                    rewards: &mut rewards,
-                    terminated: &mut terminated,
-                    truncated: &mut truncated,
-                    agents,
-                },
-            )
-        })
-        .map_err(env_error)
+        self.start(py, Mode::ResetAll, &mut observations, &mut agents)
     }
 
     /// Steps every environment with its action (`int64 (num_envs,)`, 0-3); an environment
@@ -249,24 +232,8 @@ impl VectorCore {
         mut observations: PyReadwriteArray4<'_, f32>,
         mut agents: PyReadwriteArray2<'_, i64>,
     ) -> PyResult<usize> {
-        let k = self.slots.len();
         let ended = self.slots.iter().filter(|s| s.ended).count();
-        let obs = self.check_observations(&mut observations)?;
-        let agents = Self::check_agents(&mut agents, k)?;
-        let (mut rewards, mut terminated, mut truncated) = (vec![0.0; k], vec![false; k], vec![false; k]);
-        py.detach(|| {
-            self.run(
-                Mode::ResetEnded,
-                Outputs {
-                    observations: obs,
-                    rewards: &mut rewards,
-                    terminated: &mut terminated,
-                    truncated: &mut truncated,
-                    agents,
-                },
-            )
-        })
-        .map_err(env_error)?;
+        self.start(py, Mode::ResetEnded, &mut observations, &mut agents)?;
         Ok(ended)
     }
 
@@ -299,6 +266,34 @@ impl VectorCore {
 }
 
 impl VectorCore {
+    /// Starts episodes as `mode` (a reset) says, writing their first observations and agent
+    /// rows; a reset has no rewards or flags to report.
+    fn start(
+        &mut self,
+        py: Python<'_>,
+        mode: Mode<'_>,
+        observations: &mut PyReadwriteArray4<'_, f32>,
+        agents: &mut PyReadwriteArray2<'_, i64>,
+    ) -> PyResult<()> {
+        let k = self.slots.len();
+        let obs = self.check_observations(observations)?;
+        let agents = Self::check_agents(agents, k)?;
+        let (mut rewards, mut terminated, mut truncated) = (vec![0.0; k], vec![false; k], vec![false; k]);
+        py.detach(|| {
+            self.run(
+                mode,
+                Outputs {
+                    observations: obs,
+                    rewards: &mut rewards,
+                    terminated: &mut terminated,
+                    truncated: &mut truncated,
+                    agents,
+                },
+            )
+        })
+        .map_err(env_error)
+    }
+
     /// Environment `index`, or the error naming it.
     fn core(&self, index: usize) -> PyResult<&Core> {
         self.slots

@@ -1,15 +1,13 @@
 //! The ResNet-34 encoder (torchvision's `resnet34` as smp uses it, without the classifier).
 
 use crate::layers::{
-    SeqLayer, batch_norm, conv, conv_forward, conv_relu_forward, fold_optional, fold_seq, forward_norm,
-    forward_norm_relu, forward_seq, resnet_init,
+    SeqLayer, batch_norm, conv, conv_norm_relu, fold_optional, fold_seq, forward_seq, resnet_init,
 };
 use burn::nn::BatchNorm;
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::prelude::*;
-use burn::tensor::activation::relu;
 
 /// BasicBlocks per stage of ResNet-34.
 pub const RESNET34_BLOCKS: [usize; 4] = [3, 4, 6, 3];
@@ -57,16 +55,8 @@ impl BasicBlock {
             Some(d) => forward_seq(d, x.clone()),
             None => x.clone(),
         };
-        // Folded (no BatchNorms), each ReLU and the residual addition run inside the
-        // convolution before them.
-        let out = match &self.bn1 {
-            Some(_) => forward_norm_relu(&self.bn1, conv_forward(&self.conv1, x)),
-            None => conv_relu_forward(&self.conv1, x, None),
-        };
-        match &self.bn2 {
-            Some(_) => relu(forward_norm(&self.bn2, conv_forward(&self.conv2, out)) + identity),
-            None => conv_relu_forward(&self.conv2, out, Some(identity)),
-        }
+        let out = conv_norm_relu(&self.conv1, &self.bn1, x, None);
+        conv_norm_relu(&self.conv2, &self.bn2, out, Some(identity))
     }
 
     /// The block with every BatchNorm folded into its convolution (see
@@ -139,10 +129,7 @@ impl ResNet34Encoder {
     /// The feature pyramid for an input `[B, C, H, W]`: the input itself, then
     /// `[B, 64, H/2]`, `[B, 64, H/4]`, `[B, 128, H/8]`, `[B, 256, H/16]`, `[B, 512, H/32]`.
     pub fn forward(&self, x: Tensor<4>) -> Vec<Tensor<4>> {
-        let f1 = match &self.bn1 {
-            Some(_) => forward_norm_relu(&self.bn1, conv_forward(&self.conv1, x.clone())),
-            None => conv_relu_forward(&self.conv1, x.clone(), None),
-        };
+        let f1 = conv_norm_relu(&self.conv1, &self.bn1, x.clone(), None);
         let run = |blocks: &[BasicBlock], x: Tensor<4>| blocks.iter().fold(x, |x, b| b.forward(x));
         let f2 = run(&self.layer1, crate::resample::max_pool(&self.maxpool, f1.clone()));
         let f3 = run(&self.layer2, f2.clone());

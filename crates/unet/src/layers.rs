@@ -97,19 +97,21 @@ pub fn forward_seq_relu(layers: &[SeqLayer], x: Tensor<4>) -> Tensor<4> {
     }
 }
 
-/// Applies a BatchNorm, or nothing where it has been folded into the convolution before it.
-pub fn forward_norm(norm: &Option<BatchNorm>, x: Tensor<4>) -> Tensor<4> {
-    match norm {
-        Some(n) => fused_norm::norm_relu(n, x, false),
-        None => x,
-    }
-}
-
-/// `relu(norm(x))`, the two fused where the BatchNorm is there (not folded away).
-pub fn forward_norm_relu(norm: &Option<BatchNorm>, x: Tensor<4>) -> Tensor<4> {
-    match norm {
-        Some(n) => fused_norm::norm_relu(n, x, true),
-        None => relu(x),
+/// `relu(norm(conv(x)) + residual)`: a convolution, its BatchNorm where it has one (`None`
+/// once folded into it), the residual (if any, of the output's shape) and a ReLU, as
+/// ResNet's stem and blocks run them. Folded, the addition and the ReLU run inside the
+/// convolution ([`conv_relu_forward`]); otherwise the ReLU is fused with the BatchNorm where
+/// no residual comes between them.
+pub fn conv_norm_relu(
+    conv: &Conv2d,
+    norm: &Option<BatchNorm>,
+    x: Tensor<4>,
+    residual: Option<Tensor<4>>,
+) -> Tensor<4> {
+    match (norm, residual) {
+        (None, residual) => conv_relu_forward(conv, x, residual),
+        (Some(n), None) => fused_norm::norm_relu(n, conv_forward(conv, x), true),
+        (Some(n), Some(r)) => relu(fused_norm::norm_relu(n, conv_forward(conv, x), false) + r),
     }
 }
 

@@ -57,28 +57,41 @@ impl Tiling {
             .clamp(1, g.batch.max(1))
     }
 
-    /// Runs a convolution of `g` (`tiles` tiles per image, `channels_in` transformed) into
-    /// `y` (`[B, C_out, H, W]`) as `chunk(first, count, out, threads)` calls over the batch:
-    /// with at least two samples per thread, each thread takes whole samples (its transformed
-    /// tiles and products stay in its own caches); otherwise chunks of
-    /// [`Tiling::samples_per_chunk`] samples, each spread over every thread.
-    pub(super) fn over_batch<F>(self, y: &mut [f32], g: &ConvGeometry, tiles: usize, chunk: F)
+    /// Runs a convolution of `g` (`tiles` tiles per image, `channels_in` transformed) into a
+    /// new `y` (`[B, C_out, H, W]`) as `chunk(first, count, out, threads)` calls over the
+    /// batch, each chunk's output then through `epilogue` while it is in cache: with at least
+    /// two samples per thread, each thread takes whole samples (its transformed tiles and
+    /// products stay in its own caches); otherwise chunks of [`Tiling::samples_per_chunk`]
+    /// samples, each spread over every thread.
+    pub(super) fn over_batch<F>(
+        self,
+        g: &ConvGeometry,
+        tiles: usize,
+        epilogue: Epilogue,
+        chunk: F,
+    ) -> Vec<f32>
     where
         F: Fn(usize, usize, &mut [f32], Threads) + Sync,
     {
         let sample = g.channels_out * g.out_plane();
+        let mut y = vec![0.0; g.batch * sample];
+        let run = |first: usize, out: &mut [f32], threads: Threads| {
+            chunk(first, out.len() / sample, out, threads);
+            epilogue.apply(out, first * sample, threads == Threads::All);
+        };
         let threads = rayon::current_num_threads();
         if g.batch >= 2 * threads {
             let per_task = self.min_tiles.div_ceil(tiles).clamp(1, g.batch / threads);
             y.par_chunks_mut(per_task * sample)
                 .enumerate()
-                .for_each(|(k, out)| chunk(k * per_task, out.len() / sample, out, Threads::One));
+                .for_each(|(k, out)| run(k * per_task, out, Threads::One));
         } else {
             let per_chunk = self.samples_per_chunk(g, g.channels_in, tiles);
             for (k, out) in y.chunks_mut(per_chunk * sample).enumerate() {
-                chunk(k * per_chunk, out.len() / sample, out, Threads::All);
+                run(k * per_chunk, out, Threads::All);
             }
         }
+        y
     }
 }
 
@@ -302,12 +315,9 @@ pub(super) fn convolve(
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(u.len(), co * TAPS * ci, "transformed filter length");
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let mut y = vec![0.0; g.batch * co * h * w];
-    F2.over_batch(&mut y, g, tiles, |first, count, out, threads| {
+    F2.over_batch(g, tiles, epilogue, |first, count, out, threads| {
         convolve_chunk(x, u, bias, g, first, count, out, threads);
-        epilogue.apply(out, first * co * h * w, threads == Threads::All);
-    });
-    y
+    })
 }
 
 /// Whether a step spreads its work over every rayon thread or runs on the caller's.

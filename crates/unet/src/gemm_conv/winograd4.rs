@@ -136,12 +136,9 @@ pub fn convolve(
     let plane = g.height * g.width;
     assert_eq!(x.len(), g.batch * ci * plane, "input length");
     assert_eq!(u.len(), co * TAPS * ci, "transformed filter length");
-    let mut y = vec![0.0; g.batch * co * plane];
-    F4.over_batch(&mut y, g, tiles_of(g), |first, count, out, threads| {
+    F4.over_batch(g, tiles_of(g), epilogue, |first, count, out, threads| {
         convolve_chunk(x, u, bias, g, first, count, out, threads);
-        epilogue.apply(out, first * co * plane, threads == Threads::All);
-    });
-    y
+    })
 }
 
 /// Samples `first..first + count` of [`convolve`], into `out` (`[count, C_out, H, W]`).
