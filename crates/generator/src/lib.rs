@@ -11,9 +11,10 @@
 //! seed and worker count however fast it is consumed. Dropping the generator stops the
 //! workers.
 
-use gridnav_env::{Env, EnvError, Scenario, Stream, episode_rng};
+use gridnav_env::{Env, EnvError, Goal, Pos, Scenario, Stream, episode_rng};
 use gridnav_policies::belief::Belief;
 use gridnav_policies::evidence::BeliefFilter;
+use gridnav_policies::oracle::oracle_destination_map;
 use gridnav_policies::{InputScaling, MentalMap, Teacher, Weighted};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -54,6 +55,10 @@ pub struct GeneratorConfig {
     /// evidence the input lacks.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub belief_filter: bool,
+    /// What each state is labelled with: the teacher's `D'` (the paper) or the oracle's
+    /// (privileged labels). The states are the teacher's either way.
+    #[serde(skip_serializing_if = "Labels::is_teacher")]
+    pub labels: Labels,
     /// Seed of the stream: episode seeds and the shuffle derive from it.
     pub seed: u64,
     /// Worker threads.
@@ -92,6 +97,7 @@ impl Default for GeneratorConfig {
             theta: 1.0,
             belief: None,
             belief_filter: false,
+            labels: Labels::Teacher,
             seed: 0,
             workers: 2,
             shuffle_buffer: 2048,
@@ -99,6 +105,29 @@ impl Default for GeneratorConfig {
             input_scaling: InputScaling::RAW,
             max_episode_steps: 1000,
         }
+    }
+}
+
+/// What a state is labelled with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Labels {
+    /// The teacher's destination map `D'` of the mental map (Eq. 7): the paper's label.
+    #[default]
+    Teacher,
+    /// The oracle's destination map (`gridnav_policies::oracle::oracle_destination_map`):
+    /// `D'` of the BFS distance over the true map to the true target (`find-true-target`) or
+    /// to the nearest target not cleared yet (`clear-all`). Privileged labels (Choudhury et
+    /// al. 2018): the masked RMSE then learns the expectation of that map given what the
+    /// input shows, i.e. where the true target probably is, which no teacher working from
+    /// the mental map can label.
+    Oracle,
+}
+
+impl Labels {
+    /// Whether these are the paper's labels (the manifests of such runs omit the field).
+    pub fn is_teacher(&self) -> bool {
+        *self == Labels::Teacher
     }
 }
 
@@ -148,6 +177,8 @@ pub struct LabelSource {
     teacher: Box<dyn Teacher + Send>,
     /// The belief filter of the samples' input (`belief_filter`), if on.
     filter: Option<BeliefFilter>,
+    /// With [`Labels::Oracle`]: the oracle's destination map of the episode's goals.
+    oracle: Option<OracleLabel>,
     config: GeneratorConfig,
     worker: usize,
     episode: u64,
@@ -186,6 +217,7 @@ impl LabelSource {
                 .belief
                 .filter(|_| config.belief_filter)
                 .map(|t| BeliefFilter::new(t, s.detection.clone())),
+            oracle: (config.labels == Labels::Oracle).then(|| OracleLabel::new(s.rows * s.cols)),
             config: config.clone(),
             worker,
             episode: 0,
@@ -206,6 +238,9 @@ impl LabelSource {
         if let Some(f) = &mut self.filter {
             f.reset();
         }
+        if let Some(o) = &mut self.oracle {
+            o.update(&self.env, true);
+        }
         self.episode += 1;
         Ok(())
     }
@@ -219,14 +254,13 @@ impl LabelSource {
     /// move; a finished episode is replaced.
     pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
         let scaling = self.config.input_scaling;
-        let sample = match &mut self.filter {
-            Some(filter) => label_input(
-                filter.filter(&self.map),
-                &self.map,
-                self.teacher.as_mut(),
-                scaling,
-            ),
-            None => label(&self.map, self.teacher.as_mut(), scaling),
+        let input = match &mut self.filter {
+            Some(filter) => filter.filter(&self.map),
+            None => &self.map,
+        };
+        let sample = match &self.oracle {
+            Some(oracle) => label_with(input, &self.map, &oracle.map, scaling),
+            None => label_input(input, &self.map, self.teacher.as_mut(), scaling),
         };
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
@@ -236,8 +270,49 @@ impl LabelSource {
         self.map.update(step.observation);
         if done {
             self.start_episode()?;
+        } else if let Some(o) = &mut self.oracle {
+            o.update(&self.env, false);
         }
         Ok(sample)
+    }
+}
+
+/// The oracle's destination map of an episode, recomputed only when its goals change (once
+/// per episode for `find-true-target`, at each cleared target for `clear-all`).
+struct OracleLabel {
+    map: Vec<f32>,
+    goals: Vec<Pos>,
+    scratch: Vec<Pos>,
+}
+
+impl OracleLabel {
+    fn new(cells: usize) -> Self {
+        Self {
+            map: vec![0.0; cells],
+            goals: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Brings the map up to date with `env`'s goals (`force`: a new episode).
+    fn update(&mut self, env: &Env, force: bool) {
+        let goal = env.scenario().goal;
+        self.scratch.clear();
+        self.scratch.extend(
+            env.targets()
+                .iter()
+                .filter(|t| match goal {
+                    Goal::FindTrueTarget => t.is_true,
+                    Goal::ClearAll => !t.cleared,
+                })
+                .map(|t| t.pos),
+        );
+        if force || self.scratch != self.goals {
+            std::mem::swap(&mut self.goals, &mut self.scratch);
+            if let Some(grid) = env.grid() {
+                oracle_destination_map(grid, &self.goals, &mut self.map);
+            }
+        }
     }
 }
 
@@ -255,6 +330,25 @@ pub fn label_input(
     teacher: &mut dyn Teacher,
     scaling: InputScaling,
 ) -> Sample {
+    sample_of(input, map, scaling, |target| {
+        teacher.compute(map);
+        teacher.destination_map(map, target);
+    })
+}
+
+/// A sample with a given label: the input layers of `input`, `target` (`rows * cols`) as the
+/// label and the mask of `map` (`M_O != 0`).
+pub fn label_with(input: &MentalMap, map: &MentalMap, target: &[f32], scaling: InputScaling) -> Sample {
+    sample_of(input, map, scaling, |out| out.copy_from_slice(target))
+}
+
+/// The input layers of `input`, the label `fill` writes and the mask of `map`.
+fn sample_of(
+    input: &MentalMap,
+    map: &MentalMap,
+    scaling: InputScaling,
+    fill: impl FnOnce(&mut [f32]),
+) -> Sample {
     let n = map.len();
     let mut sample = Sample {
         input: vec![0.0; gridnav_policies::INPUT_CHANNELS * n],
@@ -262,8 +356,7 @@ pub fn label_input(
         mask: vec![0.0; n],
     };
     input.write_input(&mut sample.input, scaling);
-    teacher.compute(map);
-    teacher.destination_map(map, &mut sample.target);
+    fill(&mut sample.target);
     for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
         *m = if o != 0.0 { 1.0 } else { 0.0 };
     }

@@ -307,3 +307,86 @@ fn belief_filtered_inputs_carry_everything_their_label_depends_on() {
     let e = Generator::start(&bad).err().expect("refused").to_string();
     assert!(e.contains("belief_filter"), "{e}");
 }
+
+/// Steps an episode of `scenario` with the teacher beside a [`LabelSource`] on the same seed
+/// and `labels = "oracle"`, checking each sample against the oracle's map of the goals left
+/// before the step; returns how many distinct labels the episode had.
+fn oracle_labels_follow_the_goals(scenario: Scenario, seed: u64, steps: usize) -> usize {
+    use gridnav_env::Goal;
+    use gridnav_generator::Labels;
+    use gridnav_policies::Policy;
+    use gridnav_policies::oracle::oracle_destination_map;
+    let oracle = GeneratorConfig {
+        scenario: scenario.clone(),
+        labels: Labels::Oracle,
+        ..config()
+    };
+    let teacher_labels = GeneratorConfig {
+        scenario: scenario.clone(),
+        ..config()
+    };
+    let mut source = LabelSource::on_seeds(&oracle, vec![seed]).unwrap();
+    let mut paper = LabelSource::on_seeds(&teacher_labels, vec![seed]).unwrap();
+    let mut env = Env::new(scenario.clone()).unwrap();
+    let mut map = MentalMap::new(scenario.rows, scenario.cols);
+    map.reset(env.reset(seed).unwrap());
+    let mut teacher = Weighted::new(1.0);
+    let mut expected = vec![0.0; scenario.rows * scenario.cols];
+    let mut distinct: Vec<Vec<f32>> = Vec::new();
+    for k in 0..steps {
+        let goals: Vec<Pos> = env
+            .targets()
+            .iter()
+            .filter(|t| match scenario.goal {
+                Goal::FindTrueTarget => t.is_true,
+                Goal::ClearAll => !t.cleared,
+            })
+            .map(|t| t.pos)
+            .collect();
+        let grid = env.grid().unwrap();
+        oracle_destination_map(grid, &goals, &mut expected);
+        let s = source.next_sample().unwrap();
+        let p = paper.next_sample().unwrap();
+        assert_eq!(s.target, expected, "seed {seed}, step {k}");
+        // The states and masks are the teacher's, whatever the label.
+        assert_eq!((&s.input, &s.mask), (&p.input, &p.mask), "seed {seed}, step {k}");
+        // At a goal the label is 1, at the agent 1 / (its true distance + 1).
+        for g in &goals {
+            assert_eq!(s.target[grid.index(*g)], 1.0);
+        }
+        if !distinct.contains(&s.target) {
+            distinct.push(s.target.clone());
+        }
+        let step = env.step(teacher.act(&map)).unwrap();
+        if step.terminated || step.truncated {
+            break;
+        }
+        map.update(step.observation);
+    }
+    distinct.len()
+}
+
+#[test]
+fn oracle_labels_are_the_true_maps_destination_map_of_the_goals_left() {
+    use gridnav_policies::oracle::{oracle_destination_map, oracle_steps};
+    // find-true-target: one label for the whole episode, peaked at the true target.
+    for seed in [3, 11, 2070] {
+        assert_eq!(
+            oracle_labels_follow_the_goals(Scenario::detection(), seed, 300),
+            1
+        );
+        let mut env = Env::new(Scenario::detection()).unwrap();
+        env.reset(seed).unwrap();
+        let world = env.world().unwrap().clone();
+        let mut out = vec![0.0; world.grid.len()];
+        oracle_destination_map(&world.grid, &[world.true_target().unwrap()], &mut out);
+        let d = oracle_steps(&world, gridnav_env::Goal::FindTrueTarget).unwrap();
+        assert_eq!(out[world.grid.index(world.agent)], 1.0 / (d as f32 + 1.0));
+        for (v, c) in out.iter().zip(world.grid.cells()) {
+            assert!(c.is_free() || *v == 0.0, "a wall has a label");
+        }
+    }
+    // clear-all: the label moves on as targets are cleared.
+    let changes = oracle_labels_follow_the_goals(Scenario::sweep(), 4, 400);
+    assert!(changes > 1, "the label never changed over a sweep episode");
+}

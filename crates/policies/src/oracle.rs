@@ -188,3 +188,36 @@ pub fn path_actions(path: &[Pos]) -> Vec<Action> {
         })
         .collect()
 }
+
+/// The oracle's destination map: `D' = 1 / (D + 1)` (Eq. 7) with `D` the BFS distance over
+/// the true map from each cell to the nearest of `goals`, 0 on walls and on cells no goal
+/// reaches. It is what the teacher's `D'` would be if the teacher knew the true map and
+/// which target is the true one: the privileged label of `[generator] labels = "oracle"`.
+/// `out` holds `grid.len()` values, row-major.
+pub fn oracle_destination_map(grid: &Grid, goals: &[Pos], out: &mut [f32]) {
+    assert_eq!(out.len(), grid.len(), "one value per cell");
+    let mut dist = vec![u32::MAX; grid.len()];
+    let mut queue = std::collections::VecDeque::new();
+    for &g in goals {
+        let i = grid.index(g);
+        if dist[i] == u32::MAX && grid.cells()[i].is_free() {
+            dist[i] = 0;
+            queue.push_back(i);
+        }
+    }
+    while let Some(i) = queue.pop_front() {
+        for n in grid.neighbour_indices(i).into_iter().flatten() {
+            if dist[n] == u32::MAX && grid.cells()[n].is_free() {
+                dist[n] = dist[i] + 1;
+                queue.push_back(n);
+            }
+        }
+    }
+    for (v, &d) in out.iter_mut().zip(&dist) {
+        *v = if d == u32::MAX {
+            0.0
+        } else {
+            1.0 / (d as f32 + 1.0)
+        };
+    }
+}

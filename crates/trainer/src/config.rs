@@ -196,6 +196,13 @@ impl TrainConfig {
                     .into(),
             );
         }
+        if self.on_policy.enabled() && !self.generator.labels.is_teacher() {
+            return Err(
+                "`on_policy` relabels the NN's states with weighted theta = 1; with `generator.labels` = \
+                 \"oracle\" it would mix two labels: use one or the other"
+                    .into(),
+            );
+        }
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());
         }

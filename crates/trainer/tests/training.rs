@@ -724,11 +724,18 @@ fn bad_on_policy_settings_name_the_field() {
             "checkpoint_every = 50\n[on_policy]\nfraction = 0.25\nevery = 120\n",
             "on_policy.every",
         ),
+        (
+            "[generator]\nlabels = \"oracle\"\n[on_policy]\nfraction = 0.25\n",
+            "generator.labels",
+        ),
     ] {
         let e = TrainConfig::from_toml(text).unwrap_err();
         assert!(e.contains(field), "{text}: {e}");
     }
     let c = TrainConfig::from_toml("[on_policy]\nfraction = 0.25\n").unwrap();
     assert_eq!(c.on_policy.per_batch(c.batch), 8);
+    let oracle = TrainConfig::from_toml("[generator]\nlabels = \"oracle\"\n").unwrap();
+    assert_eq!(oracle.generator.labels, gridnav_generator::Labels::Oracle);
+    assert!(TrainConfig::from_toml("[generator]\nlabels = \"teachers\"\n").is_err());
     assert_eq!(c.on_policy.rollout_step(450), 400);
 }
