@@ -98,7 +98,7 @@ pub fn run(args: Args) -> Result<()> {
         ],
         agent: map.agent(),
     };
-    util::with_atomic_path(&args.out, |tmp| Ok(prediction_picture(tmp, &view)?))?;
+    prediction_picture(&args.out, &view)?;
     println!("wrote {} (masked RMSE {rmse:.4})", args.out.display());
     Ok(())
 }

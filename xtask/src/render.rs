@@ -3,7 +3,6 @@
 
 use crate::util;
 use anyhow::Result;
-use plotters::prelude::*;
 use std::path::PathBuf;
 
 /// Arguments of `render`.
@@ -19,13 +18,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
     let env = args.moment.env()?;
-    let (rows, cols) = (env.scenario().rows, env.scenario().cols);
-    let size = gridnav_render::scene_size(rows, cols);
-    util::with_atomic_path(&args.out, |tmp| {
-        let area = BitMapBackend::new(tmp, size).into_drawing_area();
-        gridnav_render::draw_scene(&area, &env, args.moment.seed)?;
-        Ok(())
-    })?;
+    gridnav_render::save_scene(&args.out, &env, args.moment.seed)?;
     println!("wrote {}", args.out.display());
     Ok(())
 }

@@ -4,10 +4,8 @@
 use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::{Env, Pos};
-use gridnav_policies::{
-    EpisodeRecord, MentalMap, NnPolicy, Policy, PolicySpec, Runner, UNOBSERVED, ValueMapConfig,
-};
-use gridnav_render::episode::{self, Animation, Layer, PathView, Shading};
+use gridnav_policies::{EpisodeRecord, NnPolicy, Policy, PolicySpec, Runner, ValueMapConfig};
+use gridnav_render::episode::{self, FrameSchedule, PathView};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
 use serde::Serialize;
@@ -122,37 +120,13 @@ pub fn run(args: Args) -> Result<()> {
         _ => runner.run(make()?.as_mut(), args.seed)?,
     };
     if let Some(gif) = &args.gif {
-        let every = if args.gif_every > 0 {
-            args.gif_every
-        } else {
-            record.steps.div_ceil(200).max(1)
-        };
         // Replay the same deterministic episode, drawing frames as it goes.
-        util::ensure_parent(gif)?;
-        let tmp = util::temp_path(gif);
-        let mut animation = Animation::new(&tmp, runner.scenario().rows, runner.scenario().cols)?;
-        let mut step = 0usize;
-        let total = record.steps;
-        let mut failure = None;
-        let mut observe = |env: &Env, map: &MentalMap, policy: &dyn Policy| {
-            animation.visit(env.agent());
-            let title = format!("{name} · step {step} of {total}");
-            if failure.is_none()
-                && (step.is_multiple_of(every) || env.is_done())
-                && let Err(e) = draw_frame(&mut animation, env, map, policy, &title)
-            {
-                failure = Some(e);
-            }
-            step += 1;
+        let schedule = FrameSchedule {
+            policy: &name,
+            steps: record.steps,
+            every: args.gif_every,
         };
-        let mut policy = make()?;
-        let replay = runner.run_observed(policy.as_mut(), args.seed, &mut observe);
-        drop(animation);
-        if let Some(e) = failure.or(replay.err().map(anyhow::Error::from)) {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
-        }
-        std::fs::rename(&tmp, gif)?;
+        episode::animate_episode(&mut runner, make()?.as_mut(), args.seed, schedule, gif)?;
         if !args.json {
             println!("wrote {}", gif.display());
         }
@@ -207,60 +181,7 @@ fn path_picture(out: &Path, env: &Env, record: &EpisodeRecord, name: &str) -> Re
         path: &record.path,
         cleared: &record.cleared,
     };
-    util::with_atomic_path(out, |tmp| Ok(episode::path_picture(tmp, env, &view)?))
-}
-
-/// One animation frame: the mental-map layers `M_O`, `M_P`, `M_T`, `M_R`, where a policy with
-/// layers of its own (the NN policy's prediction and value map, Figs. 12 and 15) shows them
-/// in place of `M_T` and `M_R`.
-fn draw_frame(
-    animation: &mut Animation<'_>,
-    env: &Env,
-    map: &MentalMap,
-    policy: &dyn Policy,
-    title: &str,
-) -> Result<()> {
-    let inspected: Vec<(&str, &[f32])> = policy
-        .inspect()
-        .into_iter()
-        .filter(|(_, v)| v.len() == map.len())
-        .collect();
-    let viridis = |sqrt| Shading::Viridis { floor: 1.0, sqrt };
-    let mut layers = [
-        Layer {
-            title: "M_O occupancy",
-            values: map.occupancy(),
-            shading: Shading::Occupancy {
-                unobserved: UNOBSERVED,
-            },
-        },
-        Layer {
-            title: "M_P path history",
-            values: map.path(),
-            shading: viridis(true),
-        },
-        Layer {
-            title: "M_T target history",
-            values: map.targets(),
-            shading: viridis(false),
-        },
-        Layer {
-            title: "M_R time since seen",
-            values: map.recency(),
-            shading: Shading::Grey,
-        },
-    ];
-    for (k, (title, values)) in inspected.iter().take(2).enumerate() {
-        layers[2 + k] = Layer {
-            title,
-            values,
-            shading: Shading::Viridis {
-                floor: 1e-12,
-                sqrt: false,
-            },
-        };
-    }
-    Ok(animation.frame(env, title, &layers)?)
+    Ok(episode::path_picture(out, env, &view)?)
 }
 
 #[cfg(test)]

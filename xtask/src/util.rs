@@ -36,36 +36,6 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(gridnav_unet::checkpoint::write_atomic(path, bytes)?)
 }
 
-/// A temporary path beside `path`, for writers that need a file name (image encoders).
-pub fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    // Keep the real extension last: image writers pick the format from it.
-    path.with_file_name(format!(".{name}.{}.tmp.{ext}", std::process::id()))
-}
-
-/// Runs `write` on a temporary path beside `path`, then renames it into place; on error the
-/// temporary file is removed and `path` is untouched.
-pub fn with_atomic_path(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    ensure_parent(path)?;
-    let tmp = temp_path(path);
-    match write(&tmp) {
-        Ok(()) => {
-            std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} into place", tmp.display()))
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
-}
-
 /// Creates the parent directory of `path` if needed.
 pub fn ensure_parent(path: &Path) -> Result<()> {
     if let Some(dir) = path.parent()

@@ -3,9 +3,11 @@
 //! value map of Figs. 12 and 15 where the policy shows them).
 
 use crate::draw::{self, Panel, Result};
+use crate::files;
 use gridnav_env::{Env, Pos};
+use gridnav_policies::{EpisodeRecord, MentalMap, Policy, Runner, UNOBSERVED};
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What [`path_picture`] says of the episode besides the map.
 #[derive(Clone, Copy, Debug)]
@@ -26,9 +28,14 @@ pub struct PathView<'a> {
     pub cleared: &'a [Pos],
 }
 
-/// Draws Fig. 8 into the PNG `file`: the path over the true map of `env`'s episode, the start,
-/// the targets (the true one in its own colour) numbered in the order they were cleared.
+/// Draws Fig. 8 into the PNG `file` (written whole or not at all): the path over the true map
+/// of `env`'s episode, the start, the targets (the true one in its own colour) numbered in the
+/// order they were cleared.
 pub fn path_picture(file: &Path, env: &Env, view: &PathView<'_>) -> Result<()> {
+    files::write_via_temp(file, |tmp| draw_path_picture(tmp, env, view))
+}
+
+fn draw_path_picture(file: &Path, env: &Env, view: &PathView<'_>) -> Result<()> {
     draw::init_fonts();
     let world = env.world().ok_or(crate::RenderError::NoEpisode)?;
     let g = &world.grid;
@@ -133,18 +140,23 @@ impl Layer<'_> {
 }
 
 /// An animated GIF of an episode, frame by frame: the true map with the path so far (cells
-/// out of sight dimmed) beside four layer panels.
-pub struct Animation<'a> {
-    area: DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
+/// out of sight dimmed) beside four layer panels. The GIF is encoded into a temporary file
+/// beside its destination and moved there by [`Animation::finish`]; dropped unfinished, it
+/// leaves nothing behind.
+pub struct Animation {
+    area: Option<DrawingArea<BitMapBackend<'static>, plotters::coord::Shift>>,
     big: Panel,
     small: [Panel; 4],
     path: Vec<Pos>,
+    tmp: PathBuf,
+    file: PathBuf,
 }
 
-impl<'a> Animation<'a> {
-    /// An animation of a `rows x cols` world encoding into `file` (GIF, 80 ms a frame).
-    pub fn new(file: &'a Path, rows: usize, cols: usize) -> Result<Self> {
+impl Animation {
+    /// An animation of a `rows x cols` world for the GIF `file` (80 ms a frame).
+    pub fn new(file: &Path, rows: usize, cols: usize) -> Result<Self> {
         draw::init_fonts();
+        files::ensure_parent(file)?;
         let big_cell = (320 / cols.max(rows)).max(2) as i32;
         let small_cell = (big_cell / 2).max(1);
         let big = Panel {
@@ -165,15 +177,25 @@ impl<'a> Animation<'a> {
         });
         let width = (x0 + 2 * (sw + 14) + 8) as u32;
         let height = (big.y + big.height().max(2 * sh + 26) + 16) as u32;
-        let area = BitMapBackend::gif(file, (width, height), 80)
+        let tmp = files::temp_path(file);
+        let area = BitMapBackend::gif(&tmp, (width, height), 80)
             .map_err(draw::de)?
             .into_drawing_area();
         Ok(Self {
-            area,
+            area: Some(area),
             big,
             small,
             path: Vec::new(),
+            tmp,
+            file: file.to_path_buf(),
         })
+    }
+
+    /// Ends the GIF and moves it into place.
+    pub fn finish(mut self) -> Result<()> {
+        // Dropping the backend writes the GIF's trailer.
+        drop(self.area.take());
+        files::commit(&self.tmp, &self.file)
     }
 
     /// Records the agent's position of this step in the path drawn (call every step, framed
@@ -185,7 +207,7 @@ impl<'a> Animation<'a> {
     /// Draws one frame: `title` on top, `env`'s true map with the path so far, the targets
     /// not cleared yet and the agent, and the four `layers`.
     pub fn frame(&mut self, env: &Env, title: &str, layers: &[Layer<'_>; 4]) -> Result<()> {
-        let area = &self.area;
+        let area = self.area.as_ref().expect("the area lives until finish");
         area.fill(&WHITE).map_err(draw::de)?;
         let world = env.world().ok_or(crate::RenderError::NoEpisode)?;
         let g = &world.grid;
@@ -215,6 +237,107 @@ impl<'a> Animation<'a> {
         area.present().map_err(draw::de)?;
         Ok(())
     }
+}
+
+impl Drop for Animation {
+    /// An unfinished animation removes its temporary file.
+    fn drop(&mut self) {
+        if self.area.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// The four panels of a frame of the mental map: `M_O`, `M_P`, `M_T`, `M_R`, where a policy
+/// shows layers of its own ([`Policy::inspect`]: the NN policy's prediction and value map,
+/// Figs. 12 and 15) the first two of them in place of `M_T` and `M_R`.
+pub fn mental_map_layers<'a>(map: &'a MentalMap, policy: &'a dyn Policy) -> [Layer<'a>; 4] {
+    let viridis = |sqrt| Shading::Viridis { floor: 1.0, sqrt };
+    let mut layers = [
+        Layer {
+            title: "M_O occupancy",
+            values: map.occupancy(),
+            shading: Shading::Occupancy {
+                unobserved: UNOBSERVED,
+            },
+        },
+        Layer {
+            title: "M_P path history",
+            values: map.path(),
+            shading: viridis(true),
+        },
+        Layer {
+            title: "M_T target history",
+            values: map.targets(),
+            shading: viridis(false),
+        },
+        Layer {
+            title: "M_R time since seen",
+            values: map.recency(),
+            shading: Shading::Grey,
+        },
+    ];
+    let own = policy.inspect().into_iter().filter(|(_, v)| v.len() == map.len());
+    for (slot, (title, values)) in layers[2..].iter_mut().zip(own) {
+        *slot = Layer {
+            title,
+            values,
+            shading: Shading::Viridis {
+                floor: 1e-12,
+                sqrt: false,
+            },
+        };
+    }
+    layers
+}
+
+/// Which steps of an episode [`animate_episode`] draws, and how it titles them.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameSchedule<'a> {
+    /// The policy's name, in each frame's title.
+    pub policy: &'a str,
+    /// The episode's length (known from an earlier run of it), in each title.
+    pub steps: usize,
+    /// One frame every this many steps, and the last; 0: as many as keep the GIF to 200
+    /// frames.
+    pub every: usize,
+}
+
+/// Runs `policy`'s episode `seed` on `runner`, drawing its mental map (Figs. 4-7,
+/// [`mental_map_layers`]) into the GIF `file` as it goes; the GIF is written whole or not at
+/// all. Returns the episode's record.
+pub fn animate_episode(
+    runner: &mut Runner,
+    policy: &mut dyn Policy,
+    seed: u64,
+    schedule: FrameSchedule<'_>,
+    file: &Path,
+) -> Result<EpisodeRecord> {
+    let every = match schedule.every {
+        0 => schedule.steps.div_ceil(200).max(1),
+        n => n,
+    };
+    let (rows, cols) = (runner.scenario().rows, runner.scenario().cols);
+    let mut animation = Animation::new(file, rows, cols)?;
+    let mut step = 0usize;
+    let mut failure = None;
+    let mut observe = |env: &Env, map: &MentalMap, policy: &dyn Policy| {
+        animation.visit(env.agent());
+        let title = format!("{} · step {step} of {}", schedule.policy, schedule.steps);
+        if failure.is_none()
+            && (step.is_multiple_of(every) || env.is_done())
+            && let Err(e) = animation.frame(env, &title, &mental_map_layers(map, policy))
+        {
+            failure = Some(e);
+        }
+        step += 1;
+    };
+    let record = runner.run_observed(policy, seed, &mut observe)?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    animation.finish()?;
+    Ok(record)
 }
 
 #[cfg(test)]
@@ -266,8 +389,37 @@ mod tests {
             };
             path_picture(&png, &env, &view).unwrap();
             assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+            animation.finish().unwrap();
         }
         assert_eq!(&std::fs::read(&gif).unwrap()[..3], b"GIF");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// An animation dropped unfinished leaves no file; an animated episode is the same
+    /// episode as a plain run, written as one GIF and nothing else.
+    #[test]
+    fn animations_are_written_whole_or_not_at_all() {
+        let dir = std::env::temp_dir().join(format!("gridnav-animate-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        drop(Animation::new(&dir.join("dropped.gif"), 8, 8).unwrap());
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "a dropped animation left a file"
+        );
+        let mut runner = Runner::new(Scenario::detection()).unwrap();
+        let mut policy = gridnav_policies::Weighted::new(1.0);
+        let plain = runner.run(&mut policy, 2).unwrap();
+        let gif = dir.join("episode.gif");
+        let schedule = FrameSchedule {
+            policy: "weighted:1",
+            steps: plain.steps,
+            every: 60,
+        };
+        let animated = animate_episode(&mut runner, &mut policy, 2, schedule, &gif).unwrap();
+        assert_eq!(animated.path, plain.path);
+        assert_eq!(&std::fs::read(&gif).unwrap()[..3], b"GIF");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

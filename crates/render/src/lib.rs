@@ -18,11 +18,12 @@
 pub mod charts;
 pub mod draw;
 pub mod episode;
+pub mod files;
 pub mod prediction;
 pub mod scene;
 pub mod text;
 
-pub use scene::{RgbImage, draw_scene, scene_rgb, scene_size};
+pub use scene::{RgbImage, draw_scene, save_scene, scene_rgb, scene_size};
 
 /// Errors of drawing.
 #[derive(Debug, thiserror::Error)]
@@ -33,4 +34,25 @@ pub enum RenderError {
     /// The environment has no episode to draw.
     #[error("the environment has no episode to draw: call reset first")]
     NoEpisode,
+    /// A file or folder could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: std::path::PathBuf,
+        /// What went wrong.
+        source: std::io::Error,
+    },
+    /// The episode being drawn failed (`episode::animate_episode`).
+    #[error(transparent)]
+    Run(#[from] gridnav_policies::RunError),
+}
+
+impl RenderError {
+    /// An I/O error on `path`.
+    pub fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
 }

@@ -25,8 +25,12 @@ pub struct PredictionView<'a> {
     pub agent: Pos,
 }
 
-/// Draws `view` into the PNG `file`.
+/// Draws `view` into the PNG `file`, written whole or not at all.
 pub fn prediction_picture(file: &Path, view: &PredictionView<'_>) -> Result<()> {
+    crate::files::write_via_temp(file, |tmp| draw_prediction_picture(tmp, view))
+}
+
+fn draw_prediction_picture(file: &Path, view: &PredictionView<'_>) -> Result<()> {
     let (rows, cols) = (view.rows, view.cols);
     draw::init_fonts();
     let cell = (256 / cols.max(rows)).max(2) as i32;

@@ -141,8 +141,19 @@ pub fn draw_scene<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &Env, 
     area.present().map_err(draw::de)
 }
 
-/// The scene of `env`'s current step as RGB pixels (what `cargo xtask render` writes as a
-/// PNG, and what `GridNavEnv.render()` returns).
+/// [`draw_scene`] into the PNG `file` (what `cargo xtask render` writes), written whole or
+/// not at all.
+pub fn save_scene(file: &std::path::Path, env: &Env, seed: u64) -> Result<()> {
+    let size = scene_size(env.scenario().rows, env.scenario().cols);
+    crate::files::write_via_temp(file, |tmp| {
+        let area = BitMapBackend::new(tmp, size).into_drawing_area();
+        draw_scene(&area, env, seed)?;
+        area.present().map_err(draw::de)
+    })
+}
+
+/// The scene of `env`'s current step as RGB pixels (the picture of [`save_scene`], and what
+/// `GridNavEnv.render()` returns).
 pub fn scene_rgb(env: &Env, seed: u64) -> Result<RgbImage> {
     let world = env.world().ok_or(RenderError::NoEpisode)?;
     let (width, height) = scene_size(world.grid.rows(), world.grid.cols());

@@ -13,7 +13,7 @@ use crate::RenderError;
 use crate::draw::{self, FONT, de};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The one palette of the charts: a colour per role, and [`draw::SERIES`] for many policies.
 pub mod palette {
@@ -234,26 +234,13 @@ impl LineChart {
 /// leaves a half-written picture.
 pub fn save_png(path: &Path, width: u32, panel_height: u32, panels: &[LineChart]) -> Result<(), RenderError> {
     draw::init_fonts();
-    let mut name = path
-        .file_name()
-        .map(std::ffi::OsStr::to_os_string)
-        .unwrap_or_default();
-    name.push(".tmp.png");
-    let tmp: PathBuf = path.with_file_name(name);
-    let drawn = (|| {
+    crate::files::write_via_temp(path, |tmp| {
         let height = panel_height * panels.len().max(1) as u32;
-        let area = BitMapBackend::new(&tmp, (width, height)).into_drawing_area();
+        let area = BitMapBackend::new(tmp, (width, height)).into_drawing_area();
         area.fill(&WHITE).map_err(de)?;
         for (panel, chart) in area.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
             chart.draw(panel)?;
         }
         area.present().map_err(de)
-    })();
-    match drawn.and_then(|()| std::fs::rename(&tmp, path).map_err(de)) {
-        Ok(()) => Ok(()),
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
+    })
 }
