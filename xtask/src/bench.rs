@@ -165,12 +165,7 @@ fn bench_unet(args: &Args) -> Result<()> {
         None
     };
     let device = args.backend.device("bench unet")?;
-    let ours = speed::unet_speed(
-        &config,
-        &device,
-        args.backend.describe(),
-        crate::util::cpu_model(),
-    )?;
+    let ours = speed::unet_speed(&config, &device, args.backend.describe(), speed::cpu_model())?;
     let comparison = UnetComparison::new(&ours, torch.as_ref());
     if args.json && args.compare_torch {
         println!("{}", serde_json::to_string(&comparison)?);
@@ -187,7 +182,7 @@ fn bench_unet(args: &Args) -> Result<()> {
 /// the shuffle buffer's fill (not timed).
 fn bench_stream(args: &Args) -> Result<()> {
     let rows = speed::stream_speed(&args.workers, args.runs, (args.steps / 20).max(100))?;
-    let cpu = crate::util::cpu_model();
+    let cpu = speed::cpu_model();
     if args.json {
         println!(
             "{}",

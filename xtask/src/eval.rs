@@ -6,7 +6,8 @@ use crate::util;
 use anyhow::{Context, Result};
 use gridnav_policies::evaluation::{self, DEFAULT_POLICIES, EvalError, EvalPlan, EvalSummary};
 use gridnav_policies::{EpisodeRecord, ValueMapConfig};
-use gridnav_render::charts::{self, EvalSeries};
+use gridnav_render::charts;
+use gridnav_trainer::nn_eval::{SHIPPED_CHECKPOINT, default_checkpoint};
 use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -56,25 +57,6 @@ pub struct Args {
     /// Where the U-Net of `nn` runs.
     #[command(flatten)]
     backend: crate::backend::BackendArgs,
-}
-
-/// The folder of the shipped model, relative to the project root.
-pub const SHIPPED_CHECKPOINT: &str = "checkpoints/unet";
-
-/// The model `nn` evaluates without `--checkpoint`, under the project root `root`:
-/// `checkpoints/unet` if it holds a model (else `None`), and every other model folder in
-/// `checkpoints/` (relative paths, sorted), which is never chosen.
-fn default_checkpoint(root: &Path) -> (Option<PathBuf>, Vec<String>) {
-    let shipped = root.join(SHIPPED_CHECKPOINT);
-    let mut others: Vec<String> = std::fs::read_dir(root.join("checkpoints"))
-        .into_iter()
-        .flatten()
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| *p != shipped && p.join("manifest.json").exists())
-        .filter_map(|p| p.strip_prefix(root).ok().map(|p| p.display().to_string()))
-        .collect();
-    others.sort();
-    (shipped.join("manifest.json").exists().then_some(shipped), others)
 }
 
 /// [`default_checkpoint`] of this project, naming the other model folders on stderr so
@@ -150,18 +132,7 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     let json = summary.to_json();
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
-    let series: Vec<EvalSeries> = summary
-        .policies
-        .iter()
-        .map(|row| EvalSeries {
-            name: row.name.clone(),
-            steps: row.steps.clone(),
-            mean: row.summary.mean,
-            median: row.summary.median,
-            geometric_mean_ratio: row.paired.as_ref().map(|p| p.geometric_mean_ratio),
-        })
-        .collect();
-    let panels = charts::eval_panels(&summary.suite, &series, plan.reference);
+    let panels = charts::eval_chart(&summary);
     charts::save_png(&args.out_dir.join("eval.png"), 1000, 450, &panels)?;
     if args.json {
         println!("{json}");
@@ -233,30 +204,4 @@ fn eval_nn_controllers(
     );
     eprintln!("{}", runs.timing);
     Ok(runs.records)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A second model folder beside the shipped one, whatever the directory order, is never
-    /// the one `nn` evaluates; without the shipped one, none is.
-    #[test]
-    fn the_default_model_is_checkpoints_unet_and_nothing_else() {
-        let root = std::env::temp_dir().join(format!("gridnav-default-ck-{}", std::process::id()));
-        for name in ["aaa-imported", "unet", "zzz-imported"] {
-            let dir = root.join("checkpoints").join(name);
-            std::fs::create_dir_all(&dir).unwrap();
-            std::fs::write(dir.join("manifest.json"), "{}").unwrap();
-        }
-        std::fs::create_dir_all(root.join("checkpoints/not-a-model")).unwrap();
-        let (chosen, others) = default_checkpoint(&root);
-        assert_eq!(chosen, Some(root.join("checkpoints/unet")));
-        assert_eq!(others, ["checkpoints/aaa-imported", "checkpoints/zzz-imported"]);
-        std::fs::remove_dir_all(root.join("checkpoints/unet")).unwrap();
-        let (chosen, others) = default_checkpoint(&root);
-        assert_eq!(chosen, None);
-        assert_eq!(others.len(), 2);
-        std::fs::remove_dir_all(&root).unwrap();
-    }
 }

@@ -1,12 +1,11 @@
 //! `cargo xtask sweep`: the paper's parameter sweep (Section III-D, Fig. 9) — the weighted
 //! policy for theta from -2 to 2 on the sweep suite.
 
-use crate::episodes::{self, Driver};
+use crate::episodes;
 use crate::util;
-use anyhow::{Context, Result, bail};
-use gridnav_policies::{Summary, Weighted};
-use gridnav_render::charts::{self, SweepRow};
-use serde::Serialize;
+use anyhow::{Context, Result};
+use gridnav_policies::sweep::{SweepSummary, run_sweep, theta_grid};
+use gridnav_render::charts;
 use std::path::PathBuf;
 
 /// Arguments of `sweep`.
@@ -35,79 +34,22 @@ pub struct Args {
     json: bool,
 }
 
-#[derive(Serialize)]
-struct ThetaRow {
-    theta: f32,
-    #[serde(flatten)]
-    summary: Summary,
-}
-
-#[derive(Serialize)]
-struct SweepSummary {
-    suite: String,
-    episodes: usize,
-    thetas: Vec<ThetaRow>,
-}
-
-/// The thetas `min, min + step, ..., max` (rounded to the step's grid to avoid drift).
-pub fn theta_grid(min: f32, max: f32, step: f32) -> Result<Vec<f32>> {
-    if !(min.is_finite() && max.is_finite() && step.is_finite()) || step <= 0.0 || max < min {
-        bail!("need finite --theta-min <= --theta-max and --theta-step > 0");
-    }
-    let n = ((max - min) / step + 1e-4).floor() as usize + 1;
-    if n > 10_000 {
-        bail!("{n} thetas is too many; use a larger --theta-step");
-    }
-    Ok((0..n).map(|k| min + k as f32 * step).collect())
-}
-
 pub fn run(args: Args) -> Result<()> {
     let (suite, seeds) = episodes::load_suite(&args.suite, args.episodes)?;
     let thetas = theta_grid(args.theta_min, args.theta_max, args.theta_step)?;
-    let names: Vec<String> = thetas.iter().map(|t| format!("weighted:{t}")).collect();
     let start = std::time::Instant::now();
-    let per_theta = episodes::run_grid("sweep", &suite.scenario, &names, &seeds, |t| {
-        Driver::Policy(Box::new(Weighted::new(thetas[t])))
-    })?;
+    let bar = episodes::bar("sweep", thetas.len() * seeds.len());
+    let per_theta = run_sweep(&suite.scenario, &thetas, &seeds, || bar.inc(1))?;
+    bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    let summary = SweepSummary {
-        suite: suite.name.clone(),
-        episodes: seeds.len(),
-        thetas: thetas
-            .iter()
-            .zip(&per_theta)
-            .map(|(&theta, recs)| ThetaRow {
-                theta,
-                summary: Summary::of(recs),
-            })
-            .collect(),
-    };
+    let summary = SweepSummary::new(&suite.name, &thetas, &per_theta);
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("cannot create {}", args.out_dir.display()))?;
     let labels: Vec<String> = thetas.iter().map(ToString::to_string).collect();
     episodes::write_episodes_csv(&args.out_dir.join("episodes.csv"), "theta", &labels, &per_theta)?;
-    let json = serde_json::to_string_pretty(&summary)?;
+    let json = summary.to_json();
     util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
-    let rows: Vec<SweepRow> = summary
-        .thetas
-        .iter()
-        .map(|r| SweepRow {
-            theta: f64::from(r.theta),
-            mean: r.summary.mean,
-            std: r.summary.std,
-            median: r.summary.median,
-        })
-        .collect();
-    let oracle_steps: Vec<f64> = per_theta
-        .first()
-        .map(|recs| recs.iter().map(|r| r.oracle_steps as f64).collect())
-        .unwrap_or_default();
-    let oracle_mean = if oracle_steps.is_empty() {
-        f64::NAN
-    } else {
-        gridnav_policies::stats::mean(&oracle_steps)
-    };
-    let chart = charts::sweep_chart(summary.episodes, &rows, oracle_mean);
+    let chart = charts::sweep_chart(&summary);
     charts::save_png(&args.out_dir.join("sweep.png"), 900, 560, &[chart])?;
     if args.json {
         println!("{json}");
@@ -121,17 +63,7 @@ pub fn run(args: Args) -> Result<()> {
         wall,
         rayon::current_num_threads()
     );
-    println!(
-        "{:>6} {:>8} {:>8} {:>8} {:>6} {:>6} {:>10}",
-        "theta", "mean", "median", "std", "min", "max", "truncated"
-    );
-    for row in &summary.thetas {
-        let s = &row.summary;
-        println!(
-            "{:>6.2} {:>8.1} {:>8.1} {:>8.1} {:>6} {:>6} {:>10}  oracle x{:.2}",
-            row.theta, s.mean, s.median, s.std, s.min, s.max, s.truncated, s.oracle_ratio
-        );
-    }
+    print!("{}", summary.table());
     println!(
         "wrote {}/episodes.csv, summary.json, sweep.png",
         args.out_dir.display()

@@ -80,14 +80,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             seed: args.seed,
             init: args.init.clone(),
         },
-        made_by: gridnav_trainer::config::MadeBy {
-            commit: util::commit(),
-            cpu: Some(format!(
-                "{}, {} threads",
-                util::cpu_model(),
-                rayon::current_num_threads()
-            )),
-        },
+        made_by: gridnav_trainer::config::MadeBy::here(&util::project_root()),
     };
     let (config, dir, resume) = prepare_run(&request)?;
     let devices = args.backend.devices()?;

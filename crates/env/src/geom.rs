@@ -32,6 +32,23 @@ impl Pos {
     }
 }
 
+/// Why a text is not a position (`ROW,COL`).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("`{0}` is not of the form ROW,COL with non-negative integers")]
+pub struct ParsePosError(pub String);
+
+impl std::str::FromStr for Pos {
+    type Err = ParsePosError;
+
+    /// Reads `ROW,COL` (spaces around either number allowed), e.g. `12,40`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || ParsePosError(s.to_owned());
+        let (r, c) = s.split_once(',').ok_or_else(bad)?;
+        let num = |x: &str| x.trim().parse::<usize>().map_err(|_| bad());
+        Ok(Pos::new(num(r)?, num(c)?))
+    }
+}
+
 impl std::fmt::Display for Pos {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "({}, {})", self.row, self.col)

@@ -33,7 +33,7 @@ pub use detection::{false_alarm_probability, true_target_probability};
 pub use env::{Env, Step, StepInfo, TargetState};
 pub use error::{ConfigError, EnvError};
 pub use fov::{FieldOfView, LineOfSight};
-pub use geom::{Action, Pos};
+pub use geom::{Action, ParsePosError, Pos};
 pub use grid::{Cell, Grid, Terrain};
 pub use observation::{Layer, Observation};
 pub use rng::{EpisodeRng, Stream, episode_rng};

@@ -139,3 +139,16 @@ fn huge_maps_are_refused_before_allocating() {
     assert!(e.contains("8388608 cells"), "{e}");
     assert!(Scenario::from_toml("rows = 2048\ncols = 2048\n").is_ok());
 }
+
+/// `ROW,COL` reads back what `Display`'s numbers say; anything else is an error naming the
+/// text, not a panic.
+#[test]
+fn positions_parse_from_row_comma_col() {
+    use gridnav_env::Pos;
+    assert_eq!("12,40".parse::<Pos>().unwrap(), Pos::new(12, 40));
+    assert_eq!(" 3 , 0 ".parse::<Pos>().unwrap(), Pos::new(3, 0));
+    for bad in ["12", "a,b", "-1,2", "1,2,3", ""] {
+        let e = bad.parse::<Pos>().unwrap_err();
+        assert!(e.to_string().contains(&format!("`{bad}`")), "{bad}: {e}");
+    }
+}

@@ -32,6 +32,7 @@ pub mod runner;
 pub mod spec;
 pub mod stats;
 pub mod suite;
+pub mod sweep;
 pub mod teacher_predictor;
 pub mod timed;
 pub mod value_map;

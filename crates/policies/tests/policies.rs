@@ -502,3 +502,26 @@ fn the_belief_teacher_is_the_teacher_at_threshold_zero_and_keeps_the_true_target
     }
     assert!(differ > 0, "the threshold never changed a path");
 }
+
+/// The sweep's theta grid hits both ends without drift and refuses what cannot be a grid; its
+/// summary has one row per theta, a table line for each, and the oracle's mean beside it.
+#[test]
+fn the_sweep_grid_and_summary() {
+    use gridnav_policies::sweep::{SweepSummary, ThetaGridError, run_sweep, theta_grid};
+    let grid = theta_grid(-2.0, 2.0, 0.25).unwrap();
+    assert_eq!(grid.len(), 17);
+    assert_eq!((grid[0], grid[8], grid[16]), (-2.0, 0.0, 2.0));
+    assert_eq!(theta_grid(1.0, 0.0, 0.5), Err(ThetaGridError::Invalid));
+    assert_eq!(theta_grid(0.0, 1.0, f32::NAN), Err(ThetaGridError::Invalid));
+    assert_eq!(theta_grid(0.0, 2.0, 1e-4), Err(ThetaGridError::TooMany(20_001)));
+    let scenario = Scenario::sweep();
+    let thetas = [-1.0, 1.0];
+    let per_theta = run_sweep(&scenario, &thetas, &[1, 2], || {}).unwrap();
+    let summary = SweepSummary::new("sweep-test", &thetas, &per_theta);
+    assert_eq!(summary.episodes, 2);
+    assert_eq!(summary.thetas.len(), 2);
+    let oracle = per_theta[0].iter().map(|r| r.oracle_steps as f64).sum::<f64>() / 2.0;
+    assert_eq!(summary.oracle_mean, oracle);
+    assert_eq!(summary.table().lines().count(), 3);
+    assert!(!summary.to_json().contains("oracle_mean"));
+}

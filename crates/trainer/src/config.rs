@@ -112,6 +112,31 @@ pub struct MadeBy {
     pub cpu: Option<String>,
 }
 
+impl MadeBy {
+    /// This process: the commit of the git checkout at `source` (`git describe --always
+    /// --dirty`, absent without git or a checkout) and this CPU with the compute threads.
+    pub fn here(source: &std::path::Path) -> Self {
+        let commit = std::process::Command::new("git")
+            .arg("-C")
+            .arg(source)
+            .args(["describe", "--always", "--dirty", "--abbrev=7"])
+            .output()
+            .ok()
+            .filter(|out| out.status.success())
+            .and_then(|out| String::from_utf8(out.stdout).ok())
+            .map(|text| text.trim().to_owned())
+            .filter(|text| !text.is_empty());
+        Self {
+            commit,
+            cpu: Some(format!(
+                "{}, {} threads",
+                crate::speed::cpu_model(),
+                rayon::current_num_threads()
+            )),
+        }
+    }
+}
+
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {

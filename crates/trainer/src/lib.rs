@@ -14,6 +14,7 @@ pub mod error;
 pub mod init;
 pub mod loss;
 pub mod metrics;
+pub mod model_files;
 pub mod nn_eval;
 pub mod on_policy;
 pub mod parallel;

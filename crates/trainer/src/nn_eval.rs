@@ -10,7 +10,7 @@ use gridnav_policies::{EpisodeRecord, RunError, ValueMapConfig};
 use gridnav_unet::UnetError;
 use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::checkpoint::Manifest;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Why the NN policy could not be evaluated.
 #[derive(Debug, thiserror::Error)]
@@ -21,6 +21,25 @@ pub enum NnEvalError {
     /// An episode failed (the model failed to predict).
     #[error(transparent)]
     Run(#[from] RunError),
+}
+
+/// The folder of the shipped model, relative to the project root.
+pub const SHIPPED_CHECKPOINT: &str = "checkpoints/unet";
+
+/// The model `nn` evaluates when none is named, under the project root `root`:
+/// [`SHIPPED_CHECKPOINT`] if it holds a model (else `None`), and every other model folder in
+/// `checkpoints/` (relative paths, sorted), which is never chosen.
+pub fn default_checkpoint(root: &Path) -> (Option<PathBuf>, Vec<String>) {
+    let shipped = root.join(SHIPPED_CHECKPOINT);
+    let mut others: Vec<String> = std::fs::read_dir(root.join("checkpoints"))
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| *p != shipped && p.join("manifest.json").exists())
+        .filter_map(|p| p.strip_prefix(root).ok().map(|p| p.display().to_string()))
+        .collect();
+    others.sort();
+    (shipped.join("manifest.json").exists().then_some(shipped), others)
 }
 
 /// The NN policy's runs of one evaluation.
@@ -53,4 +72,30 @@ pub fn run_nn(
         manifest,
         timing: timed.report(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A second model folder beside the shipped one, whatever the directory order, is never
+    /// the one `nn` evaluates; without the shipped one, none is.
+    #[test]
+    fn the_default_model_is_checkpoints_unet_and_nothing_else() {
+        let root = std::env::temp_dir().join(format!("gridnav-default-ck-{}", std::process::id()));
+        for name in ["aaa-imported", "unet", "zzz-imported"] {
+            let dir = root.join("checkpoints").join(name);
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join("manifest.json"), "{}").unwrap();
+        }
+        std::fs::create_dir_all(root.join("checkpoints/not-a-model")).unwrap();
+        let (chosen, others) = default_checkpoint(&root);
+        assert_eq!(chosen, Some(root.join("checkpoints/unet")));
+        assert_eq!(others, ["checkpoints/aaa-imported", "checkpoints/zzz-imported"]);
+        std::fs::remove_dir_all(root.join("checkpoints/unet")).unwrap();
+        let (chosen, others) = default_checkpoint(&root);
+        assert_eq!(chosen, None);
+        assert_eq!(others.len(), 2);
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

@@ -1,7 +1,29 @@
 //! The charts of the command line's results, built from plain numbers.
 
 use super::{Band, Legend, Line, LineChart, palette};
+use gridnav_policies::evaluation::EvalSummary;
+use gridnav_policies::sweep::SweepSummary;
 use plotters::style::BLACK;
+
+/// The evaluation's chart of `summary` ([`eval_panels`] with its policies and reference).
+pub fn eval_chart(summary: &EvalSummary) -> Vec<LineChart> {
+    let series: Vec<EvalSeries> = summary
+        .policies
+        .iter()
+        .map(|row| EvalSeries {
+            name: row.name.clone(),
+            steps: row.steps.clone(),
+            mean: row.summary.mean,
+            median: row.summary.median,
+            geometric_mean_ratio: row.paired.as_ref().map(|p| p.geometric_mean_ratio),
+        })
+        .collect();
+    let reference = summary
+        .reference
+        .as_ref()
+        .and_then(|r| summary.policies.iter().position(|p| &p.name == r));
+    eval_panels(&summary.suite, &series, reference)
+}
 
 /// One policy of an evaluation, as [`eval_panels`] draws it.
 #[derive(Clone, Debug)]
@@ -101,22 +123,20 @@ pub fn eval_panels(suite: &str, series: &[EvalSeries], reference: Option<usize>)
     panels
 }
 
-/// One theta of the sweep.
-#[derive(Clone, Copy, Debug)]
-pub struct SweepRow {
-    /// The theta.
-    pub theta: f64,
-    /// Mean steps.
-    pub mean: f64,
-    /// Their standard deviation.
-    pub std: f64,
-    /// Median steps.
-    pub median: f64,
-}
-
 /// Fig. 9: mean steps against theta with a band of one standard deviation, the median, and
-/// the oracle's mean (`oracle_mean`, drawn where finite).
-pub fn sweep_chart(episodes: usize, rows: &[SweepRow], oracle_mean: f64) -> LineChart {
+/// the oracle's mean (drawn where finite).
+pub fn sweep_chart(sweep: &SweepSummary) -> LineChart {
+    let (episodes, oracle_mean) = (sweep.episodes, sweep.oracle_mean);
+    let rows: Vec<SweepRow> = sweep
+        .thetas
+        .iter()
+        .map(|r| SweepRow {
+            theta: f64::from(r.theta),
+            mean: r.summary.mean,
+            std: r.summary.std,
+            median: r.summary.median,
+        })
+        .collect();
     let x0 = rows.first().map_or(-2.0, |r| r.theta) - 0.1;
     let x1 = rows.last().map_or(2.0, |r| r.theta) + 0.1;
     let y1 = rows.iter().map(|r| r.mean + r.std).fold(0.0, f64::max) * 1.08;
@@ -150,6 +170,14 @@ pub fn sweep_chart(episodes: usize, rows: &[SweepRow], oracle_mean: f64) -> Line
             .push(Line::new("oracle (true map, exact route)", level, BLACK, 1));
     }
     chart
+}
+
+/// One theta's numbers in the sweep chart.
+struct SweepRow {
+    theta: f64,
+    mean: f64,
+    std: f64,
+    median: f64,
 }
 
 /// One checkpoint of a learning curve.

@@ -4,6 +4,20 @@
 
 pub mod report;
 
+/// The CPU's model name as the OS reports it (`model name` in /proc/cpuinfo), for naming the
+/// machine beside a speed figure; "unknown CPU" where it cannot be read.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, name)| name.trim().to_owned())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
 use gridnav_env::{Action, Env, EnvError, Scenario, Stream, episode_rng};
 use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource};
 use gridnav_policies::stats::median;

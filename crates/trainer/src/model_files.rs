@@ -1,0 +1,116 @@
+//! The U-Net's files beyond training: importing an smp `state_dict`, exporting one, storing
+//! a checkpoint in another precision, and running a checkpoint on a file of inputs (`cargo
+//! xtask import | export | convert | infer`). Every file is written whole or not at all.
+
+use gridnav_policies::InputScaling;
+use gridnav_unet::burn::prelude::*;
+use gridnav_unet::burn::tensor::TensorData;
+use gridnav_unet::checkpoint::{self, Manifest, Precision, Provenance};
+use gridnav_unet::weights::{self, F32Tensors};
+use gridnav_unet::{UnetConfig, UnetError};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The PyTorch model an exported file loads into, recorded in its metadata.
+pub const SMP_MODEL: &str =
+    "smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels=6, classes=1, activation='sigmoid')";
+
+/// Imports the smp `state_dict` file `smp` (`safetensors.torch.save_file(model.state_dict(),
+/// path)`) as the checkpoint folder `out`, raw input scaling. Returns its manifest and the
+/// model's parameter count.
+pub fn import_smp(smp: &Path, out: &Path) -> Result<(Manifest, usize), UnetError> {
+    let device = Device::flex();
+    let config = UnetConfig::new();
+    let (model, batches_tracked) = weights::load_smp_counted(config.init(&device), smp)?;
+    let provenance = Provenance {
+        source: format!("import {}", smp.display()),
+        steps: 0,
+        details: serde_json::Value::Null,
+        batches_tracked,
+    };
+    let manifest = checkpoint::save(&model, &config, &InputScaling::RAW, provenance, out)?;
+    Ok((manifest, model.parameter_count()))
+}
+
+/// Exports the checkpoint folder `dir` as an smp `state_dict` safetensors file `out`
+/// (loadable with `model.load_state_dict(load_file(out), strict=True)`), with PyTorch's
+/// BatchNorm batch counts.
+pub fn export_smp(dir: &Path, out: &Path) -> Result<(), UnetError> {
+    let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
+    let meta = BTreeMap::from([
+        ("model".to_string(), SMP_MODEL.to_string()),
+        ("source".to_string(), manifest.provenance.source.clone()),
+    ]);
+    let names = weights::batch_count_names(&model);
+    let counts = manifest
+        .provenance
+        .batches_tracked_after(names.iter().map(String::as_str));
+    write_file(out, &weights::smp_bytes(&model, &counts, meta)?)
+}
+
+/// Stores the checkpoint folder `dir` again as `out` (another folder) in `precision`, with
+/// the same architecture, input scaling and provenance. Returns the new manifest and the
+/// weights file's size in bytes.
+pub fn convert(dir: &Path, precision: Precision, out: &Path) -> Result<(Manifest, u64), UnetError> {
+    if let (Ok(a), Ok(b)) = (dir.canonicalize(), out.canonicalize())
+        && a == b
+    {
+        return Err(UnetError::Io {
+            path: out.display().to_string(),
+            reason: "is the checkpoint being converted: write to another folder".into(),
+        });
+    }
+    let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
+    let written = checkpoint::save_as(
+        &model,
+        &manifest.architecture,
+        &manifest.input_scaling,
+        manifest.provenance,
+        precision,
+        out,
+    )?;
+    let size = std::fs::metadata(out.join(checkpoint::WEIGHTS_FILE)).map_or(0, |m| m.len());
+    Ok((written, size))
+}
+
+/// Runs the checkpoint folder `dir` (eval mode, BatchNorm folded) on `device` over the f32
+/// tensor `input` `[B, 6, H, W]` of the safetensors file `input`, writing `output`
+/// `[B, 1, H, W]` to the safetensors file `out`. Returns the output's shape.
+pub fn infer_file(dir: &Path, input: &Path, out: &Path, device: &Device) -> Result<Vec<usize>, UnetError> {
+    let (model, _) = checkpoint::load(dir, device)?;
+    let model = model.fold_batch_norm();
+    let tensors = weights::read_f32_tensors(input)?;
+    let format = |reason: String| UnetError::Format {
+        path: input.display().to_string(),
+        reason,
+    };
+    let (shape, values) = tensors
+        .get("input")
+        .ok_or_else(|| format("no f32 tensor named `input`".into()))?;
+    let dims: [usize; 4] = shape
+        .as_slice()
+        .try_into()
+        .map_err(|_| format(format!("`input` has shape {shape:?}, expected [B, 6, H, W]")))?;
+    let x = Tensor::<4>::from_data(TensorData::new(values.clone(), dims), device);
+    let y = model.try_forward(x)?;
+    let shape = y.dims().to_vec();
+    let values = y.into_data().try_to_vec::<f32>().map_err(|e| UnetError::Format {
+        path: out.display().to_string(),
+        reason: format!("cannot read the output back: {e:?}"),
+    })?;
+    let mut tensors = F32Tensors::new();
+    tensors.insert("output".into(), (shape.clone(), values));
+    write_file(out, &weights::f32_tensors_bytes(&tensors)?)?;
+    Ok(shape)
+}
+
+/// Writes `bytes` to `out` whole or not at all, creating its folder if needed.
+fn write_file(out: &Path, bytes: &[u8]) -> Result<(), UnetError> {
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| UnetError::Io {
+            path: dir.display().to_string(),
+            reason: e.to_string(),
+        })?;
+    }
+    checkpoint::write_atomic(out, bytes)
+}
