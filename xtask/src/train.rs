@@ -2,12 +2,10 @@
 
 use crate::util;
 use anyhow::{Context, Result, bail};
-use gridnav_generator::Generator;
 use gridnav_render::charts::{self, LossRow};
 use gridnav_trainer::config::Overrides;
 use gridnav_trainer::files;
 use gridnav_trainer::{RunRequest, metrics, prepare_run, train_on};
-use gridnav_unet::weights::{F32Tensors, f32_tensors_bytes};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -129,17 +127,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             last_average = p.val_loss_average;
         }
         if let Some(r) = &p.rollout {
-            bar.println(format!(
-                "on-policy rollout at step {}: NN policy {:.1} mean / {:.1} median steps over {} episodes \
-                 ({} cut), {} states, {} kept",
-                r.step,
-                r.summary.mean,
-                r.summary.median,
-                r.summary.episodes,
-                r.summary.truncated,
-                r.states,
-                r.kept
-            ));
+            bar.println(r.to_string());
         }
         bar.set_position(p.step);
         bar.set_message(format!(
@@ -152,36 +140,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         ));
     })?;
     bar.finish_and_clear();
-    println!(
-        "{} at step {} ({} samples{}), validation loss {} (weight average {}); checkpoint in {}, \
-         the weight average in {}",
-        if outcome.interrupted {
-            "stopped"
-        } else {
-            "finished"
-        },
-        outcome.state.step,
-        outcome.state.samples + outcome.state.on_policy_samples,
-        if outcome.state.on_policy_samples > 0 {
-            format!(", {} of them on-policy", outcome.state.on_policy_samples)
-        } else {
-            String::new()
-        },
-        outcome.state.val_loss.map_or("-".into(), |v| format!("{v:.4}")),
-        outcome
-            .state
-            .val_loss_average
-            .map_or("-".into(), |v| format!("{v:.4}")),
-        dir.join(files::CHECKPOINT).display(),
-        dir.join(files::CHECKPOINT).join(files::AVERAGE).display()
-    );
-    if !config.keep_averages.is_empty() {
-        println!(
-            "weight averages kept at steps {:?} in {}",
-            config.keep_averages,
-            dir.join(files::AVERAGES).display()
-        );
-    }
+    println!("{}", outcome.report(&dir, &config.keep_averages));
     Ok(())
 }
 
@@ -208,29 +167,11 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         seed: args.seed,
         ..Default::default()
     };
-    let (rows, cols) = (config.scenario.rows, config.scenario.cols);
-    let mut g = Generator::start(&config)?;
-    let (mut input, mut target, mut mask) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..args.samples {
-        let s = g.next_sample()?;
-        input.extend(s.input);
-        target.extend(s.target);
-        mask.extend(s.mask);
-    }
-    let n = args.samples;
-    let mut t = F32Tensors::new();
-    t.insert(
-        "input".into(),
-        (vec![n, gridnav_policies::INPUT_CHANNELS, rows, cols], input),
-    );
-    t.insert("target".into(), (vec![n, 1, rows, cols], target));
-    t.insert("mask".into(), (vec![n, 1, rows, cols], mask));
-    util::ensure_parent(&args.out)?;
-    util::write_atomic(&args.out, &f32_tensors_bytes(&t)?)?;
+    let rate = gridnav_trainer::samples_file::write_samples(&config, args.samples, &args.out)?;
     println!(
-        "wrote {} ({n} samples, {:.0} samples/s)",
+        "wrote {} ({} samples, {rate:.0} samples/s)",
         args.out.display(),
-        g.throughput()
+        args.samples
     );
     Ok(())
 }

@@ -20,6 +20,7 @@ pub mod on_policy;
 pub mod parallel;
 pub mod predictor;
 pub mod run_folder;
+pub mod samples_file;
 pub mod speed;
 pub mod state;
 pub mod train;

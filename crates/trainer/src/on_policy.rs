@@ -122,6 +122,24 @@ pub struct Rollout {
 /// The header line of `rollouts.csv`.
 pub const ROLLOUTS_HEADER: &str = "step,episodes,mean_steps,median_steps,truncated,states,kept";
 
+impl std::fmt::Display for Rollout {
+    /// The line `train` prints for a rollout.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "on-policy rollout at step {}: NN policy {:.1} mean / {:.1} median steps over {} episodes \
+             ({} cut), {} states, {} kept",
+            self.step,
+            self.summary.mean,
+            self.summary.median,
+            self.summary.episodes,
+            self.summary.truncated,
+            self.states,
+            self.kept
+        )
+    }
+}
+
 impl Rollout {
     /// Its `rollouts.csv` line (no newline).
     pub fn csv_line(&self) -> String {
