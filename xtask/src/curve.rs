@@ -7,7 +7,7 @@ use crate::util;
 use anyhow::{Context, Result};
 use gridnav_policies::{PolicySpec, Summary, ValueMapConfig};
 use gridnav_render::charts::{self, CurvePoint};
-use gridnav_trainer::curve::{self, CurveSuite};
+use gridnav_trainer::curve::{self, Curve, CurveSuite};
 use gridnav_unet::burn::prelude::Device;
 use std::path::PathBuf;
 
@@ -59,7 +59,6 @@ pub fn run(args: Args) -> Result<()> {
         );
         points.push(point);
     }
-    points.sort_by_key(|p| p.samples);
     // The references on the same maps: the teacher and the same controller with a flawless
     // predictor.
     let specs = [
@@ -70,24 +69,24 @@ pub fn run(args: Args) -> Result<()> {
     let references = episodes::run_grid("references", &suite.scenario, &names, &seeds, |c| {
         Driver::Policy(specs[c].build(args.controller).expect("no model needed"))
     })?;
-    let teacher = Summary::of(&references[0]);
-    let perfect = Summary::of(&references[1]);
-
-    let csv = curve::curve_csv(&points);
-    util::write_atomic(&args.out_dir.join("curve.csv"), csv.as_bytes())?;
-    let json = serde_json::json!({
-        "suite": suite.name,
-        "episodes": seeds.len(),
-        "controller": controller,
-        "teacher": teacher,
-        "perfect_predictor": perfect,
-        "points": points,
-    });
+    let on = CurveSuite {
+        name: &suite.name,
+        episodes: seeds.len(),
+        controller: &controller,
+    };
+    let curve = Curve::new(
+        on,
+        Summary::of(&references[0]),
+        Summary::of(&references[1]),
+        points,
+    );
     util::write_atomic(
-        &args.out_dir.join("curve.json"),
-        serde_json::to_string_pretty(&json)?.as_bytes(),
+        &args.out_dir.join("curve.csv"),
+        curve::curve_csv(&curve.points).as_bytes(),
     )?;
-    let curve: Vec<CurvePoint> = points
+    util::write_atomic(&args.out_dir.join("curve.json"), curve.to_json().as_bytes())?;
+    let points: Vec<CurvePoint> = curve
+        .points
         .iter()
         .map(|p| CurvePoint {
             samples: p.samples,
@@ -95,27 +94,10 @@ pub fn run(args: Args) -> Result<()> {
             median: p.summary.median,
         })
         .collect();
-    let chart = charts::curve_chart(&suite.name, &controller, &curve, teacher.mean, perfect.mean);
+    let (teacher, perfect) = (curve.teacher.mean, curve.perfect_predictor.mean);
+    let chart = charts::curve_chart(&suite.name, &controller, &points, teacher, perfect);
     charts::save_png(&args.out_dir.join("curve.png"), 900, 520, &[chart])?;
-
-    println!(
-        "learning curve on {} ({} episodes), controller {controller}",
-        suite.name,
-        seeds.len()
-    );
-    println!("| samples | mean | median | truncated |");
-    println!("|---|---|---|---|");
-    for p in &points {
-        let s = &p.summary;
-        println!(
-            "| {} | {:.1} | {:.1} | {} |",
-            p.samples, s.mean, s.median, s.truncated
-        );
-    }
-    println!(
-        "teacher (weighted theta = 1): {:.1} / {:.1}; perfect predictor: {:.1} / {:.1}",
-        teacher.mean, teacher.median, perfect.mean, perfect.median
-    );
+    print!("{}", curve.table());
     println!(
         "wrote {}/curve.csv, curve.json, curve.png",
         args.out_dir.display()

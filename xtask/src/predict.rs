@@ -3,14 +3,11 @@
 
 use crate::util;
 use anyhow::{Result, bail};
-use gridnav_env::Env;
-use gridnav_generator::Sample;
-use gridnav_policies::{INPUT_LAYERS, MentalMap, Policy, Predictor, Weighted};
+use gridnav_policies::{INPUT_LAYERS, Predictor, RunError, Runner, Weighted};
 use gridnav_render::prediction::{PredictionView, prediction_picture};
 use gridnav_trainer::UnetPredictor;
+use gridnav_trainer::loss::sample_rmse;
 use gridnav_unet::burn::prelude::*;
-use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::masked_rmse;
 use std::path::PathBuf;
 
 /// Arguments of `predict`.
@@ -38,32 +35,24 @@ pub fn run(args: Args) -> Result<()> {
     let scenario = util::scenario(&args.scenario)?;
     let (rows, cols) = (scenario.rows, scenario.cols);
     let (mut predictor, manifest) = UnetPredictor::load(&args.checkpoint, &Device::flex())?;
-    let mut env = Env::new(scenario)?;
-    let mut map = MentalMap::new(rows, cols);
-    map.reset(env.reset(args.seed)?);
+    let mut runner = Runner::new(scenario)?;
     let mut teacher = Weighted::new(1.0);
-    for k in 0..args.step {
-        let a = teacher.act(&map);
-        let s = env.step(a)?;
-        let done = s.terminated || s.truncated;
-        map.update(s.observation);
-        if done {
-            bail!(
-                "the episode of seed {} ends after {} steps; choose --step < {}",
-                args.seed,
-                k + 1,
-                k + 1
-            );
-        }
+    match runner.run_to(&mut teacher, args.seed, args.step) {
+        Err(RunError::Ended { steps, .. }) => bail!(
+            "the episode of seed {} ends after {steps} steps; choose --step < {steps}",
+            args.seed
+        ),
+        other => other?,
     }
+    let map = runner.map();
     let n = rows * cols;
     // This moment's training sample (SPEC 8), made as the label stream makes it.
-    let sample = gridnav_generator::label(&map, &mut teacher, predictor.input_scaling());
+    let sample = gridnav_generator::label(map, &mut teacher, predictor.input_scaling());
     let mut prediction = vec![0.0; n];
     predictor
         .predict(&sample.input, 1, rows, cols, &mut prediction)
         .map_err(|e| anyhow::anyhow!("the U-Net failed: {e}"))?;
-    let rmse = sample_loss(&prediction, &sample, rows, cols)?;
+    let rmse = sample_rmse(&prediction, &sample, rows, cols);
     let (input, target) = (&sample.input, &sample.target);
     let diff: Vec<f32> = (0..n)
         .map(|i| {
@@ -101,17 +90,4 @@ pub fn run(args: Args) -> Result<()> {
     prediction_picture(&args.out, &view)?;
     println!("wrote {} (masked RMSE {rmse:.4})", args.out.display());
     Ok(())
-}
-
-/// The training loss (SPEC 8, `gridnav_unet::masked_rmse`) of `prediction` `[rows, cols]`
-/// against one sample.
-fn sample_loss(prediction: &[f32], sample: &Sample, rows: usize, cols: usize) -> Result<f32> {
-    let device = Device::flex();
-    let tensor = |v: &[f32]| Tensor::<4>::from_data(TensorData::new(v.to_vec(), [1, 1, rows, cols]), &device);
-    let loss = masked_rmse(tensor(prediction), tensor(&sample.target), tensor(&sample.mask));
-    loss.into_data()
-        .try_to_vec::<f32>()
-        .ok()
-        .and_then(|v| v.first().copied())
-        .ok_or_else(|| anyhow::anyhow!("cannot read the loss back"))
 }

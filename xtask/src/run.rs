@@ -3,12 +3,11 @@
 
 use crate::util;
 use anyhow::{Result, bail};
-use gridnav_env::{Env, Pos};
+use gridnav_env::Env;
 use gridnav_policies::{EpisodeRecord, NnPolicy, Policy, PolicySpec, Runner, ValueMapConfig};
 use gridnav_render::episode::{self, FrameSchedule, PathView};
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `run`.
@@ -63,20 +62,6 @@ fn policy_spec(policy: &str, theta: Option<f32>) -> Result<PolicySpec> {
         bail!("--theta goes with `--policy weighted`; write the policy as `--policy weighted:THETA`");
     }
     policy.parse().map_err(anyhow::Error::msg)
-}
-
-#[derive(Serialize)]
-struct RunJson<'a> {
-    policy: String,
-    seed: u64,
-    steps: usize,
-    terminated: bool,
-    truncated: bool,
-    oracle_steps: usize,
-    path: Vec<[usize; 2]>,
-    cleared: Vec<[usize; 2]>,
-    #[serde(skip)]
-    _record: &'a EpisodeRecord,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -137,35 +122,10 @@ pub fn run(args: Args) -> Result<()> {
             println!("wrote {}", out.display());
         }
     }
-    let rc = |p: &Pos| [p.row, p.col];
     if args.json {
-        let j = RunJson {
-            policy: name,
-            seed: args.seed,
-            steps: record.steps,
-            terminated: record.terminated,
-            truncated: record.truncated,
-            oracle_steps: record.oracle_steps,
-            path: record.path.iter().map(rc).collect(),
-            cleared: record.cleared.iter().map(rc).collect(),
-            _record: &record,
-        };
-        println!("{}", serde_json::to_string(&j)?);
+        println!("{}", record.to_json(&name));
     } else {
-        println!(
-            "{name} on {} seed {}: {} steps ({}), oracle {} steps (x{:.2}), {} targets cleared",
-            runner.scenario().name,
-            args.seed,
-            record.steps,
-            if record.terminated {
-                "goal reached"
-            } else {
-                "truncated at max_steps"
-            },
-            record.oracle_steps,
-            record.oracle_ratio(),
-            record.cleared.len()
-        );
+        println!("{}", record.describe(&name, &runner.scenario().name));
     }
     Ok(())
 }

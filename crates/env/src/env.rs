@@ -291,4 +291,48 @@ impl Env {
     pub fn field_of_view(&self) -> &FieldOfView {
         self.observation.field_of_view()
     }
+
+    /// The current moment as one JSON object (`cargo xtask map --json`): `rows`, `cols`,
+    /// `cells` (one string per row, `Grid::to_rows`), `agent`, `targets` and `true_target` as
+    /// `[row, col]`, and `visible` (one string of `0`/`1` per row: the field of view). `None`
+    /// before the first reset.
+    pub fn moment_json(&self) -> Option<String> {
+        #[derive(serde::Serialize)]
+        struct MomentJson {
+            rows: usize,
+            cols: usize,
+            cells: Vec<String>,
+            agent: [usize; 2],
+            targets: Vec<[usize; 2]>,
+            true_target: Option<[usize; 2]>,
+            visible: Vec<String>,
+        }
+        let world = self.world()?;
+        let grid = &world.grid;
+        let fov = self.field_of_view();
+        let rc = |p: Pos| [p.row, p.col];
+        let visible = (0..grid.rows())
+            .map(|r| {
+                (0..grid.cols())
+                    .map(|c| {
+                        if fov.is_visible(r * grid.cols() + c) {
+                            '1'
+                        } else {
+                            '0'
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let moment = MomentJson {
+            rows: grid.rows(),
+            cols: grid.cols(),
+            cells: grid.to_rows(),
+            agent: rc(self.agent()),
+            targets: world.targets.iter().map(|t| rc(t.pos)).collect(),
+            true_target: world.true_target().map(rc),
+            visible,
+        };
+        Some(serde_json::to_string(&moment).expect("plain numbers and strings"))
+    }
 }

@@ -18,6 +18,14 @@ pub enum RunError {
     /// The policy's model failed to predict.
     #[error("the policy's predictor failed")]
     Predictor(#[source] crate::predictor::PredictError),
+    /// [`Runner::run_to`] was asked for a step the episode does not reach.
+    #[error("the episode of seed {seed} ends after {steps} steps")]
+    Ended {
+        /// The episode.
+        seed: u64,
+        /// Its length.
+        steps: usize,
+    },
 }
 
 /// What happened in one episode.
@@ -42,6 +50,53 @@ pub struct EpisodeRecord {
 }
 
 impl EpisodeRecord {
+    /// The episode as one JSON object (`cargo xtask run --json`): `policy`, `seed`, `steps`,
+    /// `terminated`, `truncated`, `oracle_steps`, and `path` and `cleared` as `[row, col]`
+    /// pairs.
+    pub fn to_json(&self, policy: &str) -> String {
+        #[derive(Serialize)]
+        struct RunJson<'a> {
+            policy: &'a str,
+            seed: u64,
+            steps: usize,
+            terminated: bool,
+            truncated: bool,
+            oracle_steps: usize,
+            path: Vec<[usize; 2]>,
+            cleared: Vec<[usize; 2]>,
+        }
+        let rc = |p: &Pos| [p.row, p.col];
+        serde_json::to_string(&RunJson {
+            policy,
+            seed: self.seed,
+            steps: self.steps,
+            terminated: self.terminated,
+            truncated: self.truncated,
+            oracle_steps: self.oracle_steps,
+            path: self.path.iter().map(rc).collect(),
+            cleared: self.cleared.iter().map(rc).collect(),
+        })
+        .expect("plain numbers and strings")
+    }
+
+    /// One line on the episode of `policy` in the scenario named `scenario`: its steps, how it
+    /// ended, the oracle's steps and the targets cleared.
+    pub fn describe(&self, policy: &str, scenario: &str) -> String {
+        format!(
+            "{policy} on {scenario} seed {}: {} steps ({}), oracle {} steps (x{:.2}), {} targets cleared",
+            self.seed,
+            self.steps,
+            if self.terminated {
+                "goal reached"
+            } else {
+                "truncated at max_steps"
+            },
+            self.oracle_steps,
+            self.oracle_ratio(),
+            self.cleared.len()
+        )
+    }
+
     /// Adds one environment step: its reward, what it cleared or found, the agent's new cell,
     /// and, if the episode ended, how (`steps_so_far` is the environment's step count).
     /// Returns whether the episode ended.
@@ -135,6 +190,28 @@ impl Runner {
                 return Ok(record);
             }
         }
+    }
+
+    /// Runs `policy` on the episode of `seed` for `steps` steps and stops there, leaving the
+    /// environment and the mental map ([`Runner::map`]) at that moment; an episode that ends
+    /// first is [`RunError::Ended`].
+    pub fn run_to(&mut self, policy: &mut dyn Policy, seed: u64, steps: usize) -> Result<(), RunError> {
+        let first = self.env.reset(seed)?;
+        self.map.reset(first);
+        policy.reset(seed);
+        for k in 0..steps {
+            let action = policy.act(&self.map);
+            if let Some(e) = policy.take_error() {
+                return Err(RunError::Predictor(e));
+            }
+            let step = self.env.step(action)?;
+            let ended = step.terminated || step.truncated;
+            self.map.update(step.observation);
+            if ended {
+                return Err(RunError::Ended { seed, steps: k + 1 });
+            }
+        }
+        Ok(())
     }
 
     /// Walks the oracle's route (which knows the true map) on the episode of `seed`.

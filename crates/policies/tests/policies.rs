@@ -525,3 +525,18 @@ fn the_sweep_grid_and_summary() {
     assert_eq!(summary.table().lines().count(), 3);
     assert!(!summary.to_json().contains("oracle_mean"));
 }
+
+/// `run_to` stops at the asked step with the same agent as a whole run's path there, and an
+/// episode that ends sooner is an error saying its length.
+#[test]
+fn run_to_stops_at_the_step_asked() {
+    use gridnav_policies::{RunError, Runner};
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let whole = runner.run(&mut Weighted::new(1.0), 5).unwrap();
+    let k = whole.steps / 2;
+    runner.run_to(&mut Weighted::new(1.0), 5, k).unwrap();
+    assert_eq!(runner.env().agent(), whole.path[k]);
+    assert_eq!(runner.map().agent(), whole.path[k]);
+    let e = runner.run_to(&mut Weighted::new(1.0), 5, whole.steps + 10).unwrap_err();
+    assert!(matches!(e, RunError::Ended { seed: 5, steps } if steps == whole.steps), "{e}");
+}

@@ -7,6 +7,26 @@ use gridnav_env::{Env, Pos};
 /// What the symbols of [`text_scene`] mean.
 pub const LEGEND: &str = "legend: # wall  . free  m meadow  f forest  A agent  T true target  x target; right: what the agent sees";
 
+/// One line on the episode of seed `seed` (`cargo xtask map`): scenario, size, free cells, the
+/// agent, the targets and the true one. `None` before the first reset.
+pub fn moment_line(env: &Env, seed: u64) -> Option<String> {
+    let world = env.world()?;
+    let grid = &world.grid;
+    Some(format!(
+        "scenario {} seed {seed}: {}x{}, {} free cells, agent {}, {} targets{}",
+        env.scenario().name,
+        grid.rows(),
+        grid.cols(),
+        grid.free_count(),
+        env.agent(),
+        world.targets.len(),
+        world
+            .true_target()
+            .map(|t| format!(", true target {t}"))
+            .unwrap_or_default()
+    ))
+}
+
 /// One line per row: the true map (`A` the agent, `T` the true target, `x` the other targets,
 /// the terrain's symbol elsewhere), two spaces, then the same row with the cells out of
 /// sight blank. `None` before the first reset.

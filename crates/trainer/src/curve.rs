@@ -160,3 +160,75 @@ mod tests {
         assert_ne!(a, cache_file(dir, "0123456789abcdef0123", other));
     }
 }
+
+/// A learning curve with its references on the same maps: `curve.json` of `cargo xtask
+/// curve`.
+#[derive(Clone, Debug)]
+pub struct Curve {
+    /// The suite's name.
+    pub suite: String,
+    /// Episodes per point.
+    pub episodes: usize,
+    /// The NN policy's controller, as text.
+    pub controller: String,
+    /// The teacher (weighted theta = 1) on the same maps.
+    pub teacher: Summary,
+    /// The same controller with a flawless predictor (`nn-perfect`) on the same maps.
+    pub perfect_predictor: Summary,
+    /// The points, by training samples.
+    pub points: Vec<CurvePoint>,
+}
+
+impl Curve {
+    /// The curve of `points` (sorted here by samples) with the references' summaries.
+    pub fn new(
+        on: CurveSuite<'_>,
+        teacher: Summary,
+        perfect_predictor: Summary,
+        mut points: Vec<CurvePoint>,
+    ) -> Self {
+        points.sort_by_key(|p| p.samples);
+        Self {
+            suite: on.name.to_owned(),
+            episodes: on.episodes,
+            controller: on.controller.to_owned(),
+            teacher,
+            perfect_predictor,
+            points,
+        }
+    }
+
+    /// `curve.json`: the suite, the controller, both references and every point.
+    pub fn to_json(&self) -> String {
+        let json = serde_json::json!({
+            "suite": self.suite,
+            "episodes": self.episodes,
+            "controller": self.controller,
+            "teacher": self.teacher,
+            "perfect_predictor": self.perfect_predictor,
+            "points": self.points,
+        });
+        serde_json::to_string_pretty(&json).expect("plain numbers and strings")
+    }
+
+    /// The table `curve` prints (Markdown, one row per point) and the references' line.
+    pub fn table(&self) -> String {
+        let mut out = format!(
+            "learning curve on {} ({} episodes), controller {}\n| samples | mean | median | truncated |\n|---|---|---|---|\n",
+            self.suite, self.episodes, self.controller
+        );
+        for p in &self.points {
+            let s = &p.summary;
+            out += &format!(
+                "| {} | {:.1} | {:.1} | {} |\n",
+                p.samples, s.mean, s.median, s.truncated
+            );
+        }
+        let (t, q) = (&self.teacher, &self.perfect_predictor);
+        out += &format!(
+            "teacher (weighted theta = 1): {:.1} / {:.1}; perfect predictor: {:.1} / {:.1}\n",
+            t.mean, t.median, q.mean, q.median
+        );
+        out
+    }
+}

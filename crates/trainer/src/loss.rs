@@ -48,6 +48,20 @@ impl TrainLoss {
     }
 }
 
+/// SPEC 8's masked RMSE (`gridnav_unet::masked_rmse`, the paper's training loss) of one
+/// `prediction` `[rows, cols]` against the sample's `D'` and mask, computed by the same
+/// tensor code as training.
+pub fn sample_rmse(prediction: &[f32], sample: &gridnav_generator::Sample, rows: usize, cols: usize) -> f32 {
+    let device = Device::flex();
+    let tensor = |v: &[f32]| Tensor::<4>::from_data(TensorData::new(v.to_vec(), [1, 1, rows, cols]), &device);
+    let loss = gridnav_unet::masked_rmse(tensor(prediction), tensor(&sample.target), tensor(&sample.mask));
+    loss.into_data()
+        .try_to_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .unwrap_or(f32::NAN)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
