@@ -1,11 +1,11 @@
 //! `cargo xtask curve`: the learning curve, the NN policy's steps on a suite against the
 //! training samples its checkpoints had seen (how much training buys what quality).
 
-use crate::episodes::{self, Driver};
+use crate::episodes;
 use crate::eval::eval_nn;
 use crate::util;
 use anyhow::{Context, Result};
-use gridnav_policies::{PolicySpec, Summary, ValueMapConfig};
+use gridnav_policies::ValueMapConfig;
 use gridnav_render::charts::{self, CurvePoint};
 use gridnav_trainer::curve::{self, Curve, CurveSuite};
 use gridnav_unet::burn::prelude::Device;
@@ -59,27 +59,15 @@ pub fn run(args: Args) -> Result<()> {
         );
         points.push(point);
     }
-    // The references on the same maps: the teacher and the same controller with a flawless
-    // predictor.
-    let specs = [
-        PolicySpec::Weighted(1.0),
-        PolicySpec::NnPerfect(Some(args.controller)),
-    ];
-    let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
-    let references = episodes::run_grid("references", &suite.scenario, &names, &seeds, |c| {
-        Driver::Policy(specs[c].build(args.controller).expect("no model needed"))
-    })?;
+    let bar = episodes::bar("references", 2 * seeds.len());
+    let (teacher, perfect) = curve::references(&suite.scenario, &seeds, args.controller, || bar.inc(1))?;
+    bar.finish_and_clear();
     let on = CurveSuite {
         name: &suite.name,
         episodes: seeds.len(),
         controller: &controller,
     };
-    let curve = Curve::new(
-        on,
-        Summary::of(&references[0]),
-        Summary::of(&references[1]),
-        points,
-    );
+    let curve = Curve::new(on, teacher, perfect, points);
     util::write_atomic(
         &args.out_dir.join("curve.csv"),
         curve::curve_csv(&curve.points).as_bytes(),

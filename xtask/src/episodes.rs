@@ -2,12 +2,9 @@
 
 use crate::util;
 use anyhow::Result;
-use gridnav_env::Scenario;
 use gridnav_policies::{EpisodeRecord, Suite};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
-
-pub use gridnav_policies::Driver;
 
 /// Loads a suite (a relative path is also looked up from the project root) and its first
 /// `episodes` seeds, saying so if the suite is shorter.
@@ -43,21 +40,6 @@ pub fn bar(label: &str, episodes: usize) -> ProgressBar {
     );
     bar.set_prefix(label.to_owned());
     bar
-}
-
-/// [`gridnav_policies::run_grid`] with a progress bar labelled `label`: every
-/// `(column, seed)` pair on all cores; per column, the records in seed order.
-pub fn run_grid(
-    label: &str,
-    scenario: &Scenario,
-    names: &[String],
-    seeds: &[u64],
-    driver: impl Fn(usize) -> Driver + Sync,
-) -> Result<Vec<Vec<EpisodeRecord>>> {
-    let bar = bar(label, names.len() * seeds.len());
-    let records = gridnav_policies::run_grid(scenario, names, seeds, driver, || bar.inc(1))?;
-    bar.finish_and_clear();
-    Ok(records)
 }
 
 /// Writes `episodes.csv` ([`gridnav_policies::evaluation::episodes_csv`]) to `path`.

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use gridnav_policies::evaluation::{self, DEFAULT_POLICIES, EvalError, EvalPlan, EvalSummary};
 use gridnav_policies::{EpisodeRecord, ValueMapConfig};
 use gridnav_render::charts;
-use gridnav_trainer::nn_eval::{SHIPPED_CHECKPOINT, default_checkpoint};
+use gridnav_trainer::nn_eval::{SHIPPED_CHECKPOINT, default_checkpoint, other_models_note};
 use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -59,20 +59,11 @@ pub struct Args {
     backend: crate::backend::BackendArgs,
 }
 
-/// [`default_checkpoint`] of this project, naming the other model folders on stderr so
-/// nobody takes one of them for the model evaluated.
+/// [`default_checkpoint`] of this project, naming the other model folders on stderr.
 fn shipped_checkpoint() -> Option<PathBuf> {
     let (shipped, others) = default_checkpoint(&util::project_root());
-    if !others.is_empty() {
-        eprintln!(
-            "note: {} also holds a model; `nn` evaluates {} unless --checkpoint names another",
-            others.join(", "),
-            if shipped.is_some() {
-                SHIPPED_CHECKPOINT
-            } else {
-                "none"
-            }
-        );
+    if let Some(note) = other_models_note(shipped.as_deref(), &others) {
+        eprintln!("{note}");
     }
     shipped
 }
@@ -194,14 +185,6 @@ fn eval_nn_controllers(
         bar.set_message(format!("step {step}, {live} running"));
     })?;
     bar.finish_and_clear();
-    let names: Vec<String> = controllers.iter().map(|c| format!("nn@{c}")).collect();
-    eprintln!(
-        "{}: {} ({}, {} training steps)",
-        names.join(", "),
-        dir.display(),
-        runs.manifest.provenance.source,
-        runs.manifest.provenance.steps
-    );
-    eprintln!("{}", runs.timing);
+    eprintln!("{}", runs.describe(dir, controllers));
     Ok(runs.records)
 }

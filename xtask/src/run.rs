@@ -49,21 +49,6 @@ pub struct Args {
     json: bool,
 }
 
-/// The policy of `--policy` (and, for the older spelling `--policy weighted`, `--theta`).
-fn policy_spec(policy: &str, theta: Option<f32>) -> Result<PolicySpec> {
-    if policy == "weighted" {
-        let theta = theta.unwrap_or(1.0);
-        if !theta.is_finite() {
-            bail!("--theta must be a finite number");
-        }
-        return Ok(PolicySpec::Weighted(theta));
-    }
-    if theta.is_some() {
-        bail!("--theta goes with `--policy weighted`; write the policy as `--policy weighted:THETA`");
-    }
-    policy.parse().map_err(anyhow::Error::msg)
-}
-
 pub fn run(args: Args) -> Result<()> {
     if let Some(p) = &args.out {
         util::require_extension(p, &["png"])?;
@@ -71,7 +56,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(p) = &args.gif {
         util::require_extension(p, &["gif"])?;
     }
-    let spec = policy_spec(&args.policy, args.theta)?;
+    let spec = PolicySpec::with_theta(&args.policy, args.theta).map_err(anyhow::Error::msg)?;
     let spec = match spec {
         PolicySpec::Nn(c) => PolicySpec::Nn(Some(c.unwrap_or(args.controller))),
         PolicySpec::NnPerfect(c) => PolicySpec::NnPerfect(Some(c.unwrap_or(args.controller))),
@@ -142,33 +127,4 @@ fn path_picture(out: &Path, env: &Env, record: &EpisodeRecord, name: &str) -> Re
         cleared: &record.cleared,
     };
     Ok(episode::path_picture(out, env, &view)?)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// `--policy` takes `eval`'s names; the older `--policy weighted --theta T` is the same
-    /// policy, and `--theta` beside any other name is an error, not ignored.
-    #[test]
-    fn run_takes_evals_policy_names_and_the_old_spelling() {
-        assert_eq!(
-            policy_spec("weighted:0.5", None).unwrap(),
-            PolicySpec::Weighted(0.5)
-        );
-        assert_eq!(
-            policy_spec("weighted", Some(0.5)).unwrap(),
-            PolicySpec::Weighted(0.5)
-        );
-        assert_eq!(policy_spec("weighted", None).unwrap(), PolicySpec::Weighted(1.0));
-        assert_eq!(policy_spec("belief:0.1", None).unwrap(), PolicySpec::Belief(0.1));
-        assert_eq!(
-            policy_spec("nn-perfect", None).unwrap(),
-            PolicySpec::NnPerfect(None)
-        );
-        assert!(policy_spec("weighted:1", Some(1.0)).is_err());
-        assert!(policy_spec("greedy", Some(1.0)).is_err());
-        assert!(policy_spec("weighted", Some(f32::NAN)).is_err());
-        assert!(policy_spec("wieghted:1", None).is_err());
-    }
 }

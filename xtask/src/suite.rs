@@ -1,7 +1,7 @@
 //! `cargo xtask suite`: write an evaluation suite (scenario + seeds) to a JSON file.
 
 use crate::util;
-use anyhow::{Result, bail};
+use anyhow::Result;
 use gridnav_policies::Suite;
 use std::path::PathBuf;
 
@@ -30,19 +30,15 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     util::require_extension(&args.out, &["json"])?;
-    if args.count == 0 {
-        bail!("--count must be at least 1");
-    }
-    let Some(last) = args.first_seed.checked_add(args.count - 1) else {
-        bail!("--first-seed + --count overflows the seed range");
-    };
     let scenario = util::scenario(&args.scenario)?;
-    let suite = Suite {
-        name: args.name,
-        description: args.description,
+    let suite = Suite::consecutive(
+        &args.name,
+        &args.description,
         scenario,
-        seeds: (args.first_seed..=last).collect(),
-    };
+        args.first_seed,
+        args.count,
+    )
+    .map_err(|e| anyhow::anyhow!("--first-seed {} --count {}: {e}", args.first_seed, args.count))?;
     util::ensure_parent(&args.out)?;
     util::write_atomic(&args.out, suite.to_json().as_bytes())?;
     println!("wrote {} ({} episodes)", args.out.display(), suite.seeds.len());

@@ -95,30 +95,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
-    eprintln!(
-        "training into {} ({} steps of {} samples, lr {}, {} label workers, on {}{}){}",
-        dir.display(),
-        config.steps,
-        config.batch,
-        config.lr,
-        config.generator.workers,
-        args.backend.describe(),
-        if config.on_policy.enabled() {
-            format!(
-                ", on-policy fraction {} from {} episodes every {} steps",
-                config.on_policy.fraction, config.on_policy.episodes, config.on_policy.every
-            )
-        } else {
-            String::new()
-        },
-        if resume { ", resumed" } else { "" }
-    );
-    if let Some(at) = config.stop_at {
-        eprintln!(
-            "stopping at step {at} of {} (the schedule stays that of all {} steps)",
-            config.steps, config.steps
-        );
-    }
+    eprintln!("{}", config.describe(&dir, &args.backend.describe(), resume));
     let mut last_val = None;
     let mut last_average = None;
     let outcome = train_on(&config, &dir, resume, &devices, &stop, |p| {

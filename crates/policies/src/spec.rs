@@ -70,6 +70,22 @@ impl std::fmt::Display for PolicySpec {
     }
 }
 
+impl PolicySpec {
+    /// `name` as [`std::str::FromStr`] reads it, or the older command-line spelling
+    /// `weighted` with `theta` apart (`--policy weighted --theta 0.5`, theta 1 if absent);
+    /// a `theta` beside any other name is an error, not ignored.
+    pub fn with_theta(name: &str, theta: Option<f32>) -> Result<Self, String> {
+        match (name, theta) {
+            ("weighted", Some(t)) if !t.is_finite() => Err("--theta must be a finite number".into()),
+            ("weighted", t) => Ok(PolicySpec::Weighted(t.unwrap_or(1.0))),
+            (_, Some(_)) => Err(
+                "--theta goes with `--policy weighted`; write the policy as `--policy weighted:THETA`".into(),
+            ),
+            (name, None) => name.parse(),
+        }
+    }
+}
+
 impl std::str::FromStr for PolicySpec {
     type Err = String;
 

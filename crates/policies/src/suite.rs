@@ -86,6 +86,30 @@ impl Suite {
         serde_json::to_string_pretty(self).expect("a suite always serialises")
     }
 
+    /// The suite `name` of `count` episodes of `scenario` with the consecutive seeds from
+    /// `first_seed` (`cargo xtask suite`); the message says why not (no episodes, a seed range
+    /// that overflows).
+    pub fn consecutive(
+        name: &str,
+        description: &str,
+        scenario: Scenario,
+        first_seed: u64,
+        count: u64,
+    ) -> Result<Self, String> {
+        if count == 0 {
+            return Err("a suite needs at least 1 episode".into());
+        }
+        let last = first_seed
+            .checked_add(count - 1)
+            .ok_or("the first seed + the count overflows the seed range")?;
+        Ok(Self {
+            name: name.to_owned(),
+            description: description.to_owned(),
+            scenario,
+            seeds: (first_seed..=last).collect(),
+        })
+    }
+
     /// The first `n` seeds (all of them if `n` is larger).
     pub fn first(&self, n: usize) -> &[u64] {
         &self.seeds[..n.min(self.seeds.len())]

@@ -537,6 +537,28 @@ fn run_to_stops_at_the_step_asked() {
     runner.run_to(&mut Weighted::new(1.0), 5, k).unwrap();
     assert_eq!(runner.env().agent(), whole.path[k]);
     assert_eq!(runner.map().agent(), whole.path[k]);
-    let e = runner.run_to(&mut Weighted::new(1.0), 5, whole.steps + 10).unwrap_err();
-    assert!(matches!(e, RunError::Ended { seed: 5, steps } if steps == whole.steps), "{e}");
+    let e = runner
+        .run_to(&mut Weighted::new(1.0), 5, whole.steps + 10)
+        .unwrap_err();
+    assert!(
+        matches!(e, RunError::Ended { seed: 5, steps } if steps == whole.steps),
+        "{e}"
+    );
+}
+
+/// `run`'s policy names are `eval`'s; the older `weighted` with a separate theta is the same
+/// policy, and a theta beside any other name is an error, not ignored.
+#[test]
+fn policy_names_with_a_separate_theta() {
+    use gridnav_policies::PolicySpec;
+    let spec = PolicySpec::with_theta;
+    assert_eq!(spec("weighted:0.5", None).unwrap(), PolicySpec::Weighted(0.5));
+    assert_eq!(spec("weighted", Some(0.5)).unwrap(), PolicySpec::Weighted(0.5));
+    assert_eq!(spec("weighted", None).unwrap(), PolicySpec::Weighted(1.0));
+    assert_eq!(spec("belief:0.1", None).unwrap(), PolicySpec::Belief(0.1));
+    assert_eq!(spec("nn-perfect", None).unwrap(), PolicySpec::NnPerfect(None));
+    assert!(spec("weighted:1", Some(1.0)).is_err());
+    assert!(spec("greedy", Some(1.0)).is_err());
+    assert!(spec("weighted", Some(f32::NAN)).is_err());
+    assert!(spec("wieghted:1", None).is_err());
 }

@@ -168,6 +168,36 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// What `train` says when it starts the run in `dir` on the device described by `device`
+    /// (`resumed`: continuing a saved run): the steps, batch, rate, label workers, device,
+    /// on-policy settings, and where it stops if `stop_at` is set.
+    pub fn describe(&self, dir: &std::path::Path, device: &str, resumed: bool) -> String {
+        let mut out = format!(
+            "training into {} ({} steps of {} samples, lr {}, {} label workers, on {device}{}){}",
+            dir.display(),
+            self.steps,
+            self.batch,
+            self.lr,
+            self.generator.workers,
+            if self.on_policy.enabled() {
+                format!(
+                    ", on-policy fraction {} from {} episodes every {} steps",
+                    self.on_policy.fraction, self.on_policy.episodes, self.on_policy.every
+                )
+            } else {
+                String::new()
+            },
+            if resumed { ", resumed" } else { "" }
+        );
+        if let Some(at) = self.stop_at {
+            out += &format!(
+                "\nstopping at step {at} of {} (the schedule stays that of all {} steps)",
+                self.steps, self.steps
+            );
+        }
+        out
+    }
+
     /// Checks every value; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [

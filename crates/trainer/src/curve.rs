@@ -3,7 +3,7 @@
 //! weights' hash, the suite and the controller, so that adding a checkpoint to a curve
 //! evaluates only that one.
 
-use gridnav_policies::{EpisodeRecord, Summary};
+use gridnav_policies::{Driver, EpisodeRecord, PolicySpec, Summary, ValueMapConfig};
 use gridnav_unet::UnetError;
 use gridnav_unet::checkpoint::{self, write_atomic};
 use serde::{Deserialize, Serialize};
@@ -177,6 +177,22 @@ pub struct Curve {
     pub perfect_predictor: Summary,
     /// The points, by training samples.
     pub points: Vec<CurvePoint>,
+}
+
+/// The curve's references on `seeds` of `scenario`, on all cores (`on_episode` after each
+/// episode): the teacher (weighted theta = 1) and `controller` with a flawless predictor
+/// (`nn-perfect`).
+pub fn references(
+    scenario: &gridnav_env::Scenario,
+    seeds: &[u64],
+    controller: ValueMapConfig,
+    on_episode: impl Fn() + Sync,
+) -> Result<(Summary, Summary), gridnav_policies::GridError> {
+    let specs = [PolicySpec::Weighted(1.0), PolicySpec::NnPerfect(Some(controller))];
+    let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
+    let driver = |c: usize| Driver::Policy(specs[c].build(controller).expect("no model needed"));
+    let runs = gridnav_policies::run_grid(scenario, &names, seeds, driver, on_episode)?;
+    Ok((Summary::of(&runs[0]), Summary::of(&runs[1])))
 }
 
 impl Curve {

@@ -53,6 +53,38 @@ pub struct NnRuns {
     pub timing: String,
 }
 
+/// What `eval` says when `checkpoints/` holds models beside the one chosen (`others`, from
+/// [`default_checkpoint`]), so that nobody takes one of them for the model evaluated.
+pub fn other_models_note(chosen: Option<&Path>, others: &[String]) -> Option<String> {
+    (!others.is_empty()).then(|| {
+        format!(
+            "note: {} also holds a model; `nn` evaluates {} unless --checkpoint names another",
+            others.join(", "),
+            if chosen.is_some() {
+                SHIPPED_CHECKPOINT
+            } else {
+                "none"
+            }
+        )
+    })
+}
+
+impl NnRuns {
+    /// Which model ran under `controllers` (named `nn@CONTROLLER`), from the folder `dir`: its
+    /// source and training steps, then the timing by batch size.
+    pub fn describe(&self, dir: &Path, controllers: &[ValueMapConfig]) -> String {
+        let names: Vec<String> = controllers.iter().map(|c| format!("nn@{c}")).collect();
+        format!(
+            "{}: {} ({}, {} training steps)\n{}",
+            names.join(", "),
+            dir.display(),
+            self.manifest.provenance.source,
+            self.manifest.provenance.steps,
+            self.timing
+        )
+    }
+}
+
 /// The NN policy with the checkpoint in `dir` on `device` under each of `controllers`, on
 /// `seeds` of `scenario`: every episode of every controller in one lockstep run.
 /// `on_step(live)` is called after each lockstep step with the episodes still running.
