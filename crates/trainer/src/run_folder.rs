@@ -319,3 +319,35 @@ pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
         io_err(&path, format!("not a training config: {e}{hint}"))
     })
 }
+
+impl crate::state::Outcome {
+    /// What `train` prints at the end of a run in the folder `dir` kept at `keep_averages`:
+    /// how it ended, its samples and validation losses, and where its checkpoints are.
+    pub fn report(&self, dir: &Path, keep_averages: &[u64]) -> String {
+        let s = &self.state;
+        let loss = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.4}"));
+        let mut out = format!(
+            "{} at step {} ({} samples{}), validation loss {} (weight average {}); checkpoint in {}, \
+             the weight average in {}",
+            if self.interrupted { "stopped" } else { "finished" },
+            s.step,
+            s.samples + s.on_policy_samples,
+            if s.on_policy_samples > 0 {
+                format!(", {} of them on-policy", s.on_policy_samples)
+            } else {
+                String::new()
+            },
+            loss(s.val_loss),
+            loss(s.val_loss_average),
+            dir.join(files::CHECKPOINT).display(),
+            dir.join(files::CHECKPOINT).join(files::AVERAGE).display()
+        );
+        if !keep_averages.is_empty() {
+            out += &format!(
+                "\nweight averages kept at steps {keep_averages:?} in {}",
+                dir.join(files::AVERAGES).display()
+            );
+        }
+        out
+    }
+}
