@@ -233,12 +233,39 @@ pub fn smp_bytes(
     } else {
         Some(metadata.into_iter().collect())
     };
-    safetensors::serialize(raw.iter().map(|(k, v)| (k.as_str(), v)), metadata).map_err(|e| {
-        UnetError::Format {
-            path: "<model>".into(),
-            reason: format!("cannot serialise: {e}"),
-        }
-    })
+    let format = |reason: String| UnetError::Format {
+        path: "<model>".into(),
+        reason,
+    };
+    let bytes = safetensors::serialize(raw.iter().map(|(k, v)| (k.as_str(), v)), metadata)
+        .map_err(|e| format(format!("cannot serialise: {e}")))?;
+    sorted_header(bytes).map_err(format)
+}
+
+/// Safetensors bytes with the JSON header's keys in sorted order: `safetensors` writes the
+/// metadata from a `HashMap`, whose order changes from process to process, so the same model
+/// would give different files. The data, and so every offset, stays as it is; the header is
+/// padded with spaces to a multiple of 8 bytes, as the format asks.
+fn sorted_header(bytes: Vec<u8>) -> Result<Vec<u8>, String> {
+    let n = bytes
+        .get(..8)
+        .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")) as usize)
+        .filter(|&n| bytes.len() >= 8 + n)
+        .ok_or("a truncated safetensors header")?;
+    let bad = |e: serde_json::Error| format!("a bad safetensors header: {e}");
+    let mut header: BTreeMap<String, serde_json::Value> =
+        serde_json::from_slice(&bytes[8..8 + n]).map_err(bad)?;
+    if let Some(meta) = header.get_mut("__metadata__") {
+        let sorted: BTreeMap<String, String> = serde_json::from_value(meta.take()).map_err(bad)?;
+        *meta = serde_json::to_value(sorted).map_err(bad)?;
+    }
+    let mut text = serde_json::to_vec(&header).map_err(bad)?;
+    text.resize(text.len().next_multiple_of(8), b' ');
+    let mut out = Vec::with_capacity(8 + text.len() + bytes.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    Ok(out)
 }
 
 /// Reads every f32 tensor of a safetensors file: name to (shape, values).

@@ -464,3 +464,23 @@ mod gpu {
         );
     }
 }
+
+/// The same model with the same metadata gives the same file, byte for byte, however the
+/// metadata's map happens to be ordered, and the file reads back with its metadata.
+#[test]
+fn an_export_is_the_same_bytes_every_time() {
+    let device = Device::flex();
+    let model = UnetConfig::new().init(&device);
+    let meta = || {
+        BTreeMap::from(["model", "source", "a", "z", "m"].map(|k| (k.to_string(), format!("value of {k}"))))
+    };
+    let first = smp_bytes(&model, &BTreeMap::new(), meta()).unwrap();
+    for _ in 0..4 {
+        assert!(smp_bytes(&model, &BTreeMap::new(), meta()).unwrap() == first);
+    }
+    let header = u64::from_le_bytes(first[..8].try_into().unwrap());
+    assert_eq!(header % 8, 0, "the header is padded to 8 bytes");
+    let (_, file) = safetensors::SafeTensors::read_metadata(&first).unwrap();
+    let read: BTreeMap<String, String> = file.metadata().clone().unwrap().into_iter().collect();
+    assert_eq!(read, meta());
+}
