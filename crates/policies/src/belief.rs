@@ -19,6 +19,11 @@ use gridnav_env::{Action, DetectionConfig};
 pub struct Belief {
     weights: Weights,
     evidence: Evidence,
+    /// Steps of `D_T` per unit of log posterior odds against the likeliest candidate
+    /// ([`Belief::with_cost`]); 0: every candidate at its plain distance.
+    cost: f32,
+    /// The candidates of the last compute with their head starts, reused.
+    sources: Vec<(u32, usize)>,
     /// The step the evidence and distance maps were last brought up to: the map's episode,
     /// the agent's cell and its visit count (which grows every step).
     computed: Option<((u64, u64, u64), usize, f32)>,
@@ -39,9 +44,22 @@ impl Belief {
         Self {
             weights: Weights::from_theta(1.0),
             evidence: Evidence::new(threshold, detection),
+            cost: 0.0,
+            sources: Vec::new(),
             computed: None,
             target_distance: DistanceMap::new(),
             unobserved_distance: DistanceMap::new(),
+        }
+    }
+
+    /// Weighs the candidates by their posterior as well: each detected cell in the running
+    /// is `cost * ln(p_best / p)` steps farther in `D_T` than it is (`p` its posterior,
+    /// `p_best` the likeliest candidate's), so a doubtful detection draws the agent only
+    /// when it is much nearer than a likely one. The detection scenario's curves.
+    pub fn with_cost(threshold: f32, cost: f32) -> Self {
+        Self {
+            cost,
+            ..Self::new(threshold)
         }
     }
 
@@ -58,7 +76,11 @@ impl Belief {
 
 impl Policy for Belief {
     fn name(&self) -> String {
-        format!("belief:{}", self.evidence.threshold())
+        if self.cost > 0.0 {
+            format!("bayes:{}", self.cost)
+        } else {
+            format!("belief:{}", self.evidence.threshold())
+        }
     }
 
     fn reset(&mut self, _episode_seed: u64) {
@@ -87,10 +109,25 @@ impl Teacher for Belief {
         // are dropped and the policy explores.
         let normaliser = self.evidence.normaliser(targets);
         let evidence = &self.evidence;
-        self.target_distance
-            .compute(map.padded(), map.bfs_template(), |i| {
-                evidence.in_running(targets, i, normaliser)
-            });
+        if self.cost > 0.0 {
+            let llr = evidence.log_likelihood_ratios();
+            self.sources.clear();
+            let candidates = (0..targets.len()).filter(|&i| evidence.in_running(targets, i, normaliser));
+            let best = candidates
+                .clone()
+                .map(|i| llr[i])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let cost = f64::from(self.cost);
+            self.sources
+                .extend(candidates.map(|i| (((best - llr[i]) * cost).round() as u32, i)));
+            self.target_distance
+                .compute_with_offsets(map.padded(), map.bfs_template(), &mut self.sources);
+        } else {
+            self.target_distance
+                .compute(map.padded(), map.bfs_template(), |i| {
+                    evidence.in_running(targets, i, normaliser)
+                });
+        }
         self.unobserved_distance.unobserved(map);
     }
 

@@ -89,6 +89,54 @@ impl DistanceMap {
         self.search();
     }
 
+    /// Distances from sources that each start with a head start against them: every cell
+    /// gets `min over sources (offset + BFS distance)`, for `sources` of (offset, unpadded
+    /// cell) pairs (sorted here by offset; blocked ones ignored). With every offset 0 this is
+    /// [`DistanceMap::compute`] over the same cells. A level-by-level BFS in which a source
+    /// joins the queue when the search reaches its offset.
+    pub fn compute_with_offsets(&mut self, shape: Padded, template: &[u32], sources: &mut [(u32, usize)]) {
+        self.start(shape, template);
+        sources.sort_unstable();
+        self.sources = sources.len();
+        self.queue.resize(self.dist.len(), 0);
+        let w = shape.width();
+        let (mut head, mut tail, mut next) = (0usize, 0usize, 0usize);
+        loop {
+            // Sources whose offset the search has reached join before it expands that level.
+            let level = if head < tail {
+                self.dist[self.queue[head] as usize]
+            } else if next < sources.len() {
+                sources[next].0
+            } else {
+                break;
+            };
+            while next < sources.len() && sources[next].0 <= level {
+                let (offset, i) = sources[next];
+                let p = shape.pad(i);
+                if self.dist[p] == UNREACHABLE {
+                    self.dist[p] = offset;
+                    self.queue[tail] = p as u32;
+                    tail += 1;
+                }
+                next += 1;
+            }
+            if head == tail {
+                continue;
+            }
+            let i = self.queue[head] as usize;
+            head += 1;
+            let d = self.dist[i] + 1;
+            for j in [i - w, i + w, i - 1, i + 1] {
+                if self.dist[j] == UNREACHABLE {
+                    self.dist[j] = d;
+                    self.queue[tail] = j as u32;
+                    tail += 1;
+                }
+            }
+        }
+        self.queue.truncate(tail);
+    }
+
     /// BFS from the single unpadded cell `start`.
     pub fn compute_from(&mut self, shape: Padded, template: &[u32], start: usize) {
         self.start(shape, template);

@@ -20,12 +20,18 @@ pub enum PolicySpec {
     /// being the true target (Eqs. 1-2, Bayes' rule) is below the threshold
     /// ([`crate::belief::Belief`]).
     Belief(f32),
+    /// `bayes:COST`: `belief:0.01` whose candidates are also weighed by their posterior, each
+    /// `COST * ln(p_best / p)` steps farther than it is ([`crate::belief::Belief::with_cost`]).
+    Bayes(f32),
     /// `nn[@CONTROLLER]`: Algorithm 1 with a trained model, which the caller loads; `None`:
     /// the caller's default controller.
     Nn(Option<ValueMapConfig>),
     /// `nn-perfect[@CONTROLLER]`: Algorithm 1 fed the teacher's own destination map.
     NnPerfect(Option<ValueMapConfig>),
 }
+
+/// The posterior below which `bayes:COST` drops a detected cell (`belief:0.01`'s).
+pub const BAYES_THRESHOLD: f32 = 0.01;
 
 impl PolicySpec {
     /// The controller of `nn` and `nn-perfect` (`default` where the name gave none); `None`
@@ -45,6 +51,9 @@ impl PolicySpec {
             PolicySpec::Greedy => Some(Box::new(Greedy::new())),
             PolicySpec::Weighted(theta) => Some(Box::new(Weighted::new(theta))),
             PolicySpec::Belief(threshold) => Some(Box::new(crate::belief::Belief::new(threshold))),
+            PolicySpec::Bayes(cost) => {
+                Some(Box::new(crate::belief::Belief::with_cost(BAYES_THRESHOLD, cost)))
+            }
             PolicySpec::NnPerfect(c) => Some(Box::new(NnPolicy::with_config(
                 TeacherPredictor::new(1.0),
                 c.unwrap_or(default),
@@ -61,6 +70,7 @@ impl std::fmt::Display for PolicySpec {
             PolicySpec::Greedy => write!(f, "greedy"),
             PolicySpec::Weighted(theta) => write!(f, "weighted:{theta}"),
             PolicySpec::Belief(threshold) => write!(f, "belief:{threshold}"),
+            PolicySpec::Bayes(cost) => write!(f, "bayes:{cost}"),
             PolicySpec::Oracle => write!(f, "oracle"),
             PolicySpec::Nn(None) => write!(f, "nn"),
             PolicySpec::Nn(Some(c)) => write!(f, "nn@{c}"),
@@ -128,8 +138,16 @@ impl std::str::FromStr for PolicySpec {
                 .map(PolicySpec::Belief)
                 .ok_or_else(|| format!("policy `{name}`: the threshold must be a number in [0, 1]"));
         }
+        if let Some(cost) = base.strip_prefix("bayes:") {
+            return cost
+                .parse::<f32>()
+                .ok()
+                .filter(|c| c.is_finite() && *c > 0.0)
+                .map(PolicySpec::Bayes)
+                .ok_or_else(|| format!("policy `{name}`: the cost must be a positive number"));
+        }
         Err(format!(
-            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, greedy or oracle"
+            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, greedy or oracle"
         ))
     }
 }

@@ -562,3 +562,63 @@ fn policy_names_with_a_separate_theta() {
     assert!(spec("weighted", Some(f32::NAN)).is_err());
     assert!(spec("wieghted:1", None).is_err());
 }
+
+/// Sources with head starts: every cell's distance is the least of offset plus BFS distance
+/// over the sources, on mental maps part-way through episodes; all offsets 0 is the plain
+/// multi-source BFS.
+#[test]
+fn offset_sources_give_the_least_offset_distance() {
+    use gridnav_policies::{DistanceMap, Runner, UNREACHABLE};
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    for seed in 0..12u64 {
+        runner.run_to(&mut Weighted::new(1.0), seed, 15).unwrap();
+        let map = runner.map();
+        let free: Vec<usize> = (0..map.len()).filter(|&i| map.occupancy()[i] > 0.0).collect();
+        let picks: Vec<(u32, usize)> = (0..4)
+            .map(|k| {
+                (
+                    (seed as u32 * 7 + k * 5) % 13,
+                    free[(seed as usize * 131 + k as usize * 977) % free.len()],
+                )
+            })
+            .collect();
+        let mut sources = picks.clone();
+        let mut offset = DistanceMap::new();
+        offset.compute_with_offsets(map.padded(), map.bfs_template(), &mut sources);
+        let mut single = DistanceMap::new();
+        let mut want = vec![UNREACHABLE; map.len()];
+        for &(o, s) in &picks {
+            single.compute_from(map.padded(), map.bfs_template(), s);
+            for (w, d) in want.iter_mut().zip(single.iter()) {
+                if d != UNREACHABLE {
+                    *w = (*w).min(d + o);
+                }
+            }
+        }
+        assert_eq!(offset.to_vec(), want, "seed {seed}");
+        let mut zero: Vec<(u32, usize)> = picks.iter().map(|&(_, s)| (0, s)).collect();
+        offset.compute_with_offsets(map.padded(), map.bfs_template(), &mut zero);
+        let mut plain = DistanceMap::new();
+        plain.compute(map.padded(), map.bfs_template(), |i| {
+            picks.iter().any(|&(_, s)| s == i)
+        });
+        assert_eq!(offset.to_vec(), plain.to_vec(), "seed {seed}");
+    }
+}
+
+/// `bayes:COST` is `belief:0.01` with head starts: a cost so small that every head start
+/// rounds to 0 walks `belief:0.01`'s episodes step for step; the name reads back.
+#[test]
+fn bayes_with_one_candidate_is_the_belief_teacher() {
+    use gridnav_policies::{PolicySpec, Runner, belief::Belief};
+    assert_eq!("bayes:3".parse::<PolicySpec>().unwrap(), PolicySpec::Bayes(3.0));
+    assert_eq!(PolicySpec::Bayes(3.0).to_string(), "bayes:3");
+    assert!("bayes:0".parse::<PolicySpec>().is_err());
+    assert!("bayes:-1".parse::<PolicySpec>().is_err());
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    for seed in [1, 4, 9] {
+        let plain = runner.run(&mut Belief::new(0.01), seed).unwrap();
+        let tiny = runner.run(&mut Belief::with_cost(0.01, 1e-9), seed).unwrap();
+        assert_eq!(plain.path, tiny.path, "seed {seed}");
+    }
+}
