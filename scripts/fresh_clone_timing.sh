@@ -18,4 +18,4 @@ grep -E "^eval:" eval.out
 grep -E "Finished" eval.err | tail -1 | sed 's/^ */build: /'
 grep -E "Finished" test.out | head -1 | sed 's/^ */test build: /'
 grep "test result" test.out | awk '{p += $4; f += $6} END {print p " tests passed, " f " failed"}'
-[ -z "${1:-}" ] && rm -rf "$dir"
+if [ -z "${1:-}" ]; then rm -rf "$dir"; fi
