@@ -3,7 +3,8 @@
 //! The training data of the paper's Section IV-A, produced live: the weighted policy with
 //! `theta = 1` runs continuously on fresh `detection` episodes, and every step yields a
 //! [`Sample`] — the six network-input layers, the destination map `D'` of Eq. 7 and the loss
-//! mask (`M_O != 0`). A finished episode is replaced by a new one.
+//! mask (`M_O != 0`). A finished episode is replaced by a new one. [`Labels::Oracle`]
+//! labels the same states with the oracle's destination map instead (privileged labels).
 //!
 //! [`Generator`] runs [`LabelSource`]s in worker threads, each feeding its own bounded queue
 //! (back-pressure); the consumer takes samples from the workers in a fixed round-robin order

@@ -5,7 +5,8 @@
 //! episode's path picture and animation ([`episode`]), a prediction against its label
 //! ([`prediction`]), the world as text ([`text`]) and the scene of `cargo xtask render` and of
 //! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
-//! binary observation layers of the current step (paper Figs. 1-2).
+//! binary observation layers of the current step (paper Figs. 1-2). Every picture file is
+//! written whole or not at all ([`files`]).
 //!
 //! ```
 //! use gridnav_env::{Env, Scenario};
