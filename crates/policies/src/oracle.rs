@@ -24,11 +24,21 @@ pub enum OracleError {
 
 /// BFS distances over the true map from `start` (`u32::MAX` where unreachable).
 pub fn true_distances(grid: &Grid, start: Pos) -> Vec<u32> {
+    true_distances_from(grid, &[start])
+}
+
+/// BFS distances over the true map from the nearest of `sources` (`u32::MAX` where
+/// unreachable; sources on walls are ignored).
+pub fn true_distances_from(grid: &Grid, sources: &[Pos]) -> Vec<u32> {
     let mut dist = vec![u32::MAX; grid.len()];
     let mut queue = std::collections::VecDeque::new();
-    let s = grid.index(start);
-    dist[s] = 0;
-    queue.push_back(s);
+    for &p in sources {
+        let i = grid.index(p);
+        if dist[i] == u32::MAX && grid.cells()[i].is_free() {
+            dist[i] = 0;
+            queue.push_back(i);
+        }
+    }
     while let Some(i) = queue.pop_front() {
         for n in grid.neighbour_indices(i).into_iter().flatten() {
             if dist[n] == u32::MAX && grid.cells()[n].is_free() {
@@ -196,24 +206,7 @@ pub fn path_actions(path: &[Pos]) -> Vec<Action> {
 /// `out` holds `grid.len()` values, row-major.
 pub fn oracle_destination_map(grid: &Grid, goals: &[Pos], out: &mut [f32]) {
     assert_eq!(out.len(), grid.len(), "one value per cell");
-    let mut dist = vec![u32::MAX; grid.len()];
-    let mut queue = std::collections::VecDeque::new();
-    for &g in goals {
-        let i = grid.index(g);
-        if dist[i] == u32::MAX && grid.cells()[i].is_free() {
-            dist[i] = 0;
-            queue.push_back(i);
-        }
-    }
-    while let Some(i) = queue.pop_front() {
-        for n in grid.neighbour_indices(i).into_iter().flatten() {
-            if dist[n] == u32::MAX && grid.cells()[n].is_free() {
-                dist[n] = dist[i] + 1;
-                queue.push_back(n);
-            }
-        }
-    }
-    for (v, &d) in out.iter_mut().zip(&dist) {
+    for (v, &d) in out.iter_mut().zip(&true_distances_from(grid, goals)) {
         *v = if d == u32::MAX {
             0.0
         } else {
