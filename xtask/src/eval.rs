@@ -51,7 +51,8 @@ pub struct Args {
     /// cell or known target on the teacher's walk over the prediction), hold (on|off: keep
     /// the walk's destination until it is reached or observed), belief (THRESHOLD|off: the
     /// network and the controller see only the detections whose posterior of being the
-    /// true target is at least THRESHOLD).
+    /// true target is at least THRESHOLD), symmetries (1|2|4|8: the prediction averaged over
+    /// that many turns and mirror images of the map, one forward pass each).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,
     /// Where the U-Net of `nn` runs.

@@ -16,6 +16,8 @@ pub enum Stream {
     Environment = 0,
     /// Draws made by a policy (the value map's destination sampling).
     Policy = 1,
+    /// Draws that turn training samples (the label stream's symmetry augmentation).
+    Augmentation = 2,
 }
 
 /// The RNG of `stream` for the episode with this seed.

@@ -16,7 +16,7 @@ use gridnav_env::{Env, EnvError, Goal, Pos, Scenario, Stream, episode_rng};
 use gridnav_policies::belief::Belief;
 use gridnav_policies::evidence::BeliefFilter;
 use gridnav_policies::oracle::oracle_destination_map;
-use gridnav_policies::{InputScaling, MentalMap, Teacher, Weighted};
+use gridnav_policies::{InputScaling, MentalMap, Symmetries, Teacher, Weighted};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -78,6 +78,13 @@ pub struct GeneratorConfig {
     /// batch for hundreds of training steps (stage-2 runs blew up there). A cap at or above
     /// `max_steps` labels whole episodes.
     pub max_episode_steps: usize,
+    /// Augmentation: each sample handed out is turned or mirrored by one of the first
+    /// `symmetries` of the grid's symmetries (`gridnav_policies::Symmetry::ALL`), drawn
+    /// uniformly from the stream's own seeded RNG; input, label and mask alike, since the
+    /// teacher's label turns with the map. 1 (the default, omitted from manifests): the
+    /// samples as the teacher saw them.
+    #[serde(skip_serializing_if = "Symmetries::is_none")]
+    pub symmetries: Symmetries,
 }
 
 impl GeneratorConfig {
@@ -105,6 +112,7 @@ impl Default for GeneratorConfig {
             queue: 64,
             input_scaling: InputScaling::RAW,
             max_episode_steps: 1000,
+            symmetries: Symmetries::NONE,
         }
     }
 }
@@ -371,6 +379,11 @@ pub struct Generator {
     buffer: Vec<Sample>,
     capacity: usize,
     rng: ChaCha8Rng,
+    /// The augmentation: which symmetries, the draws of one, and buffers to turn into.
+    symmetries: Symmetries,
+    augment_rng: ChaCha8Rng,
+    turned: Sample,
+    grid: (usize, usize),
     next_worker: usize,
     produced: u64,
     waited: Duration,
@@ -406,6 +419,17 @@ impl Generator {
                 reason: format!(
                     "threshold {t} must be in [0, 1], with theta 1 (theta is {})",
                     config.theta
+                ),
+            });
+        }
+        if !config.symmetries.fit(config.scenario.rows, config.scenario.cols) {
+            return Err(GeneratorError::Invalid {
+                field: "symmetries",
+                reason: format!(
+                    "{} symmetries need a square grid, not {} x {}",
+                    config.symmetries.count(),
+                    config.scenario.rows,
+                    config.scenario.cols
                 ),
             });
         }
@@ -449,6 +473,14 @@ impl Generator {
             buffer: Vec::with_capacity(config.shuffle_buffer),
             capacity: config.shuffle_buffer.max(1),
             rng: episode_rng(config.seed, Stream::Policy),
+            symmetries: config.symmetries,
+            augment_rng: episode_rng(config.seed, Stream::Augmentation),
+            turned: Sample {
+                input: Vec::new(),
+                target: Vec::new(),
+                mask: Vec::new(),
+            },
+            grid: (config.scenario.rows, config.scenario.cols),
             next_worker: 0,
             produced: 0,
             waited: Duration::ZERO,
@@ -479,9 +511,28 @@ impl Generator {
         }
         let j = self.rng.random_range(0..self.buffer.len());
         let fresh = self.pull()?;
-        let out = std::mem::replace(&mut self.buffer[j], fresh);
+        let mut out = std::mem::replace(&mut self.buffer[j], fresh);
+        if self.symmetries != Symmetries::NONE {
+            let k = self.augment_rng.random_range(0..self.symmetries.count());
+            self.turn(&mut out, self.symmetries.members()[k]);
+        }
         self.produced += 1;
         Ok(out)
+    }
+
+    /// Turns `sample` (input, label and mask) by `s`, through the generator's buffers.
+    fn turn(&mut self, sample: &mut Sample, s: gridnav_policies::Symmetry) {
+        let (rows, cols) = self.grid;
+        let t = &mut self.turned;
+        for (from, to) in [
+            (&mut sample.input, &mut t.input),
+            (&mut sample.target, &mut t.target),
+            (&mut sample.mask, &mut t.mask),
+        ] {
+            to.resize(from.len(), 0.0);
+            s.transform(from, rows, cols, to);
+            std::mem::swap(from, to);
+        }
     }
 
     /// Skips `n` samples (to resume a stream where a run stopped).

@@ -390,3 +390,55 @@ fn oracle_labels_are_the_true_maps_destination_map_of_the_goals_left() {
     let changes = oracle_labels_follow_the_goals(Scenario::sweep(), 4, 400);
     assert!(changes > 1, "the label never changed over a sweep episode");
 }
+
+/// With `symmetries = 8` the stream is the plain stream's samples in the same order, each
+/// turned or mirrored (input, label and mask by the same symmetry) by one of the eight,
+/// all of which occur; it is as reproducible as the plain one, the same after a skip, and
+/// refused on a grid the symmetries do not fit.
+#[test]
+fn augmented_samples_are_the_plain_ones_turned() {
+    use gridnav_policies::{Symmetries, Symmetry};
+    let augmented = GeneratorConfig {
+        symmetries: Symmetries::ALL,
+        ..config()
+    };
+    let plain = take(&mut Generator::start(&config()).unwrap(), 120, |_| 0);
+    let turned = take(&mut Generator::start(&augmented).unwrap(), 120, |_| 0);
+    let mut seen = [0usize; 8];
+    let turn = |s: Symmetry, v: &[f32]| {
+        let mut out = vec![0.0; v.len()];
+        s.transform(v, 64, 64, &mut out);
+        out
+    };
+    for (p, t) in plain.iter().zip(&turned) {
+        let k = Symmetry::ALL
+            .iter()
+            .position(|&s| turn(s, &p.input) == t.input)
+            .expect("each augmented input is a plain one turned");
+        let s = Symmetry::ALL[k];
+        assert_eq!(turn(s, &p.target), t.target, "the label turns with its input");
+        assert_eq!(turn(s, &p.mask), t.mask, "the mask turns with its input");
+        seen[k] += 1;
+    }
+    assert!(seen.iter().all(|&c| c > 0), "every symmetry occurs: {seen:?}");
+    assert!(
+        turned == take(&mut Generator::start(&augmented).unwrap(), 120, |_| 0),
+        "the same seed turns the same way"
+    );
+    let mut resumed = Generator::start(&augmented).unwrap();
+    resumed.skip(70).unwrap();
+    assert!(
+        take(&mut resumed, 50, |_| 0) == turned[70..],
+        "skip(n) resumes the turns too"
+    );
+    let mut wide = config();
+    wide.scenario.cols = 48;
+    let e = Generator::start(&GeneratorConfig {
+        symmetries: Symmetries::ALL,
+        ..wide
+    })
+    .err()
+    .expect("eight symmetries of a 64 x 48 grid are refused")
+    .to_string();
+    assert!(e.contains("symmetries"), "{e}");
+}

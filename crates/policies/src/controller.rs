@@ -2,6 +2,8 @@
 //! a text form (`paper/gamma=0.9/waypoint=0.01`) for the command line and for tables.
 //! [`crate::value_map::ValueMap`] carries them out.
 
+use crate::symmetry::Symmetries;
+
 /// What Eq. 10's `lambda` does to the values of the cells the agent saw recently.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reduction {
@@ -77,6 +79,11 @@ pub struct ValueMapConfig {
     /// posterior of being the true target (Bayes over Eqs. 1-2, the detection scenario's
     /// curves) is at least this. `None`: off (the paper).
     pub belief: Option<f32>,
+    /// The prediction averaged over this many of the grid's symmetries
+    /// ([`crate::symmetry::Symmetries`]: the network sees the turned and mirrored inputs in
+    /// one batch, each prediction is turned back). [`Symmetries::NONE`]: the network's own
+    /// prediction (the paper).
+    pub symmetries: Symmetries,
 }
 
 impl ValueMapConfig {
@@ -96,6 +103,7 @@ impl ValueMapConfig {
             walk: None,
             hold: false,
             belief: None,
+            symmetries: Symmetries::NONE,
         }
     }
 }
@@ -162,6 +170,9 @@ impl std::fmt::Display for ValueMapConfig {
         if let Some(t) = self.belief {
             write!(f, "/belief={t}")?;
         }
+        if self.symmetries != p.symmetries {
+            write!(f, "/symmetries={}", self.symmetries.count())?;
+        }
         Ok(())
     }
 }
@@ -173,7 +184,7 @@ impl std::str::FromStr for ValueMapConfig {
     /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
     /// `waypoint=THRESHOLD|off`, `reset=on|off`, `steering=value|prediction`,
     /// `revisits=K|off`, `walk=STEPS|off`, `hold=on|off`, `belief=THRESHOLD|off` (a
-    /// posterior in `[0, 1]`).
+    /// posterior in `[0, 1]`), `symmetries=1|2|4|8`.
     fn from_str(text: &str) -> Result<Self, String> {
         let mut parts = text.split('/');
         let mut c = match parts.next().map(str::trim) {
@@ -245,6 +256,16 @@ impl std::str::FromStr for ValueMapConfig {
                         Some(number("waypoint")?)
                     }
                 }
+                "symmetries" => {
+                    c.symmetries =
+                        value
+                            .parse::<usize>()
+                            .ok()
+                            .and_then(Symmetries::new)
+                            .ok_or_else(|| {
+                                format!("controller `symmetries` = `{value}`: expected 1, 2, 4 or 8")
+                            })?;
+                }
                 "steering" => {
                     c.steering = choice(
                         "steering",
@@ -255,7 +276,7 @@ impl std::str::FromStr for ValueMapConfig {
                 other => {
                     return Err(format!(
                         "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
-                         sampling, waypoint, reset, steering, revisits, walk, hold or belief"
+                         sampling, waypoint, reset, steering, revisits, walk, hold, belief or symmetries"
                     ));
                 }
             }

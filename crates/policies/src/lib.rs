@@ -33,6 +33,7 @@ pub mod spec;
 pub mod stats;
 pub mod suite;
 pub mod sweep;
+pub mod symmetry;
 pub mod teacher_predictor;
 pub mod timed;
 pub mod value_map;
@@ -52,6 +53,7 @@ pub use runner::{EpisodeRecord, RunError, Runner};
 pub use spec::PolicySpec;
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
+pub use symmetry::{Symmetries, Symmetry};
 pub use teacher_predictor::TeacherPredictor;
 pub use value_map::ValueMap;
 

@@ -7,6 +7,7 @@ use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::oracle::oracle_steps;
 use crate::predictor::Predictor;
 use crate::runner::{EpisodeRecord, RunError};
+use crate::symmetry::Symmetries;
 use crate::value_map::ValueMap;
 use gridnav_env::{Env, EpisodeRng, Scenario, Stream, episode_rng};
 
@@ -75,6 +76,13 @@ fn lockstep(
 ) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
     let (rows, cols) = (scenario.rows, scenario.cols);
     let n = rows * cols;
+    if let Some(c) = controllers.iter().find(|c| !c.symmetries.fit(rows, cols)) {
+        return Err(RunError::Symmetries {
+            count: c.symmetries.count(),
+            rows,
+            cols,
+        });
+    }
     let mut live = Vec::with_capacity(seeds.len() * controllers.len());
     for (&controller, &seed) in controllers.iter().flat_map(|c| seeds.iter().map(move |s| (c, s))) {
         let mut env = Env::new(scenario.clone())?;
@@ -109,36 +117,62 @@ fn lockstep(
     let scaling = predictor.input_scaling();
     let mut inputs = Vec::new();
     let mut outputs = Vec::new();
+    // One episode's untransformed input and its averaged prediction, for controllers that
+    // average over symmetries.
+    let mut single = vec![0.0; INPUT_CHANNELS * n];
+    let mut mean = vec![0.0; n];
+    let mut active = Vec::with_capacity(live.len());
     loop {
-        let active: Vec<usize> = (0..live.len()).filter(|&k| !live[k].done).collect();
+        // Each live episode with the first sample of its block in the batch.
+        active.clear();
+        let mut samples = 0;
+        for (k, e) in live.iter().enumerate() {
+            if !e.done {
+                active.push((k, samples));
+                samples += e.values.config().symmetries.count();
+            }
+        }
         if active.is_empty() {
             break;
         }
-        inputs.resize(active.len() * INPUT_CHANNELS * n, 0.0);
-        outputs.resize(active.len() * n, 0.0);
-        for (j, &k) in active.iter().enumerate() {
+        inputs.resize(samples * INPUT_CHANNELS * n, 0.0);
+        outputs.resize(samples * n, 0.0);
+        for &(k, first) in &active {
             let e = &mut live[k];
+            let symmetries = e.values.config().symmetries;
             // The map the network sees and the controller acts on (filtered once per step).
             let seen = match &mut e.filter {
                 Some(f) => f.filter(&e.map),
                 None => &e.map,
             };
-            seen.write_input(
-                &mut inputs[j * INPUT_CHANNELS * n..(j + 1) * INPUT_CHANNELS * n],
-                scaling,
-            );
+            let block =
+                &mut inputs[first * INPUT_CHANNELS * n..(first + symmetries.count()) * INPUT_CHANNELS * n];
+            if symmetries == Symmetries::NONE {
+                seen.write_input(block, scaling);
+            } else {
+                seen.write_input(&mut single, scaling);
+                symmetries.write_inputs(&single, rows, cols, block);
+            }
         }
         predictor
-            .predict(&inputs, active.len(), rows, cols, &mut outputs)
+            .predict(&inputs, samples, rows, cols, &mut outputs)
             .map_err(RunError::Predictor)?;
-        for (j, &k) in active.iter().enumerate() {
+        for &(k, first) in &active {
             let e = &mut live[k];
             visit(k, &e.map);
+            let symmetries = e.values.config().symmetries;
+            let block = &outputs[first * n..(first + symmetries.count()) * n];
+            let prediction = if symmetries == Symmetries::NONE {
+                block
+            } else {
+                symmetries.average(block, rows, cols, &mut mean);
+                &mean
+            };
             let seen = e
                 .filter
                 .as_ref()
                 .map_or(&e.map, |f| f.last().expect("filtered above"));
-            let action = e.values.update(seen, &outputs[j * n..(j + 1) * n], &mut e.rng);
+            let action = e.values.update(seen, prediction, &mut e.rng);
             let steps = e.env.steps() + 1;
             let step = e.env.step(action)?;
             e.done = e.record.absorb(&step, steps);

@@ -6,6 +6,7 @@ use crate::evidence::BeliefFilter;
 use crate::mental_map::{INPUT_CHANNELS, MentalMap};
 use crate::policy::Policy;
 use crate::predictor::{PredictError, Predictor};
+use crate::symmetry::Symmetries;
 use crate::value_map::ValueMap;
 use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
 
@@ -17,6 +18,10 @@ pub struct NnPolicy<P: Predictor> {
     rng: EpisodeRng,
     input: Vec<f32>,
     prediction: Vec<f32>,
+    /// The transformed inputs and their predictions, where the controller averages over
+    /// symmetries ([`ValueMapConfig::symmetries`]).
+    batch_inputs: Vec<f32>,
+    batch_predictions: Vec<f32>,
     /// The predictor's error on the last decision, until [`Policy::take_error`] takes it.
     error: Option<PredictError>,
     /// The belief filter of [`ValueMapConfig::belief`], if on.
@@ -37,6 +42,8 @@ impl<P: Predictor> NnPolicy<P> {
             rng: episode_rng(0, Stream::Policy),
             input: Vec::new(),
             prediction: Vec::new(),
+            batch_inputs: Vec::new(),
+            batch_predictions: Vec::new(),
             error: None,
             filter: belief_filter(&config),
         }
@@ -82,9 +89,30 @@ impl<P: Predictor> Policy for NnPolicy<P> {
         self.input.resize(INPUT_CHANNELS * n, 0.0);
         self.prediction.resize(n, 0.0);
         map.write_input(&mut self.input, self.predictor.input_scaling());
-        let predicted = self
-            .predictor
-            .predict(&self.input, 1, map.rows(), map.cols(), &mut self.prediction);
+        let (rows, cols) = (map.rows(), map.cols());
+        let symmetries = self.value_map.config().symmetries;
+        let predicted = if symmetries == Symmetries::NONE {
+            self.predictor
+                .predict(&self.input, 1, rows, cols, &mut self.prediction)
+        } else if !symmetries.fit(rows, cols) {
+            Err(format!(
+                "{} symmetries need a square grid, not {rows} x {cols}",
+                symmetries.count()
+            )
+            .into())
+        } else {
+            let k = symmetries.count();
+            self.batch_inputs.resize(k * self.input.len(), 0.0);
+            self.batch_predictions.resize(k * n, 0.0);
+            symmetries.write_inputs(&self.input, rows, cols, &mut self.batch_inputs);
+            let predicted =
+                self.predictor
+                    .predict(&self.batch_inputs, k, rows, cols, &mut self.batch_predictions);
+            if predicted.is_ok() {
+                symmetries.average(&self.batch_predictions, rows, cols, &mut self.prediction);
+            }
+            predicted
+        };
         if let Err(e) = predicted {
             // No decision without a prediction: the runner ends the episode with the error.
             self.error = Some(e);

@@ -34,6 +34,11 @@ impl ValueMap {
         }
     }
 
+    /// The controller's settings.
+    pub fn config(&self) -> &ValueMapConfig {
+        &self.config
+    }
+
     /// Sets every value to 0 (start of an episode).
     pub fn reset(&mut self, cells: usize) {
         self.values.clear();

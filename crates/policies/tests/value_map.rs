@@ -211,7 +211,8 @@ fn the_nn_policy_is_reproducible() {
 }
 
 /// Lockstep batching changes nothing: the same records as one episode at a time, with the
-/// belief filter as without it.
+/// belief filter as without it, and with the prediction averaged over symmetries (a block of
+/// samples per episode in the batch).
 #[test]
 fn lockstep_equals_one_episode_at_a_time() {
     let scenario = Scenario::detection();
@@ -220,7 +221,8 @@ fn lockstep_equals_one_episode_at_a_time() {
         belief: Some(0.1),
         ..ValueMapConfig::default()
     };
-    for controller in [ValueMapConfig::default(), filtered] {
+    let averaged: ValueMapConfig = "paper/walk=128/symmetries=8".parse().unwrap();
+    for controller in [ValueMapConfig::default(), filtered, averaged] {
         let mut predictor = TeacherPredictor::new(1.0);
         let batched =
             gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
@@ -337,6 +339,7 @@ fn controller_specs_round_trip() {
         walk: Some(64),
         hold: true,
         belief: Some(0.1),
+        symmetries: gridnav_policies::Symmetries::ALL,
     };
     let text = all.to_string();
     assert_eq!(text.parse::<ValueMapConfig>().unwrap(), all, "{text}");
@@ -353,6 +356,8 @@ fn controller_specs_round_trip() {
         "paper/hold=maybe",
         "paper/belief=1.5",
         "paper/belief=yes",
+        "paper/symmetries=3",
+        "paper/symmetries=16",
         "paper/colour=red",
     ] {
         let e = bad.parse::<ValueMapConfig>().unwrap_err();
@@ -508,7 +513,12 @@ fn lockstep_with_several_controllers_equals_one_run_each() {
     use gridnav_policies::lockstep::{run_lockstep, run_lockstep_controllers};
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2004).collect();
-    let controllers = [ValueMapConfig::paper(), ValueMapConfig::tuned()];
+    // Controllers with one, four and two samples per episode in each batch.
+    let controllers = [
+        ValueMapConfig::paper(),
+        "paper/walk=128/symmetries=4".parse().unwrap(),
+        "paper/symmetries=2".parse().unwrap(),
+    ];
     let mut predictor = TeacherPredictor::new(1.0);
     let together = run_lockstep_controllers(&scenario, &seeds, &mut predictor, &controllers, |_| {}).unwrap();
     assert_eq!(together.len(), controllers.len(), "one list per controller");
