@@ -61,12 +61,17 @@ pub struct Args {
     /// run.
     #[arg(long)]
     unfolded: bool,
-    /// unet: time inference on two paths, step by step in turn: the default (F(4x4, 3x3)
-    /// where it applies, transformed filters cached) and the training forward pass (F(2x2,
-    /// 3x3), filters transformed on every call, the inference path before F(4x4, 3x3)), and
-    /// print both with their ratio.
+    /// unet: time inference on two paths, step by step in turn: the default (transformed
+    /// filters cached, the ReLU and residual fused into the convolutions) and the training
+    /// forward pass (filters transformed on every call, nothing fused), and print both with
+    /// their ratio.
     #[arg(long)]
     compare_inference: bool,
+    /// unet: time training steps and inference with two Winograd tiles, step by step in
+    /// turn: the default (F(4x4, 3x3) where it applies) and F(2x2, 3x3) wherever Winograd
+    /// runs (what training ran before F(4x4, 3x3)), and print both with their ratio.
+    #[arg(long)]
+    compare_tiles: bool,
     /// unet: time training steps with burn's Adam instead of gridnav's fused Adam (which is
     /// what `train` uses).
     #[arg(long)]
@@ -152,6 +157,7 @@ fn bench_unet(args: &Args) -> Result<()> {
         burn_adam: args.burn_adam,
         unfolded: args.unfolded,
         compare_inference: args.compare_inference,
+        compare_tiles: args.compare_tiles,
         checkpoint: args.checkpoint.clone(),
         inputs: args.inputs.clone(),
     };

@@ -25,7 +25,7 @@ use gridnav_policies::{INPUT_CHANNELS, MentalMap, Policy, Weighted};
 use gridnav_unet::UnetError;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::gemm_conv::{self, InferencePath};
+use gridnav_unet::gemm_conv::{self, InferencePath, WinogradTiles};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -249,6 +249,10 @@ pub struct UnetSpeedConfig {
     /// Also time inference on the training forward pass ([`InferencePath::Training`]), step
     /// by step in turn with the default path.
     pub compare_inference: bool,
+    /// Also time training steps and inference with F(2x2, 3x3) wherever Winograd runs
+    /// ([`WinogradTiles::Small`]: the convolutions before F(4x4, 3x3) trained), step by step
+    /// in turn with the default tiles.
+    pub compare_tiles: bool,
     /// Infer with this checkpoint's weights instead of fresh ones.
     pub checkpoint: Option<PathBuf>,
     /// Infer on the `input` tensor of this safetensors file instead of synthetic inputs.
@@ -264,6 +268,7 @@ impl Default for UnetSpeedConfig {
             burn_adam: false,
             unfolded: false,
             compare_inference: false,
+            compare_tiles: false,
             checkpoint: None,
             inputs: None,
         }
@@ -291,6 +296,14 @@ pub struct UnetSpeed {
     /// with `infer`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub infer_training_path: BTreeMap<usize, f64>,
+    /// With [`UnetSpeedConfig::compare_tiles`]: training steps with F(2x2, 3x3) wherever
+    /// Winograd runs, timed in turn with `train`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub train_small_tiles: BTreeMap<usize, f64>,
+    /// With [`UnetSpeedConfig::compare_tiles`]: inference with F(2x2, 3x3) wherever Winograd
+    /// runs, timed in turn with `infer`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub infer_small_tiles: BTreeMap<usize, f64>,
     /// The megabytes of transformed filters the folded model held after its inference runs
     /// at each batch size ([`gridnav_unet::gemm_conv::FilterCache`]).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -331,10 +344,17 @@ pub fn unet_speed(
         simd: gemm_conv::simd_level().into(),
         ..UnetSpeed::default()
     };
+    let tiles: &[WinogradTiles] = if config.compare_tiles {
+        &[WinogradTiles::Large, WinogradTiles::Small]
+    } else {
+        &[WinogradTiles::Large]
+    };
     for &b in &config.train_batches {
-        speed
-            .train
-            .insert(b, time_training(b, steps, config.burn_adam || !on_cpu, device));
+        let times = time_training(b, steps, config.burn_adam || !on_cpu, device, tiles);
+        speed.train.insert(b, times[0]);
+        if let Some(&small) = times.get(1) {
+            speed.train_small_tiles.insert(b, small);
+        }
     }
     let real_inputs = match &config.inputs {
         Some(path) => {
@@ -369,15 +389,19 @@ pub fn unet_speed(
             }
             None => synthetic_batch(b, device).0,
         };
-        let paths: &[InferencePath] = if config.compare_inference {
-            &[InferencePath::Fast, InferencePath::Training]
-        } else {
-            &[InferencePath::Fast]
-        };
+        // The default first, then each comparison asked for, step by step in turn.
+        let mut paths = vec![(InferencePath::Fast, WinogradTiles::Large)];
+        if config.compare_inference {
+            paths.push((InferencePath::Training, WinogradTiles::Large));
+        }
+        if config.compare_tiles {
+            paths.push((InferencePath::Fast, WinogradTiles::Small));
+        }
         let mut times = vec![Vec::new(); paths.len()];
         for k in 0..=steps {
-            for (path, times) in paths.iter().zip(&mut times) {
-                gemm_conv::set_inference_path(*path);
+            for (&(path, tiles), times) in paths.iter().zip(&mut times) {
+                gemm_conv::set_inference_path(path);
+                gemm_conv::set_winograd_tiles(tiles);
                 let start = Instant::now();
                 let _ = model.forward(x.clone()).into_data();
                 if k > 0 {
@@ -386,20 +410,32 @@ pub fn unet_speed(
             }
         }
         gemm_conv::set_inference_path(InferencePath::Fast);
+        gemm_conv::set_winograd_tiles(WinogradTiles::Large);
         if let Some(cache) = model.filter_cache() {
             speed.filter_cache_mb.insert(b, cache.floats() as f64 * 4.0 / 1e6);
         }
         speed.infer.insert(b, median(&times[0]));
-        if let Some(training) = times.get(1) {
-            speed.infer_training_path.insert(b, median(training));
+        for (&(path, tiles), times) in paths.iter().zip(&times).skip(1) {
+            if path == InferencePath::Training {
+                speed.infer_training_path.insert(b, median(times));
+            } else if tiles == WinogradTiles::Small {
+                speed.infer_small_tiles.insert(b, median(times));
+            }
         }
     }
     Ok(speed)
 }
 
 /// Median milliseconds per sample of `steps` training steps at batch `b` (after one warm-up
-/// step) of a fresh model, with burn's Adam or the fused one.
-fn time_training(b: usize, steps: usize, burn_adam: bool, device: &Device) -> f64 {
+/// step) of a fresh model, with burn's Adam or the fused one, for each of `tiles` in turn
+/// (one step each, then the next step each, on the same model).
+fn time_training(
+    b: usize,
+    steps: usize,
+    burn_adam: bool,
+    device: &Device,
+    tiles: &[WinogradTiles],
+) -> Vec<f64> {
     use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
     let device = device.clone().autodiff();
     let mut model = gridnav_unet::UnetConfig::new().init(&device);
@@ -409,17 +445,21 @@ fn time_training(b: usize, steps: usize, burn_adam: bool, device: &Device) -> f6
         crate::FusedAdam::default().init()
     };
     let (x, t, m) = synthetic_batch(b, &device);
-    let mut times = Vec::new();
+    let mut times = vec![Vec::new(); tiles.len()];
     for k in 0..=steps {
-        let start = Instant::now();
-        let loss = gridnav_unet::masked_rmse(model.forward(x.clone()), t.clone(), m.clone());
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(1e-3, model, grads);
-        // Wait for the step's results before stopping the clock.
-        let _ = model.encoder.conv1.weight.val().into_data();
-        if k > 0 {
-            times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+        for (&tile, times) in tiles.iter().zip(&mut times) {
+            gemm_conv::set_winograd_tiles(tile);
+            let start = Instant::now();
+            let loss = gridnav_unet::masked_rmse(model.forward(x.clone()), t.clone(), m.clone());
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(1e-3, model, grads);
+            // Wait for the step's results before stopping the clock.
+            let _ = model.encoder.conv1.weight.val().into_data();
+            if k > 0 {
+                times.push(start.elapsed().as_secs_f64() * 1e3 / b as f64);
+            }
         }
     }
-    median(&times)
+    gemm_conv::set_winograd_tiles(WinogradTiles::Large);
+    times.iter().map(|t| median(t)).collect()
 }

@@ -138,6 +138,15 @@ impl<'a> UnetComparison<'a> {
                 None => writeln!(out, "{what} batch {b:>3}: {ms:>8.1} ms/sample"),
             };
         };
+        let small = |out: &mut String, ms: f64, before: Option<&f64>| {
+            if let Some(before) = before {
+                let _ = writeln!(
+                    out,
+                    "      F(2x2) tiles: {before:>8.1} ms/sample   default / F(2x2) {:>5.2}",
+                    ms / before
+                );
+            }
+        };
         for (b, ms) in &ours.train {
             row(
                 &mut out,
@@ -146,6 +155,7 @@ impl<'a> UnetComparison<'a> {
                 *ms,
                 torch.and_then(|t| t.train.get(b).copied()),
             );
+            small(&mut out, *ms, ours.train_small_tiles.get(b));
         }
         for (b, ms) in &ours.infer {
             row(
@@ -165,6 +175,7 @@ impl<'a> UnetComparison<'a> {
                     ms / before
                 );
             }
+            small(&mut out, *ms, ours.infer_small_tiles.get(b));
         }
         out.push_str("train = forward, masked RMSE, backward, Adam; infer = eval-mode forward\n");
         out

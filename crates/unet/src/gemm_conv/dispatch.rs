@@ -1,7 +1,9 @@
-//! Which path computes a convolution. Training: Winograd F(2 x 2, 3 x 3) for the 3 x 3
-//! stride-1 layers with enough tiles ([`winograd::applies`]), forward and backward, im2col
-//! and GEMM for everything else. Inference ([`inference`]): F(4 x 4, 3 x 3) where it applies
-//! ([`winograd4::applies`]: from 4 x 4 images on), then the same as training.
+//! Which path computes a convolution. The 3 x 3 stride-1 layers run Winograd: F(4 x 4, 3 x 3)
+//! where it applies ([`winograd4::applies`]: from 4 x 4 images on), for the forward pass and
+//! for the input gradient (itself a 3 x 3 convolution, of `dy` by the rotated filters), and
+//! F(2 x 2, 3 x 3) for the smaller images ([`winograd::applies`]) and for every weight
+//! gradient; im2col and GEMM run everything else. Inference ([`inference`]) takes the same
+//! paths, with the transformed filters from a cache and an epilogue fused into the output.
 
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -20,15 +22,16 @@ use super::{im2col, winograd, winograd4};
 /// If a slice's length disagrees with `g`.
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     check_lengths(g, x, weight, bias);
-    if winograd::applies(g) {
+    if large(g) {
+        winograd4::forward(x, weight, bias, g)
+    } else if winograd::applies(g) {
         winograd::forward(x, weight, bias, g)
     } else {
         im2col::forward(x, weight, bias, g)
     }
 }
 
-/// The inference convolution: the same as [`forward`], with F(4 x 4, 3 x 3) where it applies
-/// and the transformed filters from `filters(transform, make)` (a cache, or `make()`), and
+/// The inference convolution: the same as [`forward`], with the transformed filters from `filters(transform, make)` (a cache, or `make()`), and
 /// `epilogue` applied to the output as it is written.
 ///
 /// # Panics
@@ -50,7 +53,7 @@ pub fn inference(
         );
     }
     let (co, ci) = (g.channels_out, g.channels_in);
-    if winograd4::applies(g) {
+    if large(g) {
         let u = filters(Transform::F4, &|| winograd4::transform_filters(weight, co, ci));
         winograd4::convolve(x, &u, bias, g, epilogue)
     } else if winograd::applies(g) {
@@ -72,17 +75,31 @@ pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted:
     check_lengths(g, x, weight, None);
     let p = g.out_plane();
     assert_eq!(dy.len(), g.batch * g.channels_out * p, "output gradient length");
-    if !winograd::applies(g) {
+    let f4 = large(g);
+    if !f4 && !winograd::applies(g) {
         return im2col::backward(x, weight, dy, g, wanted);
     }
     // A 3 x 3 stride-1 convolution's input gradient is a Winograd convolution of dy, its
     // weight gradient a sum of products in the Winograd domain, its bias gradient the
     // channel sums of dy.
+    let input_gradient = || {
+        if f4 {
+            winograd4::input_gradient(dy, weight, g)
+        } else {
+            winograd::input_gradient(dy, weight, g)
+        }
+    };
     ConvGradients {
-        input: wanted.input.then(|| winograd::input_gradient(dy, weight, g)),
+        input: wanted.input.then(input_gradient),
         weight: wanted.weight.then(|| winograd::weight_gradient(x, dy, g)),
         bias: wanted.bias.then(|| channel_sums(dy, g.channels_out, p)),
     }
+}
+
+/// Whether F(4 x 4, 3 x 3) computes `g`: it applies, and the process has not asked for
+/// [`super::WinogradTiles::Small`].
+fn large(g: &ConvGeometry) -> bool {
+    super::large_tiles() && winograd4::applies(g)
 }
 
 /// `Σ_b Σ_p dy[b, c, p]` for every channel `c` of `dy` (`[B, channels, plane]`).

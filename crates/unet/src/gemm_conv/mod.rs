@@ -1,8 +1,9 @@
 //! This crate's own convolution for burn-flex, training and inference. The 3x3 stride-1
-//! layers (most of the U-Net's arithmetic) run Winograd's F(2x2, 3x3) (`winograd.rs`):
-//! forward, input gradient and weight gradient, 2.25x fewer multiplications; inference runs
-//! F(4x4, 3x3) (`winograd4.rs`, 4x fewer) on those from 4 x 4 images on, with the
-//! transformed filters of an inference model kept between calls ([`FilterCache`]). The others
+//! layers (most of the U-Net's arithmetic) run Winograd: F(4x4, 3x3) (`winograd4.rs`, 4x
+//! fewer multiplications) from 4 x 4 images on, for the forward pass and the input
+//! gradient, and F(2x2, 3x3) (`winograd.rs`, 2.25x fewer) on smaller images and for the
+//! weight gradient, with the transformed filters of an inference model kept between calls
+//! ([`FilterCache`]). The others
 //! (the 7x7 stem, the stride-2 and 1x1 layers, layers with too few tiles) run im2col and one
 //! well-shaped GEMM per chunk of samples (`im2col.rs`; `dispatch.rs` picks the path). The backward pass is written by hand
 //! (`extension.rs`, a burn backend extension for `Flex` and `Autodiff<Flex>`).
@@ -42,9 +43,36 @@ pub enum InferencePath {
     /// default.
     #[default]
     Fast,
-    /// The training forward pass: F(2x2, 3x3) with its filters transformed on every call. For
-    /// measuring what [`InferencePath::Fast`] gains, back to back in one process.
+    /// The training forward pass: its filters transformed on every call, nothing fused into
+    /// its output. For measuring what [`InferencePath::Fast`] gains, back to back in one
+    /// process.
     Training,
+}
+
+/// Which Winograd tile the 3 x 3 stride-1 convolutions use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WinogradTiles {
+    /// F(4x4, 3x3) where it applies (forward, input gradient, inference), F(2x2, 3x3)
+    /// elsewhere: the default.
+    #[default]
+    Large,
+    /// F(2x2, 3x3) wherever Winograd runs, in training and inference: the convolutions
+    /// training ran before F(4x4, 3x3) did. For measuring what [`WinogradTiles::Large`]
+    /// gains, back to back in one process.
+    Small,
+}
+
+/// Whether the convolutions run [`WinogradTiles::Small`].
+static SMALL_TILES: AtomicBool = AtomicBool::new(false);
+
+/// Sets the Winograd tile of every later convolution in this process.
+pub fn set_winograd_tiles(tiles: WinogradTiles) {
+    SMALL_TILES.store(tiles == WinogradTiles::Small, Ordering::Relaxed);
+}
+
+/// Whether F(4x4, 3x3) may run ([`set_winograd_tiles`]).
+fn large_tiles() -> bool {
+    !SMALL_TILES.load(Ordering::Relaxed)
 }
 
 /// Whether inference runs [`InferencePath::Training`].

@@ -11,10 +11,11 @@
 //!
 //! Its rounding error is larger than F(2 x 2, 3 x 3)'s (the transforms hold coefficients up
 //! to 8 and 1/24), still a few `f32` ulps of the outputs' scale (the tests bound it), and it
-//! is not differentiated: training keeps F(2 x 2, 3 x 3), forward and backward, so that its
-//! gradients are those of the forward pass it ran. The filters' transform `U = G g Gᵀ` is
-//! four times the weights' size; an inference model keeps it between calls
-//! ([`super::FilterCache`]).
+//! computes the same convolution, so training runs it too: for the forward pass and for the
+//! input gradient ([`input_gradient`], a convolution of the output gradient), the weight
+//! gradient staying in F(2 x 2, 3 x 3)'s domain ([`super::winograd::weight_gradient`]). The
+//! filters' transform `U = G g Gᵀ` is four times the weights' size; an inference model keeps
+//! it between calls ([`super::FilterCache`]), training makes it afresh on each call.
 //!
 //! The transforms run on whole images at a time: the 36 patch values of every tile are
 //! gathered into 36 rows (one per patch position, a lane per tile), and `Bᵀ d B` and
@@ -66,10 +67,37 @@ fn tiles_of(g: &ConvGeometry) -> usize {
 
 /// The convolution `y = W * x (+ b)`, as [`super::dispatch::forward`] (same slices and
 /// shapes), transforming the filters on the way.
-#[cfg(test)]
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     let u = transform_filters(weight, g.channels_out, g.channels_in);
     convolve(x, &u, bias, g, Epilogue::NONE)
+}
+
+/// The input gradient `dx [B, C_in, H, W]` of the convolution of `g` given `dy [B, C_out, H,
+/// W]`: the convolution of `dy` by `W` with its channel axes swapped and its taps rotated by
+/// 180 degrees (`W'[i, o, kh, kw] = W[o, i, 2 - kh, 2 - kw]`), itself 3 x 3, stride 1,
+/// padding 1, so F(4 x 4, 3 x 3) computes it as it does the forward pass.
+pub fn input_gradient(dy: &[f32], weight: &[f32], g: &ConvGeometry) -> Vec<f32> {
+    assert!(computes(g), "Winograd F(4x4, 3x3) of {g:?}");
+    let (co, ci) = (g.channels_out, g.channels_in);
+    let mut rotated = vec![0.0f32; weight.len()];
+    for o in 0..co {
+        for i in 0..ci {
+            let from = &weight[(o * ci + i) * 9..][..9];
+            let to = &mut rotated[(i * co + o) * 9..][..9];
+            for (t, v) in to.iter_mut().zip(from.iter().rev()) {
+                *t = *v;
+            }
+        }
+    }
+    let u = transform_filters(&rotated, ci, co);
+    let transposed = ConvGeometry {
+        channels_in: co,
+        channels_out: ci,
+        height: g.out_height(),
+        width: g.out_width(),
+        ..*g
+    };
+    convolve(dy, &u, None, &transposed, Epilogue::NONE)
 }
 
 /// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`), laid out `[co][36][ci]`
