@@ -1,9 +1,11 @@
-//! Which path computes a convolution. The 3 x 3 stride-1 layers run Winograd: F(4 x 4, 3 x 3)
-//! where it applies ([`winograd4::applies`]: from 4 x 4 images on), for the forward pass and
-//! for the input gradient (itself a 3 x 3 convolution, of `dy` by the rotated filters), and
-//! F(2 x 2, 3 x 3) for the smaller images ([`winograd::applies`]) and for every weight
-//! gradient; im2col and GEMM run everything else. Inference ([`inference`]) takes the same
-//! paths, with the transformed filters from a cache and an epilogue fused into the output.
+//! Which path computes a convolution. The 3 x 3 stride-1 layers run Winograd: in training
+//! F(4 x 4, 3 x 3) where it trains ([`winograd4::trains`]: from 4 x 4 images on, with enough
+//! tiles to pay for transforming the filters on every call), for the forward pass, the input
+//! gradient (itself a 3 x 3 convolution, of `dy` by the rotated filters) and the weight
+//! gradient, and F(2 x 2, 3 x 3) elsewhere ([`winograd::applies`]); im2col and GEMM run
+//! everything else. Inference ([`inference`]) runs F(4 x 4, 3 x 3) wherever it applies
+//! ([`winograd4::applies`]), with the transformed filters from a cache and an epilogue fused
+//! into the output.
 
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -22,7 +24,7 @@ use super::{im2col, winograd, winograd4};
 /// If a slice's length disagrees with `g`.
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     check_lengths(g, x, weight, bias);
-    if large(g) {
+    if large(g) && winograd4::trains(g) {
         winograd4::forward(x, weight, bias, g)
     } else if winograd::applies(g) {
         winograd::forward(x, weight, bias, g)
@@ -75,7 +77,7 @@ pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted:
     check_lengths(g, x, weight, None);
     let p = g.out_plane();
     assert_eq!(dy.len(), g.batch * g.channels_out * p, "output gradient length");
-    let f4 = large(g);
+    let f4 = large(g) && winograd4::trains(g);
     if !f4 && !winograd::applies(g) {
         return im2col::backward(x, weight, dy, g, wanted);
     }
@@ -91,7 +93,13 @@ pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted:
     };
     ConvGradients {
         input: wanted.input.then(input_gradient),
-        weight: wanted.weight.then(|| winograd::weight_gradient(x, dy, g)),
+        weight: wanted.weight.then(|| {
+            if f4 {
+                winograd4::weight_gradient(x, dy, g)
+            } else {
+                winograd::weight_gradient(x, dy, g)
+            }
+        }),
         bias: wanted.bias.then(|| channel_sums(dy, g.channels_out, p)),
     }
 }

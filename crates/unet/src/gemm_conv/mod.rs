@@ -1,9 +1,8 @@
 //! This crate's own convolution for burn-flex, training and inference. The 3x3 stride-1
 //! layers (most of the U-Net's arithmetic) run Winograd: F(4x4, 3x3) (`winograd4.rs`, 4x
-//! fewer multiplications) from 4 x 4 images on, for the forward pass and the input
-//! gradient, and F(2x2, 3x3) (`winograd.rs`, 2.25x fewer) on smaller images and for the
-//! weight gradient, with the transformed filters of an inference model kept between calls
-//! ([`FilterCache`]). The others
+//! fewer multiplications) from 4 x 4 images on, forward, input gradient and weight gradient,
+//! and F(2x2, 3x3) (`winograd.rs`, 2.25x fewer) on smaller images, with the transformed
+//! filters of an inference model kept between calls ([`FilterCache`]). The others
 //! (the 7x7 stem, the stride-2 and 1x1 layers, layers with too few tiles) run im2col and one
 //! well-shaped GEMM per chunk of samples (`im2col.rs`; `dispatch.rs` picks the path). The backward pass is written by hand
 //! (`extension.rs`, a burn backend extension for `Flex` and `Autodiff<Flex>`).
@@ -52,8 +51,8 @@ pub enum InferencePath {
 /// Which Winograd tile the 3 x 3 stride-1 convolutions use.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum WinogradTiles {
-    /// F(4x4, 3x3) where it applies (forward, input gradient, inference), F(2x2, 3x3)
-    /// elsewhere: the default.
+    /// F(4x4, 3x3) where it applies (training: forward, input and weight gradient where
+    /// it trains), F(2x2, 3x3) elsewhere: the default.
     #[default]
     Large,
     /// F(2x2, 3x3) wherever Winograd runs, in training and inference: the convolutions

@@ -50,7 +50,7 @@ impl Tiling {
     /// Samples per chunk for transformed data of `channels` channels and `tiles` tiles per
     /// sample: as many as [`TILE_BUDGET`] allows, but at least `min_tiles` tiles, at least
     /// one sample and at most the batch.
-    fn samples_per_chunk(self, g: &ConvGeometry, channels: usize, tiles: usize) -> usize {
+    pub(super) fn samples_per_chunk(self, g: &ConvGeometry, channels: usize, tiles: usize) -> usize {
         let by_budget = TILE_BUDGET / (self.taps * channels * tiles).max(1);
         by_budget
             .max(self.min_tiles.div_ceil(tiles))

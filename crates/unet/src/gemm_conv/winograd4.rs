@@ -11,11 +11,11 @@
 //!
 //! Its rounding error is larger than F(2 x 2, 3 x 3)'s (the transforms hold coefficients up
 //! to 8 and 1/24), still a few `f32` ulps of the outputs' scale (the tests bound it), and it
-//! computes the same convolution, so training runs it too: for the forward pass and for the
-//! input gradient ([`input_gradient`], a convolution of the output gradient), the weight
-//! gradient staying in F(2 x 2, 3 x 3)'s domain ([`super::winograd::weight_gradient`]). The
-//! filters' transform `U = G g Gᵀ` is four times the weights' size; an inference model keeps
-//! it between calls ([`super::FilterCache`]), training makes it afresh on each call.
+//! computes the same convolution, so training runs it too ([`trains`]): for the forward pass,
+//! the input gradient ([`input_gradient`], a convolution of the output gradient) and the
+//! weight gradient ([`weight_gradient`], in its domain). The filters' transform `U = G g Gᵀ`
+//! is four times the weights' size; an inference model keeps it between calls
+//! ([`super::FilterCache`]), training makes it afresh on each call.
 //!
 //! The transforms run on whole images at a time: the 36 patch values of every tile are
 //! gathered into 36 rows (one per patch position, a lane per tile), and `Bᵀ d B` and
@@ -53,6 +53,18 @@ pub const MIN_TILES_IN_BATCH: usize = 16;
 /// [`MIN_TILES_IN_BATCH`] tiles in the batch.
 pub fn applies(g: &ConvGeometry) -> bool {
     computes(g) && g.height >= TILE && g.width >= TILE && g.batch * tiles_of(g) >= MIN_TILES_IN_BATCH
+}
+
+/// The fewest tiles in a batch for which training runs F(4 x 4, 3 x 3): it transforms the
+/// filters afresh on every call (forward and input gradient), which on a small image with
+/// many channels (the encoder's 4 x 4 stage, 256 channels, one tile per image) costs more
+/// than the multiplications saved.
+pub const MIN_TRAINING_TILES: usize = 128;
+
+/// Whether training's convolutions (forward, input and weight gradient) run F(4 x 4, 3 x 3)
+/// for `g`: where it [`applies`], with at least [`MIN_TRAINING_TILES`] tiles in the batch.
+pub fn trains(g: &ConvGeometry) -> bool {
+    applies(g) && g.batch * tiles_of(g) >= MIN_TRAINING_TILES
 }
 
 /// Whether F(4 x 4, 3 x 3) can compute this convolution at all: 3 x 3, stride 1, padding 1.
@@ -100,6 +112,158 @@ pub fn input_gradient(dy: &[f32], weight: &[f32], g: &ConvGeometry) -> Vec<f32> 
     convolve(dy, &u, None, &transposed, Epilogue::NONE)
 }
 
+/// The weight gradient `dW [C_out, C_in, 3, 3]` of the convolution of `g` at input `x` given
+/// `dy`, in F(4 x 4, 3 x 3)'s domain: with `V` the transformed 6 x 6 input patches and
+/// `dM = A dY Aᵀ` the output gradient's 4 x 4 tiles pulled back through the output
+/// transform, `dU_t = dM_t x V_tᵀ` (36 GEMMs summed over tiles) and `dW = Gᵀ dU G`: the
+/// adjoint of `Y = Aᵀ [(G g Gᵀ) ⊙ V] A`.
+pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
+    use rayon::prelude::*;
+    assert!(computes(g), "Winograd F(4x4, 3x3) of {g:?}");
+    let (ci, co) = (g.channels_in, g.channels_out);
+    let (h, w) = (g.height, g.width);
+    assert_eq!(x.len(), g.batch * ci * h * w, "input length");
+    assert_eq!(dy.len(), g.batch * co * h * w, "output gradient length");
+    let tiles = tiles_of(g);
+    let chunk = F4.samples_per_chunk(g, ci.max(co), tiles);
+    let mut du = vec![0.0f32; TAPS * co * ci];
+    let mut v_buf = Scratch::take(&COLUMNS);
+    let mut m_buf = Scratch::take(&PRODUCT);
+    for first in (0..g.batch).step_by(chunk) {
+        let count = chunk.min(g.batch - first);
+        let n = count * tiles;
+        let v = v_buf.get(ci * TAPS * n);
+        transform_input(x, g, first, count, v, Threads::All);
+        let v = &*v;
+        let dm = m_buf.get(co * TAPS * n);
+        pull_back_output_gradient(dy, g, first, count, dm);
+        let dm = &*dm;
+        let accumulate = if first == 0 {
+            Accumulate::No
+        } else {
+            Accumulate::Yes
+        };
+        // dU_t [C_out, C_in] (+)= dM_t [C_out, n] x V_tᵀ [n, C_in], the 36 in parallel.
+        du.par_chunks_mut(co * ci).enumerate().for_each(|(t, dut)| {
+            matmul_serial(
+                MatMut::row_major(dut, co, ci),
+                accumulate,
+                MatRef::strided(&dm[t * n..], co, n, TAPS * n, 1),
+                MatRef::strided(&v[t * n..], n, ci, 1, TAPS * n),
+            );
+        });
+    }
+    // dW = Gᵀ dU G, each filter's 6 x 6 dU (tap 6 r + q at row r, column q).
+    let mut dw = vec![0.0f32; co * ci * 9];
+    dw.par_chunks_mut(ci * 9).enumerate().for_each(|(o, dst)| {
+        for i in 0..ci {
+            let at = |t: usize| du[(t * co + o) * ci + i];
+            // Gᵀ dU, column by column q: cols[q] holds rows 0..3 of column q.
+            let cols: [[f32; 3]; PATCH] =
+                std::array::from_fn(|q| g_transpose_times(std::array::from_fn(|r| at(PATCH * r + q))));
+            // (Gᵀ dU) G, row by row.
+            let out = &mut dst[i * 9..][..9];
+            for (a, taps) in out.chunks_exact_mut(3).enumerate() {
+                taps.copy_from_slice(&g_transpose_times(std::array::from_fn(|q| cols[q][a])));
+            }
+        }
+    });
+    dw
+}
+
+/// `Gᵀ v` for one 6-vector `v` (the adjoint of [`g_times`]).
+fn g_transpose_times(v: [f32; PATCH]) -> [f32; 3] {
+    let (sum12, diff12) = (v[1] + v[2], v[2] - v[1]);
+    let (sum34, diff34) = (v[3] + v[4], v[3] - v[4]);
+    [
+        v[0] / 4.0 - sum12 / 6.0 + sum34 / 24.0,
+        diff12 / 6.0 + diff34 / 12.0,
+        -sum12 / 6.0 + sum34 / 6.0 + v[5],
+    ]
+}
+
+/// `dM = A dY Aᵀ` for every 4 x 4 tile of the output gradient of samples `first..first +
+/// count` (the adjoint of the output transform, zero beyond the image), laid out
+/// `[C_out][36][count tiles]` as [`transform_input`] lays out `V`: per channel and tile row,
+/// the tiles' 16 outputs split into rows `[p][q][tx]`, then [`a_expand`] on the columns `q`
+/// and on the rows `p`, lane by lane over the row's tiles.
+fn pull_back_output_gradient(dy: &[f32], g: &ConvGeometry, first: usize, count: usize, dm: &mut [f32]) {
+    use rayon::prelude::*;
+    let (co, h, w) = (g.channels_out, g.height, g.width);
+    let (th, tw) = (h.div_ceil(TILE), w.div_ceil(TILE));
+    let tiles = th * tw;
+    let n = count * tiles;
+    dm.par_chunks_mut(TAPS * n).enumerate().for_each_init(
+        || vec![0.0f32; (TILE * TILE + TILE * PATCH) * tw],
+        |buf, (c, dc)| {
+            let (split, e) = buf.split_at_mut(TILE * TILE * tw);
+            for s in 0..count {
+                let src = &dy[((first + s) * co + c) * h * w..][..h * w];
+                for ty in 0..th {
+                    // split[(4 p + q) tw + tx] = dy(4 ty + p, 4 tx + q), zero outside.
+                    split.fill(0.0);
+                    for p in 0..TILE {
+                        let oy = TILE * ty + p;
+                        if oy >= h {
+                            break;
+                        }
+                        let rows = &mut split[TILE * p * tw..][..TILE * tw];
+                        for (tx, quad) in src[oy * w..][..w].chunks(TILE).enumerate() {
+                            for (q, &value) in quad.iter().enumerate() {
+                                rows[q * tw + tx] = value;
+                            }
+                        }
+                    }
+                    // E[p][j] = Σ_q dY[p][q] Aᵀ[q][j], rows [6 p + j][tx].
+                    for p in 0..TILE {
+                        a_expand(&split[TILE * p * tw..], tw, &mut e[PATCH * p * tw..], tw, tw);
+                    }
+                    // dM[i][j] = Σ_p Aᵀ[p][i] E[p][j], into tap 6 i + j of this tile row.
+                    let base = s * tiles + ty * tw;
+                    for j in 0..PATCH {
+                        a_expand(&e[j * tw..], PATCH * tw, &mut dc[j * n + base..], PATCH * n, tw);
+                    }
+                }
+            }
+        },
+    );
+}
+
+/// `o_i = Σ_p Aᵀ[p][i] y_p` lane by lane (the adjoint of [`a_transpose`]), for four input
+/// rows `src[p ss..][..len]` into six output rows `dst[i ds..][..len]`: `y0`, `y0 + y1 + y2 +
+/// y3`, `y0 - y1 + y2 - y3`, `y0 + 2 y1 + 4 y2 + 8 y3`, `y0 - 2 y1 + 4 y2 - 8 y3`, `y3`.
+#[multiversion(targets = "simd")]
+fn a_expand(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
+    let y0 = &src[..len];
+    let y1 = &src[ss..][..len];
+    let y2 = &src[2 * ss..][..len];
+    let y3 = &src[3 * ss..][..len];
+    let (o0, rest) = dst.split_at_mut(ds);
+    let (o1, rest) = rest.split_at_mut(ds);
+    let (o2, rest) = rest.split_at_mut(ds);
+    let (o3, rest) = rest.split_at_mut(ds);
+    let (o4, o5) = rest.split_at_mut(ds);
+    let (o0, o1, o2, o3, o4, o5) = (
+        &mut o0[..len],
+        &mut o1[..len],
+        &mut o2[..len],
+        &mut o3[..len],
+        &mut o4[..len],
+        &mut o5[..len],
+    );
+    for j in 0..len {
+        let (a, b, c, d) = (y0[j], y1[j], y2[j], y3[j]);
+        let (sum02, sum13) = (a + c, b + d);
+        let (near, far) = (a + 4.0 * c, 2.0 * b + 8.0 * d);
+        o0[j] = a;
+        o1[j] = sum02 + sum13;
+        o2[j] = sum02 - sum13;
+        o3[j] = near + far;
+        o4[j] = near - far;
+        o5[j] = d;
+    }
+}
+
 /// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`), laid out `[co][36][ci]`
 /// (the GEMM for tap `t` reads row `t` of each output channel's block), with
 ///
@@ -137,14 +301,21 @@ pub fn transform_filters(weight: &[f32], co: usize, ci: usize) -> Vec<f32> {
     u
 }
 
-/// `G v` for one 3-vector `v`.
+/// `G v` for one 3-vector `v`, by multiplications with the rows' constants (a division per
+/// coefficient made the per-call transform of training cost as much as the GEMMs it saves on
+/// the small images).
 fn g_times([a, b, c]: [f32; 3]) -> [f32; PATCH] {
+    const SIXTH: f32 = 1.0 / 6.0;
+    const TWELFTH: f32 = 1.0 / 12.0;
+    const TWENTY_FOURTH: f32 = 1.0 / 24.0;
+    let (outer, inner) = ((a + c) * SIXTH, b * SIXTH);
+    let (outer2, inner2) = (a * TWENTY_FOURTH + c * SIXTH, b * TWELFTH);
     [
-        a / 4.0,
-        -(a + b + c) / 6.0,
-        -(a - b + c) / 6.0,
-        a / 24.0 + b / 12.0 + c / 6.0,
-        a / 24.0 - b / 12.0 + c / 6.0,
+        a * 0.25,
+        -(outer + inner),
+        inner - outer,
+        outer2 + inner2,
+        outer2 - inner2,
         c,
     ]
 }
@@ -486,6 +657,51 @@ mod tests {
                         "{g:?}: differs by {err} (scale {scale})"
                     );
                 }
+            }
+        });
+    }
+
+    /// The weight gradient in F(4 x 4, 3 x 3)'s domain equals the definition's
+    /// (`dW[o, i, a, b] = Σ dy[o, y, x] x[i, y + a - 1, x + b - 1]`, in f64) to within f32
+    /// rounding of its scale, on every test geometry (partial tiles, one tile, chunks).
+    #[test]
+    fn weight_gradient_matches_the_definition() {
+        on_pools(|| {
+            for g in geometries() {
+                let x = values(g.batch * g.channels_in * g.height * g.width, 11);
+                let dy = values(g.batch * g.channels_out * g.height * g.width, 12);
+                let (h, w, ci, co) = (g.height, g.width, g.channels_in, g.channels_out);
+                let mut want = vec![0.0f64; co * ci * 9];
+                for b in 0..g.batch {
+                    for o in 0..co {
+                        for i in 0..ci {
+                            for a in 0..3 {
+                                for c in 0..3 {
+                                    let mut sum = 0.0f64;
+                                    for y in 0..h {
+                                        for xx in 0..w {
+                                            let (iy, ix) = (y + a, xx + c);
+                                            if iy < 1 || ix < 1 || iy > h || ix > w {
+                                                continue;
+                                            }
+                                            let d = dy[((b * co + o) * h + y) * w + xx] as f64;
+                                            sum += d * x[((b * ci + i) * h + iy - 1) * w + ix - 1] as f64;
+                                        }
+                                    }
+                                    want[((o * ci + i) * 3 + a) * 3 + c] += sum;
+                                }
+                            }
+                        }
+                    }
+                }
+                let got = weight_gradient(&x, &dy, &g);
+                let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                let err = max_diff(&got, &want);
+                let bound = 2e-6 * scale * ((g.batch * h * w) as f64).sqrt();
+                assert!(
+                    err < bound,
+                    "{g:?}: differs by {err} (scale {scale}, bound {bound})"
+                );
             }
         });
     }
