@@ -74,6 +74,9 @@ def test_bad_specs_predictions_and_environments_are_clear_errors():
         gridnav.Controller("paper/gamma=x")
     with pytest.raises(TypeError):
         gridnav.Controller(3)
+    # One prediction per step: averaging over turned inputs is refused, not silently skipped.
+    with pytest.raises(ValueError, match="symmetries=8"):
+        gridnav.Controller("paper/walk=128/symmetries=8")
     env = gridnav.GridNavEnv("detection")
     controller = gridnav.Controller()
     with pytest.raises(RuntimeError, match="reset"):

@@ -86,6 +86,15 @@ impl Controller {
         let config: ValueMapConfig = spec
             .parse()
             .map_err(|e| PyValueError::new_err(format!("controller `{spec}`: {e}")))?;
+        if config.symmetries.count() > 1 {
+            // `act` takes one prediction; averaging K turned ones would need K of them.
+            return Err(PyValueError::new_err(format!(
+                "controller `{spec}`: symmetries={} averages that many forward passes inside `cargo xtask \
+                 eval`; this controller takes one prediction per step (average turned predictions \
+                 yourself, or leave symmetries out)",
+                config.symmetries.count()
+            )));
+        }
         Ok(Self {
             config,
             episode: None,
