@@ -21,9 +21,9 @@ pub struct Args {
     /// The suite (never the test suite when the curve selects a model).
     #[arg(long, default_value = "datasets/detection-val.json")]
     suite: PathBuf,
-    /// Episodes: the first N seeds of the suite.
-    #[arg(long, default_value_t = 100)]
-    episodes: usize,
+    /// Episodes: the first N seeds of the suite [default: all of them].
+    #[arg(long)]
+    episodes: Option<usize>,
     /// The value-map controller of the NN policy (see `eval --help`).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,

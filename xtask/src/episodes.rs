@@ -7,9 +7,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
 
 /// Loads a suite (a relative path is also looked up from the project root) and its first
-/// `episodes` seeds, saying so if the suite is shorter.
-pub fn load_suite(path: &Path, episodes: usize) -> Result<(Suite, Vec<u64>)> {
-    if episodes == 0 {
+/// `episodes` seeds (all of them where `None`), saying so if the suite is shorter.
+pub fn load_suite(path: &Path, episodes: Option<usize>) -> Result<(Suite, Vec<u64>)> {
+    if episodes == Some(0) {
         anyhow::bail!("--episodes must be at least 1");
     }
     let path = if path.is_relative() && !path.exists() {
@@ -18,8 +18,10 @@ pub fn load_suite(path: &Path, episodes: usize) -> Result<(Suite, Vec<u64>)> {
         path.to_path_buf()
     };
     let suite = Suite::load(&path)?;
-    let seeds = suite.first(episodes).to_vec();
-    if episodes > seeds.len() {
+    let seeds = suite.first(episodes.unwrap_or(usize::MAX)).to_vec();
+    if let Some(episodes) = episodes
+        && episodes > seeds.len()
+    {
         eprintln!(
             "note: the suite {} has {} episodes; running those",
             suite.name,

@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 /// Arguments of `eval`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Episodes: the first N seeds of the suite.
-    #[arg(long, default_value_t = 100)]
-    episodes: usize,
+    /// Episodes: the first N seeds of the suite [default: all of them].
+    #[arg(long)]
+    episodes: Option<usize>,
     /// A trained U-Net checkpoint folder for the `nn` policy (default: the shipped model,
     /// checkpoints/unet).
     #[arg(long)]

@@ -11,9 +11,9 @@ use std::path::PathBuf;
 /// Arguments of `sweep`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Episodes: the first N seeds of the suite.
-    #[arg(long, default_value_t = 100)]
-    episodes: usize,
+    /// Episodes: the first N seeds of the suite [default: all of them].
+    #[arg(long)]
+    episodes: Option<usize>,
     /// The suite file.
     #[arg(long, default_value = "datasets/sweep-100.json")]
     suite: PathBuf,

@@ -487,6 +487,41 @@ fn eval_json_lists_every_policy_with_per_episode_steps() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Without `--episodes`, `eval` runs every seed of the suite it is given, whatever its
+/// length (a 300-map suite is 300 maps, not its first 100); with it, the first N.
+#[test]
+fn eval_runs_the_whole_suite_unless_told_otherwise() {
+    let dir = scratch("eval-whole-suite");
+    std::fs::create_dir_all(&dir).unwrap();
+    let suite = dir.join("suite.json");
+    let made = xtask(&[
+        "suite",
+        "--scenario",
+        "detection",
+        "--name",
+        "five",
+        "--first-seed",
+        "40",
+        "--count",
+        "5",
+        "--out",
+        suite.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    for (episodes, want) in [(None, 5), (Some("2"), 2)] {
+        let mut args = vec!["eval", "--suite", suite.to_str().unwrap(), "--policies", "greedy"];
+        args.extend(["--out-dir", dir.to_str().unwrap(), "--json"]);
+        if let Some(n) = episodes {
+            args.extend(["--episodes", n]);
+        }
+        let out = xtask(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["episodes"], want, "--episodes {episodes:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn eval_runs_a_checkpoint_as_the_nn_policy() {
     let dir = scratch("eval-nn");
