@@ -5,10 +5,13 @@
 #            steps, see the config), and so it is here: --stop-at each step, then --resume with
 #            the new total;
 #   stage 2: configs/stage2.toml from stage 1's weight average (seed 1), the 11,800-step
-#            schedule, stopped at step 1,000, whose weight average is kept;
-#   then that average stored in float16.
-# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; about 2 h 15 min on the
-# 2 cores of an AMD EPYC, Zen 3, at 17-20 samples per second). XTASK may name a built xtask
+#            schedule, stopped at step 1,000, whose weight average is kept and stored in
+#            float16 (the model shipped before the symmetry fine-tune);
+#   stage 3: configs/symmetry.toml from that float16 model (seed 12): 2,000 steps on the
+#            label stream turned by the grid's eight symmetries, the weight average at step
+#            2,000 stored in float16.
+# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; about 3 h 15 min on the
+# 2 cores of an AMD EPYC, Zen 3, at 17-30 samples per second). XTASK may name a built xtask
 # binary (default: cargo xtask). A stage already done is skipped, so the script can be rerun
 # after an interruption (a stopped stage resumes).
 set -euo pipefail
@@ -41,5 +44,15 @@ if [ ! -d "$s2/averages/1000" ]; then
       --stop-at 1000 --keep-averages 1000
   fi
 fi
-x convert --checkpoint "$s2/averages/1000" --precision f16 --out "$out/model"
+[ -d "$out/stage2-model" ] || x convert --checkpoint "$s2/averages/1000" --precision f16 --out "$out/stage2-model"
+
+s3=$out/stage3
+if [ ! -d "$s3/averages/2000" ]; then
+  if [ -d "$s3/checkpoint" ]; then
+    x train --resume "$s3"
+  else
+    x train --config configs/symmetry.toml --init "$out/stage2-model" --seed 12 --out "$s3"
+  fi
+fi
+x convert --checkpoint "$s3/averages/2000" --precision f16 --out "$out/model"
 echo "rebuilt: $out/model (compare with checkpoints/unet)"
