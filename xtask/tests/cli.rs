@@ -487,6 +487,26 @@ fn eval_json_lists_every_policy_with_per_episode_steps() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Writes the suite `name` of `scenario` (a built-in name or a file), seeds `first..first +
+/// count`, to `out` with `cargo xtask suite`.
+fn write_suite(scenario: &str, name: &str, first: u64, count: usize, out: &std::path::Path) {
+    let (first, count) = (first.to_string(), count.to_string());
+    let made = xtask(&[
+        "suite",
+        "--scenario",
+        scenario,
+        "--name",
+        name,
+        "--first-seed",
+        &first,
+        "--count",
+        &count,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+}
+
 /// Without `--episodes`, `eval` runs every seed of the suite it is given, whatever its
 /// length (a 300-map suite is 300 maps, not its first 100); with it, the first N.
 #[test]
@@ -494,20 +514,7 @@ fn eval_runs_the_whole_suite_unless_told_otherwise() {
     let dir = scratch("eval-whole-suite");
     std::fs::create_dir_all(&dir).unwrap();
     let suite = dir.join("suite.json");
-    let made = xtask(&[
-        "suite",
-        "--scenario",
-        "detection",
-        "--name",
-        "five",
-        "--first-seed",
-        "40",
-        "--count",
-        "5",
-        "--out",
-        suite.to_str().unwrap(),
-    ]);
-    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    write_suite("detection", "five", 40, 5, &suite);
     for (episodes, want) in [(None, 5), (Some("2"), 2)] {
         let mut args = vec!["eval", "--suite", suite.to_str().unwrap(), "--policies", "greedy"];
         args.extend(["--out-dir", dir.to_str().unwrap(), "--json"]);
@@ -531,20 +538,7 @@ fn eval_runs_a_checkpoint_as_the_nn_policy() {
     let scenario = dir.join("short.toml");
     std::fs::write(&scenario, "max_steps = 15\n").unwrap();
     let suite = dir.join("short.json");
-    let out = xtask(&[
-        "suite",
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--name",
-        "short",
-        "--first-seed",
-        "2000",
-        "--count",
-        "2",
-        "--out",
-        suite.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    write_suite(scenario.to_str().unwrap(), "short", 2000, 2, &suite);
     let out = xtask(&[
         "eval",
         "--episodes",

@@ -95,11 +95,12 @@ impl<P: Predictor> Policy for NnPolicy<P> {
             self.predictor
                 .predict(&self.input, 1, rows, cols, &mut self.prediction)
         } else if !symmetries.fit(rows, cols) {
-            Err(format!(
-                "{} symmetries need a square grid, not {rows} x {cols}",
-                symmetries.count()
-            )
-            .into())
+            // The same error as the lockstep run's, as this policy's predictor error.
+            Err(Box::new(crate::runner::RunError::Symmetries {
+                count: symmetries.count(),
+                rows,
+                cols,
+            }) as PredictError)
         } else {
             let k = symmetries.count();
             self.batch_inputs.resize(k * self.input.len(), 0.0);

@@ -24,7 +24,7 @@ use super::{im2col, winograd, winograd4};
 /// If a slice's length disagrees with `g`.
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
     check_lengths(g, x, weight, bias);
-    if large(g) && winograd4::trains(g) {
+    if trains_large(g) {
         winograd4::forward(x, weight, bias, g)
     } else if winograd::applies(g) {
         winograd::forward(x, weight, bias, g)
@@ -56,7 +56,9 @@ pub fn inference(
     }
     let (co, ci) = (g.channels_out, g.channels_in);
     if large(g) {
-        let u = filters(Transform::F4, &|| winograd4::transform_filters(weight, co, ci));
+        let u = filters(Transform::F4, &|| {
+            winograd4::transform_filters(weight, co, ci, Orientation::AsStored)
+        });
         winograd4::convolve(x, &u, bias, g, epilogue)
     } else if winograd::applies(g) {
         let u = filters(Transform::F2, &|| {
@@ -77,7 +79,7 @@ pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted:
     check_lengths(g, x, weight, None);
     let p = g.out_plane();
     assert_eq!(dy.len(), g.batch * g.channels_out * p, "output gradient length");
-    let f4 = large(g) && winograd4::trains(g);
+    let f4 = trains_large(g);
     if !f4 && !winograd::applies(g) {
         return im2col::backward(x, weight, dy, g, wanted);
     }
@@ -108,6 +110,13 @@ pub fn backward(x: &[f32], weight: &[f32], dy: &[f32], g: &ConvGeometry, wanted:
 /// [`super::WinogradTiles::Small`].
 fn large(g: &ConvGeometry) -> bool {
     super::large_tiles() && winograd4::applies(g)
+}
+
+/// Whether training's convolution of `g` (forward pass and gradients) runs F(4 x 4, 3 x 3):
+/// it [`winograd4::trains`], and the process has not asked for
+/// [`super::WinogradTiles::Small`].
+fn trains_large(g: &ConvGeometry) -> bool {
+    super::large_tiles() && winograd4::trains(g)
 }
 
 /// `Σ_b Σ_p dy[b, c, p]` for every channel `c` of `dy` (`[B, channels, plane]`).

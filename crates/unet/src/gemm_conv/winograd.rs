@@ -57,6 +57,51 @@ impl Tiling {
             .clamp(1, g.batch.max(1))
     }
 
+    /// `dU_t [C_out, C_in] = Σ dM_t x V_tᵀ` over the batch, in chunks of
+    /// [`Tiling::samples_per_chunk`] samples, laid out `[taps][C_out][C_in]`: the weight
+    /// gradient in the Winograd domain, before `dW = Gᵀ dU G`. `transform_input(first, count,
+    /// v)` writes the chunk's transformed input `V` (`[C_in][taps][n]`, `n` its tiles),
+    /// `pull_back(first, count, dm)` its pulled-back output gradient `dM` (`[C_out][taps][n]`);
+    /// the `taps` GEMMs run in parallel.
+    pub(super) fn weight_products(
+        self,
+        g: &ConvGeometry,
+        tiles: usize,
+        transform_input: impl Fn(usize, usize, &mut [f32]),
+        pull_back: impl Fn(usize, usize, &mut [f32]),
+    ) -> Vec<f32> {
+        let (ci, co, taps) = (g.channels_in, g.channels_out, self.taps);
+        let chunk = self.samples_per_chunk(g, ci.max(co), tiles);
+        let mut du = vec![0.0f32; taps * co * ci];
+        let mut v_buf = Scratch::take(&COLUMNS);
+        let mut m_buf = Scratch::take(&PRODUCT);
+        for first in (0..g.batch).step_by(chunk) {
+            let count = chunk.min(g.batch - first);
+            let n = count * tiles;
+            let v = v_buf.get(ci * taps * n);
+            transform_input(first, count, v);
+            let v = &*v;
+            let dm = m_buf.get(co * taps * n);
+            pull_back(first, count, dm);
+            let dm = &*dm;
+            let accumulate = if first == 0 {
+                Accumulate::No
+            } else {
+                Accumulate::Yes
+            };
+            // dU_t [C_out, C_in] (+)= dM_t [C_out, n] x V_tᵀ [n, C_in], the taps in parallel.
+            du.par_chunks_mut(co * ci).enumerate().for_each(|(t, dut)| {
+                matmul_serial(
+                    MatMut::row_major(dut, co, ci),
+                    accumulate,
+                    MatRef::strided(&dm[t * n..], co, n, taps * n, 1),
+                    MatRef::strided(&v[t * n..], n, ci, 1, taps * n),
+                );
+            });
+        }
+        du
+    }
+
     /// Runs a convolution of `g` (`tiles` tiles per image, `channels_in` transformed) into a
     /// new `y` (`[B, C_out, H, W]`) as `chunk(first, count, out, threads)` calls over the
     /// batch, each chunk's output then through `epilogue` while it is in cache: with at least
@@ -157,34 +202,12 @@ pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(dy.len(), g.batch * co * h * w, "output gradient length");
     let tiles = h.div_ceil(2) * w.div_ceil(2);
-    let chunk = F2.samples_per_chunk(g, ci.max(co), tiles);
-    let mut du = vec![0.0f32; TAPS * co * ci];
-    let mut v_buf = Scratch::take(&COLUMNS);
-    let mut m_buf = Scratch::take(&PRODUCT);
-    for first in (0..g.batch).step_by(chunk) {
-        let count = chunk.min(g.batch - first);
-        let n = count * tiles;
-        let v = v_buf.get(ci * TAPS * n);
-        transform_input(x, g, first, count, v, Threads::All);
-        let v = &*v;
-        let dm = m_buf.get(co * TAPS * n);
-        pull_back_output_gradient(dy, g, first, count, dm);
-        let dm = &*dm;
-        let accumulate = if first == 0 {
-            Accumulate::No
-        } else {
-            Accumulate::Yes
-        };
-        // dU_t [C_out, C_in] (+)= dM_t [C_out, n] x V_tᵀ [n, C_in], the 16 in parallel.
-        du.par_chunks_mut(co * ci).enumerate().for_each(|(t, dut)| {
-            matmul_serial(
-                MatMut::row_major(dut, co, ci),
-                accumulate,
-                MatRef::strided(&dm[t * n..], co, n, TAPS * n, 1),
-                MatRef::strided(&v[t * n..], n, ci, 1, TAPS * n),
-            );
-        });
-    }
+    let du = F2.weight_products(
+        g,
+        tiles,
+        |first, count, v| transform_input(x, g, first, count, v, Threads::All),
+        |first, count, dm| pull_back_output_gradient(dy, g, first, count, dm),
+    );
     // dW = Gᵀ dU G: rows dU0 + (dU1 + dU2) / 2, (dU1 - dU2) / 2, (dU1 + dU2) / 2 + dU3.
     let mut dw = vec![0.0f32; co * ci * 9];
     dw.par_chunks_mut(ci * 9).enumerate().for_each(|(o, dst)| {

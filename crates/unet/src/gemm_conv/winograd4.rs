@@ -25,7 +25,7 @@ use super::epilogue::Epilogue;
 use super::geometry::ConvGeometry;
 use super::matmul::{Accumulate, MatMut, MatRef, matmul_serial};
 use super::scratch::{COLUMNS, PRODUCT, Scratch};
-use super::winograd::{Threads, Tiling};
+use super::winograd::{Orientation, Threads, Tiling};
 use multiversion::multiversion;
 
 /// Products per tile: the 6 x 6 transformed patch.
@@ -80,7 +80,7 @@ fn tiles_of(g: &ConvGeometry) -> usize {
 /// The convolution `y = W * x (+ b)`, as [`super::dispatch::forward`] (same slices and
 /// shapes), transforming the filters on the way.
 pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry) -> Vec<f32> {
-    let u = transform_filters(weight, g.channels_out, g.channels_in);
+    let u = transform_filters(weight, g.channels_out, g.channels_in, Orientation::AsStored);
     convolve(x, &u, bias, g, Epilogue::NONE)
 }
 
@@ -90,21 +90,10 @@ pub fn forward(x: &[f32], weight: &[f32], bias: Option<&[f32]>, g: &ConvGeometry
 /// padding 1, so F(4 x 4, 3 x 3) computes it as it does the forward pass.
 pub fn input_gradient(dy: &[f32], weight: &[f32], g: &ConvGeometry) -> Vec<f32> {
     assert!(computes(g), "Winograd F(4x4, 3x3) of {g:?}");
-    let (co, ci) = (g.channels_out, g.channels_in);
-    let mut rotated = vec![0.0f32; weight.len()];
-    for o in 0..co {
-        for i in 0..ci {
-            let from = &weight[(o * ci + i) * 9..][..9];
-            let to = &mut rotated[(i * co + o) * 9..][..9];
-            for (t, v) in to.iter_mut().zip(from.iter().rev()) {
-                *t = *v;
-            }
-        }
-    }
-    let u = transform_filters(&rotated, ci, co);
+    let u = transform_filters(weight, g.channels_out, g.channels_in, Orientation::Rotated);
     let transposed = ConvGeometry {
-        channels_in: co,
-        channels_out: ci,
+        channels_in: g.channels_out,
+        channels_out: g.channels_in,
         height: g.out_height(),
         width: g.out_width(),
         ..*g
@@ -124,35 +113,12 @@ pub fn weight_gradient(x: &[f32], dy: &[f32], g: &ConvGeometry) -> Vec<f32> {
     let (h, w) = (g.height, g.width);
     assert_eq!(x.len(), g.batch * ci * h * w, "input length");
     assert_eq!(dy.len(), g.batch * co * h * w, "output gradient length");
-    let tiles = tiles_of(g);
-    let chunk = F4.samples_per_chunk(g, ci.max(co), tiles);
-    let mut du = vec![0.0f32; TAPS * co * ci];
-    let mut v_buf = Scratch::take(&COLUMNS);
-    let mut m_buf = Scratch::take(&PRODUCT);
-    for first in (0..g.batch).step_by(chunk) {
-        let count = chunk.min(g.batch - first);
-        let n = count * tiles;
-        let v = v_buf.get(ci * TAPS * n);
-        transform_input(x, g, first, count, v, Threads::All);
-        let v = &*v;
-        let dm = m_buf.get(co * TAPS * n);
-        pull_back_output_gradient(dy, g, first, count, dm);
-        let dm = &*dm;
-        let accumulate = if first == 0 {
-            Accumulate::No
-        } else {
-            Accumulate::Yes
-        };
-        // dU_t [C_out, C_in] (+)= dM_t [C_out, n] x V_tᵀ [n, C_in], the 36 in parallel.
-        du.par_chunks_mut(co * ci).enumerate().for_each(|(t, dut)| {
-            matmul_serial(
-                MatMut::row_major(dut, co, ci),
-                accumulate,
-                MatRef::strided(&dm[t * n..], co, n, TAPS * n, 1),
-                MatRef::strided(&v[t * n..], n, ci, 1, TAPS * n),
-            );
-        });
-    }
+    let du = F4.weight_products(
+        g,
+        tiles_of(g),
+        |first, count, v| transform_input(x, g, first, count, v, Threads::All),
+        |first, count, dm| pull_back_output_gradient(dy, g, first, count, dm),
+    );
     // dW = Gᵀ dU G, each filter's 6 x 6 dU (tap 6 r + q at row r, column q).
     let mut dw = vec![0.0f32; co * ci * 9];
     dw.par_chunks_mut(ci * 9).enumerate().for_each(|(o, dst)| {
@@ -238,19 +204,7 @@ fn a_expand(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
     let y1 = &src[ss..][..len];
     let y2 = &src[2 * ss..][..len];
     let y3 = &src[3 * ss..][..len];
-    let (o0, rest) = dst.split_at_mut(ds);
-    let (o1, rest) = rest.split_at_mut(ds);
-    let (o2, rest) = rest.split_at_mut(ds);
-    let (o3, rest) = rest.split_at_mut(ds);
-    let (o4, o5) = rest.split_at_mut(ds);
-    let (o0, o1, o2, o3, o4, o5) = (
-        &mut o0[..len],
-        &mut o1[..len],
-        &mut o2[..len],
-        &mut o3[..len],
-        &mut o4[..len],
-        &mut o5[..len],
-    );
+    let [o0, o1, o2, o3, o4, o5] = six_rows(dst, ds, len);
     for j in 0..len {
         let (a, b, c, d) = (y0[j], y1[j], y2[j], y3[j]);
         let (sum02, sum13) = (a + c, b + d);
@@ -264,8 +218,10 @@ fn a_expand(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
     }
 }
 
-/// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`), laid out `[co][36][ci]`
-/// (the GEMM for tap `t` reads row `t` of each output channel's block), with
+/// `U = G g Gᵀ` for every filter of `weight` (`[co, ci, 3, 3]`) in the given orientation
+/// (as stored, or rotated and transposed for the input gradient: the rotation is read in
+/// place, no copy of the weights), laid out `[outputs][36][inputs]` (the GEMM for tap `t`
+/// reads row `t` of each output channel's block), with
 ///
 /// ```text
 /// G = [  1/4     0     0  ]
@@ -275,13 +231,23 @@ fn a_expand(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
 ///     [ 1/24 -1/12   1/6  ]
 ///     [    0     0     1  ]
 /// ```
-pub fn transform_filters(weight: &[f32], co: usize, ci: usize) -> Vec<f32> {
+pub fn transform_filters(weight: &[f32], co: usize, ci: usize, orientation: Orientation) -> Vec<f32> {
     use rayon::prelude::*;
     assert_eq!(weight.len(), co * ci * 9, "weight length");
-    let mut u = vec![0.0; co * TAPS * ci];
-    u.par_chunks_mut(TAPS * ci).enumerate().for_each(|(o, dst)| {
-        for i in 0..ci {
-            let f = &weight[(o * ci + i) * 9..][..9];
+    let (outputs, inputs) = match orientation {
+        Orientation::AsStored => (co, ci),
+        Orientation::Rotated => (ci, co),
+    };
+    let mut u = vec![0.0; outputs * TAPS * inputs];
+    u.par_chunks_mut(TAPS * inputs).enumerate().for_each(|(o, dst)| {
+        for i in 0..inputs {
+            let f: [f32; 9] = match orientation {
+                Orientation::AsStored => weight[(o * ci + i) * 9..][..9].try_into().expect("9 taps"),
+                Orientation::Rotated => {
+                    let src = &weight[(i * ci + o) * 9..][..9];
+                    std::array::from_fn(|k| src[8 - k])
+                }
+            };
             // G g, column by column: h[r][c] for the six rows r of G.
             let mut h = [[0.0f32; 3]; PATCH];
             for c in 0..3 {
@@ -293,7 +259,7 @@ pub fn transform_filters(weight: &[f32], co: usize, ci: usize) -> Vec<f32> {
             // (G g) Gᵀ, row by row.
             for (r, row) in h.iter().enumerate() {
                 for (q, v) in g_times(*row).into_iter().enumerate() {
-                    dst[(PATCH * r + q) * ci + i] = v;
+                    dst[(PATCH * r + q) * inputs + i] = v;
                 }
             }
         }
@@ -384,6 +350,25 @@ fn samples_per_group(tiles: usize, count: usize) -> usize {
     (256 / tiles).clamp(1, count.max(1))
 }
 
+/// Rows `dst[i ds..][..len]` for `i` in `0..6`, as six disjoint slices (the outputs of
+/// [`b_transpose`] and [`a_expand`]).
+#[inline(always)]
+fn six_rows(dst: &mut [f32], ds: usize, len: usize) -> [&mut [f32]; PATCH] {
+    let (o0, rest) = dst.split_at_mut(ds);
+    let (o1, rest) = rest.split_at_mut(ds);
+    let (o2, rest) = rest.split_at_mut(ds);
+    let (o3, rest) = rest.split_at_mut(ds);
+    let (o4, o5) = rest.split_at_mut(ds);
+    [
+        &mut o0[..len],
+        &mut o1[..len],
+        &mut o2[..len],
+        &mut o3[..len],
+        &mut o4[..len],
+        &mut o5[..len],
+    ]
+}
+
 /// `o_j = Σ_k Bᵀ[j][k] d_k` lane by lane, for six input rows `src[k ss..][..len]` into six
 /// output rows `dst[j ds..][..len]`, with
 ///
@@ -403,19 +388,7 @@ fn b_transpose(src: &[f32], ss: usize, dst: &mut [f32], ds: usize, len: usize) {
     let d3 = &src[3 * ss..][..len];
     let d4 = &src[4 * ss..][..len];
     let d5 = &src[5 * ss..][..len];
-    let (o0, rest) = dst.split_at_mut(ds);
-    let (o1, rest) = rest.split_at_mut(ds);
-    let (o2, rest) = rest.split_at_mut(ds);
-    let (o3, rest) = rest.split_at_mut(ds);
-    let (o4, o5) = rest.split_at_mut(ds);
-    let (o0, o1, o2, o3, o4, o5) = (
-        &mut o0[..len],
-        &mut o1[..len],
-        &mut o2[..len],
-        &mut o3[..len],
-        &mut o4[..len],
-        &mut o5[..len],
-    );
+    let [o0, o1, o2, o3, o4, o5] = six_rows(dst, ds, len);
     for j in 0..len {
         let (a0, a1, a2, a3, a4, a5) = (d0[j], d1[j], d2[j], d3[j], d4[j], d5[j]);
         // Shared terms: a4 - 4 a2 and a3 - 4 a1; a4 - a2 and 2 (a3 - a1).
