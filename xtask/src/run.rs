@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 pub struct Args {
     /// The policy, named as in `eval --policies`: greedy, weighted:THETA (> 0 exploitation,
-    /// < 0 exploration), belief:THRESHOLD, oracle, nn (a trained U-Net, `--checkpoint`),
-    /// nn-perfect (fed the teacher's own destination map); `nn` and `nn-perfect` take a
-    /// controller after `@`. The older spelling `--policy weighted --theta THETA` still works.
+    /// < 0 exploration), belief:THRESHOLD, bayes:COST, oracle, nn (a trained U-Net,
+    /// `--checkpoint`), nn-perfect (fed the teacher's own destination map), nn-perfect:TEACHER
+    /// (fed that teacher's map); `nn` and `nn-perfect` take a controller after `@`. The older spelling `--policy weighted --theta THETA` still works.
     #[arg(long, default_value = "weighted:1")]
     policy: String,
     /// Theta of `--policy weighted` (the older spelling of `--policy weighted:THETA`).
@@ -60,6 +60,7 @@ pub fn run(args: Args) -> Result<()> {
     let spec = match spec {
         PolicySpec::Nn(c) => PolicySpec::Nn(Some(c.unwrap_or(args.controller))),
         PolicySpec::NnPerfect(c) => PolicySpec::NnPerfect(Some(c.unwrap_or(args.controller))),
+        PolicySpec::NnPerfectOf(t, c) => PolicySpec::NnPerfectOf(t, Some(c.unwrap_or(args.controller))),
         other => other,
     };
     let controller = spec.controller(args.controller).unwrap_or(args.controller);
@@ -71,6 +72,7 @@ pub fn run(args: Args) -> Result<()> {
     let name = match spec {
         PolicySpec::Nn(_) => "nn".to_string(),
         PolicySpec::NnPerfect(_) => "nn-perfect".to_string(),
+        PolicySpec::NnPerfectOf(t, _) => format!("nn-perfect:{t}"),
         _ => spec.to_string(),
     };
     let make = || -> Result<Box<dyn Policy>> {

@@ -16,7 +16,7 @@ use gridnav_env::{Env, EnvError, Goal, Pos, Scenario, Stream, episode_rng};
 use gridnav_policies::belief::Belief;
 use gridnav_policies::evidence::BeliefFilter;
 use gridnav_policies::oracle::oracle_destination_map;
-use gridnav_policies::{InputScaling, MentalMap, Symmetries, Teacher, Weighted};
+use gridnav_policies::{InputLayers, InputScaling, InputWriter, MentalMap, Symmetries, Teacher, Weighted};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -27,7 +27,8 @@ use std::time::{Duration, Instant};
 /// One training example, all row-major over a `rows x cols` grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
-    /// `[6, rows, cols]`: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A` (scaled as configured).
+    /// `[channels, rows, cols]`: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A` (scaled as
+    /// configured), and `P_T` with `input_layers = "evidence"`.
     pub input: Vec<f32>,
     /// `[rows, cols]`: the destination map `D'` (Eq. 7).
     pub target: Vec<f32>,
@@ -48,6 +49,17 @@ pub struct GeneratorConfig {
     /// of `weighted:theta`. Absent: the paper's teacher.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub belief: Option<f32>,
+    /// The teacher is `bayes:COST` (`belief:0.01` whose candidates are weighed by their
+    /// posterior, `COST * ln(p_best / p)` steps farther each, `gridnav_policies::belief`)
+    /// instead of `weighted:theta`. Its labels depend on misses that the paper's six layers
+    /// do not hold: train on them with `input_layers = "evidence"`. Absent: not this teacher.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bayes: Option<f32>,
+    /// The layers of the samples' input: `paper` (the six, the default, omitted from
+    /// manifests) or `evidence` (the six and each detected cell's posterior of being the true
+    /// target, `gridnav_policies::input`).
+    #[serde(skip_serializing_if = "is_paper")]
+    pub input_layers: InputLayers,
     /// With `belief`: the samples' input is the belief-filtered mental map (its `M_T` keeps
     /// only the detected cells the teacher keeps, `gridnav_policies::evidence::BeliefFilter`),
     /// the map the NN policy sees with the controller setting `belief=THRESHOLD`. The label is
@@ -88,12 +100,16 @@ pub struct GeneratorConfig {
 }
 
 impl GeneratorConfig {
-    /// The teacher this config names: `belief:THRESHOLD` where `belief` is set, else
-    /// `weighted:theta`.
+    /// The teacher this config names: `belief:THRESHOLD` where `belief` is set,
+    /// `bayes:COST` where `bayes` is, else `weighted:theta`.
     pub fn teacher(&self) -> Box<dyn Teacher + Send> {
-        match self.belief {
-            Some(threshold) => Box::new(Belief::with_detection(threshold, self.scenario.detection.clone())),
-            None => Box::new(Weighted::new(self.theta)),
+        let detection = self.scenario.detection.clone();
+        match (self.belief, self.bayes) {
+            (Some(threshold), _) => Box::new(Belief::with_detection(threshold, detection)),
+            (None, Some(cost)) => Box::new(
+                Belief::with_detection(gridnav_policies::spec::BAYES_THRESHOLD, detection).weighed(cost),
+            ),
+            (None, None) => Box::new(Weighted::new(self.theta)),
         }
     }
 }
@@ -104,6 +120,8 @@ impl Default for GeneratorConfig {
             scenario: Scenario::detection(),
             theta: 1.0,
             belief: None,
+            bayes: None,
+            input_layers: InputLayers::Paper,
             belief_filter: false,
             labels: Labels::Teacher,
             seed: 0,
@@ -115,6 +133,10 @@ impl Default for GeneratorConfig {
             symmetries: Symmetries::NONE,
         }
     }
+}
+
+fn is_paper(layers: &InputLayers) -> bool {
+    *layers == InputLayers::Paper
 }
 
 /// What a state is labelled with.
@@ -188,6 +210,8 @@ pub struct LabelSource {
     filter: Option<BeliefFilter>,
     /// With [`Labels::Oracle`]: the oracle's destination map of the episode's goals.
     oracle: Option<OracleLabel>,
+    /// The writer of the input's evidence layer (`input_layers`).
+    writer: InputWriter,
     config: GeneratorConfig,
     worker: usize,
     episode: u64,
@@ -227,6 +251,7 @@ impl LabelSource {
                 .filter(|_| config.belief_filter)
                 .map(|t| BeliefFilter::new(t, s.detection.clone())),
             oracle: (config.labels == Labels::Oracle).then(|| OracleLabel::new(s.rows * s.cols)),
+            writer: InputWriter::with_detection(config.input_layers, s.detection.clone()),
             config: config.clone(),
             worker,
             episode: 0,
@@ -247,6 +272,7 @@ impl LabelSource {
         if let Some(f) = &mut self.filter {
             f.reset();
         }
+        self.writer.reset();
         if let Some(o) = &mut self.oracle {
             o.update(&self.env, true);
         }
@@ -263,14 +289,21 @@ impl LabelSource {
     /// move; a finished episode is replaced.
     pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
         let scaling = self.config.input_scaling;
+        self.writer.observe(&self.map);
         let input = match &mut self.filter {
             Some(filter) => filter.filter(&self.map),
             None => &self.map,
         };
-        let sample = match &self.oracle {
+        let mut sample = match &self.oracle {
             Some(oracle) => label_with(input, &self.map, &oracle.map, scaling),
             None => label_input(input, &self.map, self.teacher.as_mut(), scaling),
         };
+        if self.writer.layers() != InputLayers::Paper {
+            sample
+                .input
+                .resize(self.writer.layers().channels() * self.map.len(), 0.0);
+            self.writer.write(input, &mut sample.input, scaling);
+        }
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
         let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
@@ -430,6 +463,17 @@ impl Generator {
                     config.symmetries.count(),
                     config.scenario.rows,
                     config.scenario.cols
+                ),
+            });
+        }
+        if let Some(c) = config.bayes
+            && !(c.is_finite() && c > 0.0 && config.theta == 1.0 && config.belief.is_none())
+        {
+            return Err(GeneratorError::Invalid {
+                field: "bayes",
+                reason: format!(
+                    "cost {c} must be a positive number, with theta 1 (theta is {}) and no `belief`",
+                    config.theta
                 ),
             });
         }

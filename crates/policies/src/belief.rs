@@ -57,10 +57,13 @@ impl Belief {
     /// `p_best` the likeliest candidate's), so a doubtful detection draws the agent only
     /// when it is much nearer than a likely one. The detection scenario's curves.
     pub fn with_cost(threshold: f32, cost: f32) -> Self {
-        Self {
-            cost,
-            ..Self::new(threshold)
-        }
+        Self::new(threshold).weighed(cost)
+    }
+
+    /// This policy with its candidates weighed by their posterior, `cost` steps of `D_T`
+    /// per unit of log posterior odds ([`Belief::with_cost`]).
+    pub fn weighed(self, cost: f32) -> Self {
+        Self { cost, ..self }
     }
 
     /// The posterior threshold.

@@ -34,6 +34,19 @@ pub enum Steering {
     Prediction,
 }
 
+/// Which of the traversable neighbours with the same value the move goes to (Algorithm 1,
+/// line 11, with [`Steering::Value`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ties {
+    /// The first in action order (up, down, left, right).
+    Order,
+    /// The one with the largest prediction `P`, then the first in action order: where the
+    /// value map is a shortest path alone (walk mode) and two neighbours are as near the
+    /// destination, the one the prediction favours. Without it an agent whose destination
+    /// alternates between two goals can step back and forth between two cells for good.
+    Prediction,
+}
+
 /// Parameters of Algorithm 1: the paper's (SPEC 9) with [`ValueMapConfig::paper`], and the
 /// knobs the paper left fixed, for ablations.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,6 +97,8 @@ pub struct ValueMapConfig {
     /// one batch, each prediction is turned back). [`Symmetries::NONE`]: the network's own
     /// prediction (the paper).
     pub symmetries: Symmetries,
+    /// Which of equally valued neighbours the move goes to.
+    pub ties: Ties,
 }
 
 impl ValueMapConfig {
@@ -104,6 +119,7 @@ impl ValueMapConfig {
             hold: false,
             belief: None,
             symmetries: Symmetries::NONE,
+            ties: Ties::Order,
         }
     }
 }
@@ -173,6 +189,9 @@ impl std::fmt::Display for ValueMapConfig {
         if self.symmetries != p.symmetries {
             write!(f, "/symmetries={}", self.symmetries.count())?;
         }
+        if self.ties != p.ties {
+            write!(f, "/ties=prediction")?;
+        }
         Ok(())
     }
 }
@@ -184,7 +203,7 @@ impl std::str::FromStr for ValueMapConfig {
     /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
     /// `waypoint=THRESHOLD|off`, `reset=on|off`, `steering=value|prediction`,
     /// `revisits=K|off`, `walk=STEPS|off`, `hold=on|off`, `belief=THRESHOLD|off` (a
-    /// posterior in `[0, 1]`), `symmetries=1|2|4|8`.
+    /// posterior in `[0, 1]`), `symmetries=1|2|4|8`, `ties=order|prediction`.
     fn from_str(text: &str) -> Result<Self, String> {
         let mut parts = text.split('/');
         let mut c = match parts.next().map(str::trim) {
@@ -266,6 +285,13 @@ impl std::str::FromStr for ValueMapConfig {
                                 format!("controller `symmetries` = `{value}`: expected 1, 2, 4 or 8")
                             })?;
                 }
+                "ties" => {
+                    c.ties = choice(
+                        "ties",
+                        value,
+                        &[("order", Ties::Order), ("prediction", Ties::Prediction)],
+                    )?;
+                }
                 "steering" => {
                     c.steering = choice(
                         "steering",
@@ -276,7 +302,7 @@ impl std::str::FromStr for ValueMapConfig {
                 other => {
                     return Err(format!(
                         "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
-                         sampling, waypoint, reset, steering, revisits, walk, hold, belief or symmetries"
+                         sampling, waypoint, reset, steering, revisits, walk, hold, belief, symmetries or ties"
                     ));
                 }
             }

@@ -21,6 +21,7 @@ pub mod distance;
 pub mod evaluation;
 pub mod evidence;
 pub mod grid;
+pub mod input;
 pub mod lockstep;
 pub mod map_distances;
 pub mod mental_map;
@@ -34,14 +35,16 @@ pub mod stats;
 pub mod suite;
 pub mod sweep;
 pub mod symmetry;
+pub mod teacher_fed;
 pub mod teacher_predictor;
 pub mod timed;
 pub mod value_map;
 
-pub use controller::{Reduction, Sampling, Steering, ValueMapConfig};
+pub use controller::{Reduction, Sampling, Steering, Ties, ValueMapConfig};
 pub use distance::{DistanceMap, UNREACHABLE};
 pub use evaluation::{EvalError, EvalPlan, EvalSummary, PolicyRow};
 pub use grid::{Driver, GridError, run_grid};
+pub use input::{InputLayers, InputWriter};
 pub use mental_map::{
     INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED,
 };
@@ -54,6 +57,7 @@ pub use spec::PolicySpec;
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
 pub use symmetry::{Symmetries, Symmetry};
+pub use teacher_fed::{TeacherFed, TeacherSpec};
 pub use teacher_predictor::TeacherPredictor;
 pub use value_map::ValueMap;
 

@@ -3,7 +3,8 @@
 
 use crate::controller::ValueMapConfig;
 use crate::evidence::BeliefFilter;
-use crate::mental_map::{INPUT_CHANNELS, MentalMap};
+use crate::input::InputWriter;
+use crate::mental_map::MentalMap;
 use crate::oracle::oracle_steps;
 use crate::predictor::Predictor;
 use crate::runner::{EpisodeRecord, RunError};
@@ -20,6 +21,8 @@ struct Live {
     done: bool,
     /// The belief filter of the controller ([`ValueMapConfig::belief`]), if on.
     filter: Option<BeliefFilter>,
+    /// The writer of the predictor's input layers.
+    writer: InputWriter,
 }
 
 /// Runs the NN policy (`predictor` + value map with `controller`) on every seed at once. The
@@ -83,6 +86,8 @@ fn lockstep(
             cols,
         });
     }
+    let layers = predictor.input_layers();
+    let channels = layers.channels();
     let mut live = Vec::with_capacity(seeds.len() * controllers.len());
     for (&controller, &seed) in controllers.iter().flat_map(|c| seeds.iter().map(move |s| (c, s))) {
         let mut env = Env::new(scenario.clone())?;
@@ -106,6 +111,7 @@ fn lockstep(
             .map(|t| BeliefFilter::new(t, scenario.detection.clone()));
         live.push(Live {
             filter,
+            writer: InputWriter::with_detection(layers, scenario.detection.clone()),
             env,
             map,
             values,
@@ -119,7 +125,7 @@ fn lockstep(
     let mut outputs = Vec::new();
     // One episode's untransformed input and its averaged prediction, for controllers that
     // average over symmetries.
-    let mut single = vec![0.0; INPUT_CHANNELS * n];
+    let mut single = vec![0.0; channels * n];
     let mut mean = vec![0.0; n];
     let mut active = Vec::with_capacity(live.len());
     loop {
@@ -135,22 +141,23 @@ fn lockstep(
         if active.is_empty() {
             break;
         }
-        inputs.resize(samples * INPUT_CHANNELS * n, 0.0);
+        inputs.resize(samples * channels * n, 0.0);
         outputs.resize(samples * n, 0.0);
         for &(k, first) in &active {
             let e = &mut live[k];
             let symmetries = e.values.config().symmetries;
+            // The evidence layer weighs every detection, filtered or not.
+            e.writer.observe(&e.map);
             // The map the network sees and the controller acts on (filtered once per step).
             let seen = match &mut e.filter {
                 Some(f) => f.filter(&e.map),
                 None => &e.map,
             };
-            let block =
-                &mut inputs[first * INPUT_CHANNELS * n..(first + symmetries.count()) * INPUT_CHANNELS * n];
+            let block = &mut inputs[first * channels * n..(first + symmetries.count()) * channels * n];
             if symmetries == Symmetries::NONE {
-                seen.write_input(block, scaling);
+                e.writer.write(seen, block, scaling);
             } else {
-                seen.write_input(&mut single, scaling);
+                e.writer.write(seen, &mut single, scaling);
                 symmetries.write_inputs(&single, rows, cols, block);
             }
         }

@@ -3,7 +3,8 @@
 
 use crate::controller::ValueMapConfig;
 use crate::evidence::BeliefFilter;
-use crate::mental_map::{INPUT_CHANNELS, MentalMap};
+use crate::input::InputWriter;
+use crate::mental_map::MentalMap;
 use crate::policy::Policy;
 use crate::predictor::{PredictError, Predictor};
 use crate::symmetry::Symmetries;
@@ -26,6 +27,8 @@ pub struct NnPolicy<P: Predictor> {
     error: Option<PredictError>,
     /// The belief filter of [`ValueMapConfig::belief`], if on.
     filter: Option<BeliefFilter>,
+    /// The writer of the predictor's input layers.
+    writer: InputWriter,
 }
 
 impl<P: Predictor> NnPolicy<P> {
@@ -37,7 +40,6 @@ impl<P: Predictor> NnPolicy<P> {
     /// The policy for a predictor and a controller.
     pub fn with_config(predictor: P, config: ValueMapConfig) -> Self {
         Self {
-            predictor,
             value_map: ValueMap::new(config),
             rng: episode_rng(0, Stream::Policy),
             input: Vec::new(),
@@ -46,6 +48,8 @@ impl<P: Predictor> NnPolicy<P> {
             batch_predictions: Vec::new(),
             error: None,
             filter: belief_filter(&config),
+            writer: InputWriter::new(predictor.input_layers()),
+            predictor,
         }
     }
 
@@ -71,6 +75,7 @@ impl<P: Predictor> Policy for NnPolicy<P> {
         if let Some(f) = &mut self.filter {
             f.reset();
         }
+        self.writer.reset();
     }
 
     fn inspect(&self) -> Vec<(&'static str, &[f32])> {
@@ -81,14 +86,17 @@ impl<P: Predictor> Policy for NnPolicy<P> {
     }
 
     fn act(&mut self, map: &MentalMap) -> Action {
+        // The evidence layer weighs every detection, filtered or not.
+        self.writer.observe(map);
         let map = match &mut self.filter {
             Some(f) => f.filter(map),
             None => map,
         };
         let n = map.len();
-        self.input.resize(INPUT_CHANNELS * n, 0.0);
+        self.input.resize(self.writer.layers().channels() * n, 0.0);
         self.prediction.resize(n, 0.0);
-        map.write_input(&mut self.input, self.predictor.input_scaling());
+        self.writer
+            .write(map, &mut self.input, self.predictor.input_scaling());
         let (rows, cols) = (map.rows(), map.cols());
         let symmetries = self.value_map.config().symmetries;
         let predicted = if symmetries == Symmetries::NONE {

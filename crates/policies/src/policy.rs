@@ -47,12 +47,13 @@ impl Teacher for Weighted {
     }
 }
 
-/// The move to the traversable neighbour (`M_O > 0`) with the smallest `score`; ties, and
+/// The move to the traversable neighbour (`M_O > 0`) with the smallest `score` (a number, or
+/// a tuple compared lexicographically); ties, and
 /// the case where every score is infinite, go to the first in action order. Moves into known
 /// walls are never chosen; if every neighbour is a known wall (impossible on a connected map),
 /// the first action is returned.
-pub fn best_neighbour(map: &MentalMap, score: impl Fn(usize) -> f32) -> Action {
-    let mut best: Option<(Action, f32)> = None;
+pub fn best_neighbour<K: PartialOrd + Copy>(map: &MentalMap, score: impl Fn(usize) -> K) -> Action {
+    let mut best: Option<(Action, K)> = None;
     for (action, i) in map.neighbours(map.agent_index()) {
         let s = score(i);
         if best.is_none_or(|(_, b)| s < b) {

@@ -3,6 +3,7 @@
 //! burn: the U-Net implements [`Predictor`] in `gridnav-trainer`; the flawless stand-in is
 //! [`crate::teacher_predictor::TeacherPredictor`].
 
+use crate::input::InputLayers;
 use crate::mental_map::InputScaling;
 
 /// Why a [`Predictor`] could not answer (the model failed): the error of its own library.
@@ -12,8 +13,8 @@ pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
 pub trait Predictor {
     /// A short name for tables.
     fn name(&self) -> String;
-    /// Predicts a batch. `inputs` is `[batch, 6, rows, cols]` row-major (the mental map's
-    /// [`crate::MentalMap::write_input`] layout); `out` receives `[batch, rows, cols]`, values in
+    /// Predicts a batch. `inputs` is `[batch, channels, rows, cols]` row-major, `channels`
+    /// those of [`Predictor::input_layers`] (the layout of [`crate::input::InputWriter`]); `out` receives `[batch, rows, cols]`, values in
     /// `[0, 1]`, higher meaning "go there". An error leaves `out` unspecified.
     fn predict(
         &mut self,
@@ -26,5 +27,9 @@ pub trait Predictor {
     /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
     fn input_scaling(&self) -> InputScaling {
         InputScaling::RAW
+    }
+    /// The layers the predictor expects: the paper's six unless it says otherwise.
+    fn input_layers(&self) -> InputLayers {
+        InputLayers::Paper
     }
 }

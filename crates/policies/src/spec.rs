@@ -5,6 +5,7 @@
 use crate::controller::ValueMapConfig;
 use crate::nn::NnPolicy;
 use crate::policy::{Greedy, Policy, Weighted};
+use crate::teacher_fed::{TeacherFed, TeacherSpec};
 use crate::teacher_predictor::TeacherPredictor;
 
 /// A policy as it is named on the command line and in tables.
@@ -28,6 +29,10 @@ pub enum PolicySpec {
     Nn(Option<ValueMapConfig>),
     /// `nn-perfect[@CONTROLLER]`: Algorithm 1 fed the teacher's own destination map.
     NnPerfect(Option<ValueMapConfig>),
+    /// `nn-perfect:TEACHER[@CONTROLLER]`: Algorithm 1 fed the destination map of `TEACHER`
+    /// (`weighted:THETA`, `belief:THRESHOLD` or `bayes:COST`) computed on the mental map
+    /// ([`crate::teacher_fed::TeacherFed`]): what a flawless student of that teacher does.
+    NnPerfectOf(TeacherSpec, Option<ValueMapConfig>),
 }
 
 /// The posterior below which `bayes:COST` drops a detected cell (`belief:0.01`'s).
@@ -38,7 +43,9 @@ impl PolicySpec {
     /// for the other policies.
     pub fn controller(&self, default: ValueMapConfig) -> Option<ValueMapConfig> {
         match self {
-            PolicySpec::Nn(c) | PolicySpec::NnPerfect(c) => Some(c.unwrap_or(default)),
+            PolicySpec::Nn(c) | PolicySpec::NnPerfect(c) | PolicySpec::NnPerfectOf(_, c) => {
+                Some(c.unwrap_or(default))
+            }
             _ => None,
         }
     }
@@ -58,6 +65,9 @@ impl PolicySpec {
                 TeacherPredictor::new(1.0),
                 c.unwrap_or(default),
             ))),
+            PolicySpec::NnPerfectOf(teacher, c) => {
+                Some(Box::new(TeacherFed::new(teacher, c.unwrap_or(default))))
+            }
             PolicySpec::Oracle | PolicySpec::Nn(_) => None,
         }
     }
@@ -76,6 +86,8 @@ impl std::fmt::Display for PolicySpec {
             PolicySpec::Nn(Some(c)) => write!(f, "nn@{c}"),
             PolicySpec::NnPerfect(None) => write!(f, "nn-perfect"),
             PolicySpec::NnPerfect(Some(c)) => write!(f, "nn-perfect@{c}"),
+            PolicySpec::NnPerfectOf(t, None) => write!(f, "nn-perfect:{t}"),
+            PolicySpec::NnPerfectOf(t, Some(c)) => write!(f, "nn-perfect:{t}@{c}"),
         }
     }
 }
@@ -113,6 +125,23 @@ impl std::str::FromStr for PolicySpec {
         match base {
             "nn" => return Ok(PolicySpec::Nn(controller)),
             "nn-perfect" => return Ok(PolicySpec::NnPerfect(controller)),
+            _ => {}
+        }
+        if let Some(teacher) = base.strip_prefix("nn-perfect:") {
+            let teacher = match teacher.parse::<PolicySpec>() {
+                Ok(PolicySpec::Weighted(theta)) => TeacherSpec::Weighted(theta),
+                Ok(PolicySpec::Belief(threshold)) => TeacherSpec::Belief(threshold),
+                Ok(PolicySpec::Bayes(cost)) => TeacherSpec::Bayes(cost),
+                Ok(_) => {
+                    return Err(format!(
+                        "policy `{name}`: nn-perfect's teacher is weighted:THETA, belief:THRESHOLD or bayes:COST"
+                    ));
+                }
+                Err(e) => return Err(format!("policy `{name}`: {e}")),
+            };
+            return Ok(PolicySpec::NnPerfectOf(teacher, controller));
+        }
+        match base {
             _ if controller.is_some() => {
                 return Err(format!(
                     "policy `{name}`: only nn and nn-perfect take a controller"

@@ -2,7 +2,7 @@
 //! map that turns a predicted destination map into a step (Eqs. 10-12), and the teacher's
 //! walk on a prediction. The policy that drives it is [`crate::nn::NnPolicy`].
 
-use crate::controller::{Reduction, Sampling, Steering, ValueMapConfig};
+use crate::controller::{Reduction, Sampling, Steering, Ties, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
 use crate::mental_map::{MentalMap, UNOBSERVED};
 use crate::policy::best_neighbour;
@@ -130,7 +130,10 @@ impl ValueMap {
         };
         if by_value {
             let v = &self.values;
-            best_neighbour(map, |i| -v[i])
+            match config.ties {
+                Ties::Order => best_neighbour(map, |i| -v[i]),
+                Ties::Prediction => best_neighbour(map, |i| (-v[i], -prediction[i])),
+            }
         } else {
             best_neighbour(map, |i| -prediction[i])
         }

@@ -622,3 +622,44 @@ fn bayes_with_one_candidate_is_the_belief_teacher() {
         assert_eq!(plain.path, tiny.path, "seed {seed}");
     }
 }
+
+/// `nn-perfect:weighted:1` (the controller fed the teacher's map computed on the mental map)
+/// walks `nn-perfect`'s episodes step for step (fed the map reconstructed from the input
+/// layers), with the paper's controller and with walk mode; the names read back, and a
+/// teacher that is not one is refused.
+#[test]
+fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
+    use gridnav_policies::{PolicySpec, Runner, TeacherSpec, ValueMapConfig};
+    for name in [
+        "nn-perfect:bayes:3",
+        "nn-perfect:belief:0.1@paper/walk=128",
+        "nn-perfect:weighted:1",
+    ] {
+        let spec: PolicySpec = name.parse().unwrap();
+        assert_eq!(spec.to_string(), name);
+    }
+    assert_eq!(
+        "nn-perfect:bayes:3".parse::<PolicySpec>().unwrap(),
+        PolicySpec::NnPerfectOf(TeacherSpec::Bayes(3.0), None)
+    );
+    for bad in [
+        "nn-perfect:greedy",
+        "nn-perfect:oracle",
+        "nn-perfect:bayes:0",
+        "nn-perfect:nn",
+    ] {
+        assert!(bad.parse::<PolicySpec>().is_err(), "{bad}");
+    }
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    for controller in [ValueMapConfig::paper(), "paper/walk=128".parse().unwrap()] {
+        let plain = PolicySpec::NnPerfect(Some(controller));
+        let fed = PolicySpec::NnPerfectOf(TeacherSpec::Weighted(1.0), Some(controller));
+        for seed in [2, 5, 11] {
+            let a = runner
+                .run(plain.build(controller).unwrap().as_mut(), seed)
+                .unwrap();
+            let b = runner.run(fed.build(controller).unwrap().as_mut(), seed).unwrap();
+            assert_eq!(a.path, b.path, "{controller} seed {seed}");
+        }
+    }
+}

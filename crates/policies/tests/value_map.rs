@@ -340,6 +340,7 @@ fn controller_specs_round_trip() {
         hold: true,
         belief: Some(0.1),
         symmetries: gridnav_policies::Symmetries::ALL,
+        ties: gridnav_policies::Ties::Prediction,
     };
     let text = all.to_string();
     assert_eq!(text.parse::<ValueMapConfig>().unwrap(), all, "{text}");
@@ -358,6 +359,7 @@ fn controller_specs_round_trip() {
         "paper/belief=yes",
         "paper/symmetries=3",
         "paper/symmetries=16",
+        "paper/ties=random",
         "paper/colour=red",
     ] {
         let e = bad.parse::<ValueMapConfig>().unwrap_err();

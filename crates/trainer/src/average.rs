@@ -24,6 +24,8 @@ pub struct WeightAverage {
     decay: f64,
     updates: u64,
     values: Vec<Vec<f32>>,
+    /// The model's input channels (its architecture's only free choice here).
+    in_channels: usize,
 }
 
 /// The f32 values of one tensor.
@@ -107,6 +109,7 @@ impl WeightAverage {
             decay,
             updates,
             values: collect.0,
+            in_channels: average.in_channels(),
         }
     }
 
@@ -147,7 +150,7 @@ impl WeightAverage {
             let _guard = crate::init::INIT_LOCK
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
-            UnetConfig::new().init(device)
+            UnetConfig::new().with_in_channels(self.in_channels).init(device)
         };
         let model = fresh.map(&mut write);
         assert_eq!(write.next, self.values.len(), "the averaged model changed shape");

@@ -244,10 +244,17 @@ impl TrainConfig {
             }
         }
         self.on_policy.validate(self.checkpoint_every)?;
-        if self.on_policy.enabled() && self.generator.belief.is_some() {
+        if self.on_policy.enabled() && (self.generator.belief.is_some() || self.generator.bayes.is_some()) {
             return Err(
                 "`on_policy` relabels the NN's states with weighted theta = 1; with `generator.belief` \
-                 set it would mix two teachers: use one or the other"
+                 or `generator.bayes` set it would mix two teachers: use one or the other"
+                    .into(),
+            );
+        }
+        if self.on_policy.enabled() && self.generator.input_layers != gridnav_policies::InputLayers::Paper {
+            return Err(
+                "`on_policy` labels the NN's states with the paper's six input layers; with \
+                 `generator.input_layers` = \"evidence\" its samples would lack the seventh"
                     .into(),
             );
         }

@@ -14,6 +14,11 @@ pub(crate) static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// `INIT_LOCK`). The weights are always drawn on the CPU (burn-flex's RNG) and then moved,
 /// so a seed gives the same model on every backend: each backend's RNG draws other numbers.
 pub fn seeded_init(device: &Device, seed: u64) -> Unet {
+    seeded_init_of(&UnetConfig::new(), device, seed)
+}
+
+/// [`seeded_init`] of the architecture `config` (a variant with more input layers).
+pub fn seeded_init_of(config: &UnetConfig, device: &Device, seed: u64) -> Unet {
     let cpu = if device.is_autodiff() {
         Device::flex().autodiff()
     } else {
@@ -24,7 +29,7 @@ pub fn seeded_init(device: &Device, seed: u64) -> Unet {
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         cpu.seed(seed);
-        let model = UnetConfig::new().init(&cpu);
+        let model = config.init(&cpu);
         // burn initialises parameters lazily, at their first use, from the RNG of the device
         // they are on by then: draw them all now, here, while the seeded RNG is ours.
         model.visit(&mut Materialize);

@@ -30,7 +30,7 @@ pub use adam::FusedAdam;
 pub use average::WeightAverage;
 pub use config::{LrSchedule, TrainConfig};
 pub use error::TrainError;
-pub use init::seeded_init;
+pub use init::{seeded_init, seeded_init_of};
 pub use loss::TrainLoss;
 pub use metrics::Progress;
 pub use nn_eval::{NnEvalError, NnRuns, run_nn};

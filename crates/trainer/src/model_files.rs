@@ -11,9 +11,13 @@ use gridnav_unet::{UnetConfig, UnetError};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The PyTorch model an exported file loads into, recorded in its metadata.
-pub const SMP_MODEL: &str =
-    "smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels=6, classes=1, activation='sigmoid')";
+/// The PyTorch model an exported file of a model with `in_channels` input layers loads into,
+/// recorded in its metadata (6 for the paper's layers).
+pub fn smp_model(in_channels: usize) -> String {
+    format!(
+        "smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels={in_channels}, classes=1, activation='sigmoid')"
+    )
+}
 
 /// Imports the smp `state_dict` file `smp` (`safetensors.torch.save_file(model.state_dict(),
 /// path)`) as the checkpoint folder `out`, raw input scaling. Returns its manifest and the
@@ -38,7 +42,7 @@ pub fn import_smp(smp: &Path, out: &Path) -> Result<(Manifest, usize), UnetError
 pub fn export_smp(dir: &Path, out: &Path) -> Result<(), UnetError> {
     let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
     let meta = BTreeMap::from([
-        ("model".to_string(), SMP_MODEL.to_string()),
+        ("model".to_string(), smp_model(model.in_channels())),
         ("source".to_string(), manifest.provenance.source.clone()),
     ]);
     let names = weights::batch_count_names(&model);

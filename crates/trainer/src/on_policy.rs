@@ -181,7 +181,9 @@ impl OnPolicyBuffer {
             .map(|j| episode_seed(stream, index as usize, j))
             .collect();
         let scaling = generator.input_scaling;
-        let mut predictor = UnetPredictor::from_model(policy.clone(), scaling, device);
+        // The config refuses on-policy rollouts for any but the paper's six layers.
+        let mut predictor = UnetPredictor::from_model(policy.clone(), scaling, device)
+            .map_err(|e| gridnav_policies::RunError::Predictor(e.into()))?;
         let mut teacher = Weighted::new(generator.theta);
         let mut rng = ChaCha8Rng::seed_from_u64(stream);
         rng.set_stream(index);

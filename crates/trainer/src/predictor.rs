@@ -1,6 +1,6 @@
 //! The U-Net as the NN policy's [`Predictor`]: eval mode, no autodiff, batched.
 
-use gridnav_policies::{INPUT_CHANNELS, InputScaling, PredictError, Predictor};
+use gridnav_policies::{InputLayers, InputScaling, PredictError, Predictor};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
@@ -19,6 +19,7 @@ pub struct UnetPredictor {
     model: Unet,
     device: Device,
     scaling: InputScaling,
+    layers: InputLayers,
     name: String,
 }
 
@@ -32,20 +33,30 @@ impl UnetPredictor {
             path: dir.join(checkpoint::MANIFEST_FILE).display().to_string(),
             reason,
         })?;
-        let predictor = Self::from_model(model, scaling, device);
+        let predictor =
+            Self::from_model(model, scaling, device).map_err(|reason| gridnav_unet::UnetError::Format {
+                path: dir.join(checkpoint::MANIFEST_FILE).display().to_string(),
+                reason,
+            })?;
         Ok((predictor, manifest))
     }
 
     /// The predictor of a model in memory (eval mode on the plain `device`, BatchNorm folded
     /// as in [`UnetPredictor::load`]) that expects inputs scaled by `scaling`: how the trainer
-    /// rolls out the policy of the weights it is training.
-    pub fn from_model(model: Unet, scaling: InputScaling, device: &Device) -> Self {
-        Self {
+    /// rolls out the policy of the weights it is training. Its input layers follow from the
+    /// model's input channels (6 the paper's, 7 with evidence); others are refused.
+    pub fn from_model(model: Unet, scaling: InputScaling, device: &Device) -> Result<Self, String> {
+        let channels = model.in_channels();
+        let layers = InputLayers::for_channels(channels).ok_or_else(|| {
+            format!("a model of {channels} input channels: gridnav feeds 6 (the paper's layers) or 7 (with evidence)")
+        })?;
+        Ok(Self {
             model: model.fold_batch_norm(),
             device: device.clone(),
             scaling,
+            layers,
             name: "nn".into(),
-        }
+        })
     }
 }
 
@@ -58,6 +69,10 @@ impl Predictor for UnetPredictor {
         self.scaling
     }
 
+    fn input_layers(&self) -> InputLayers {
+        self.layers
+    }
+
     fn predict(
         &mut self,
         inputs: &[f32],
@@ -67,7 +82,7 @@ impl Predictor for UnetPredictor {
         out: &mut [f32],
     ) -> Result<(), PredictError> {
         let x = Tensor::<4>::from_data(
-            TensorData::new(inputs.to_vec(), [batch, INPUT_CHANNELS, rows, cols]),
+            TensorData::new(inputs.to_vec(), [batch, self.layers.channels(), rows, cols]),
             &self.device,
         );
         let y = self.model.try_forward(x)?.into_data();

@@ -91,6 +91,11 @@ pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::Path
     Ok((config, dir, resume))
 }
 
+/// The U-Net of a run: the SPEC's, with one input channel per layer of its samples.
+pub(crate) fn architecture(config: &TrainConfig) -> UnetConfig {
+    UnetConfig::new().with_in_channels(config.generator.input_layers.channels())
+}
+
 pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     let text = serde_json::to_string_pretty(value).expect("serialisable");
     checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
@@ -157,7 +162,7 @@ pub(crate) fn keep_average(
     let _ = std::fs::remove_dir_all(&fresh);
     checkpoint::save(
         average,
-        &UnetConfig::new(),
+        &architecture(config),
         &config.generator.input_scaling,
         provenance(
             dir,
@@ -195,14 +200,14 @@ pub(crate) fn save_checkpoint(
     let scaling = &config.generator.input_scaling;
     checkpoint::save(
         model,
-        &UnetConfig::new(),
+        &architecture(config),
         scaling,
         provenance("", state.val_loss),
         &fresh,
     )?;
     checkpoint::save(
         average,
-        &UnetConfig::new(),
+        &architecture(config),
         scaling,
         provenance(
             &format!(" (weight average, decay {})", config.ema_decay),
@@ -213,7 +218,7 @@ pub(crate) fn save_checkpoint(
     if let Some(rollout) = rollout {
         checkpoint::save(
             rollout,
-            &UnetConfig::new(),
+            &architecture(config),
             scaling,
             provenance(
                 &format!(

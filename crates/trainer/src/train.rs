@@ -11,7 +11,7 @@
 use crate::average::WeightAverage;
 use crate::config::TrainConfig;
 use crate::error::{TrainError, io_err};
-use crate::init::seeded_init;
+use crate::init::seeded_init_of;
 use crate::metrics::{self, Progress};
 use crate::on_policy::{OnPolicyBuffer, ROLLOUTS_HEADER, Rollout};
 use crate::parallel::{TrainOptimizer, forward_backward};
@@ -225,7 +225,16 @@ impl<'a> TrainingRun<'a> {
         let device = plain.clone().autodiff();
         let (model, init_samples, init_batches_tracked, init_weights_sha256) = match &config.init {
             Some(path) => {
+                // Widened to the run's input layers (new ones through zero weights).
                 let (model, manifest) = checkpoint::load(path, &device)?;
+                let (have, channels) = (model.in_channels(), config.generator.input_layers.channels());
+                let model = model.widen_input(channels).ok_or_else(|| {
+                    TrainError::Request(format!(
+                        "--init {} reads {have} input layers; this run's `generator.input_layers` ({}) has {channels}",
+                        path.display(),
+                        config.generator.input_layers
+                    ))
+                })?;
                 let names = gridnav_unet::weights::batch_count_names(&model);
                 let counts = manifest
                     .provenance
@@ -234,7 +243,11 @@ impl<'a> TrainingRun<'a> {
                 (model, samples, counts, Some(manifest.weights_sha256))
             }
             None => (
-                seeded_init(&device, config.init_seed),
+                seeded_init_of(
+                    &crate::run_folder::architecture(config),
+                    &device,
+                    config.init_seed,
+                ),
                 0,
                 Default::default(),
                 None,

@@ -739,3 +739,92 @@ fn bad_on_policy_settings_name_the_field() {
     assert!(TrainConfig::from_toml("[generator]\nlabels = \"teachers\"\n").is_err());
     assert_eq!(c.on_policy.rollout_step(450), 400);
 }
+
+/// A run with the evidence layer (`input_layers = "evidence"`, labels of `bayes:3`) from a
+/// six-layer checkpoint: the model is widened by a seventh input channel with zero weights,
+/// so its first loss is the checkpoint's own on the same batch's six layers, and training
+/// moves those new weights (gradients reach them). The checkpoint it writes reads seven
+/// layers, and a `--init` with more layers than the run's is refused.
+#[test]
+fn an_evidence_run_widens_a_six_layer_init_and_trains_the_new_layer() {
+    use gridnav_policies::InputLayers;
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let first = scratch("widen-first");
+    train(
+        &small_config(1),
+        &first,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap();
+    let ck = first.join(files::CHECKPOINT);
+    let mut evidence = small_config(3);
+    evidence.generator.input_layers = InputLayers::Evidence;
+    evidence.generator.bayes = Some(3.0);
+    evidence.init = Some(ck.clone());
+    let dir = scratch("widen-second");
+    let mut losses = Vec::new();
+    train(
+        &evidence,
+        &dir,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |p| losses.push(p.train_loss),
+    )
+    .unwrap();
+    let (widened, _) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &Device::flex()).unwrap();
+    assert_eq!(widened.in_channels(), 7);
+    let stem = widened
+        .encoder
+        .conv1
+        .weight
+        .val()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    // [64, 7, 7, 7]: the seventh input channel's 49 weights of every output channel.
+    let seventh = stem.chunks(49).skip(6).step_by(7);
+    assert!(
+        seventh.flatten().any(|&w| w != 0.0),
+        "the new layer's weights never moved"
+    );
+
+    // The first loss: the six-layer checkpoint's on the first batch, its seventh layer unseen.
+    let device = Device::flex().autodiff();
+    let (six, _) = gridnav_unet::checkpoint::load(&ck, &device).unwrap();
+    let mut stream = gridnav_generator::Generator::start(&evidence.generator).unwrap();
+    let sample = stream.next_sample().unwrap();
+    assert_eq!(sample.input.len(), 7 * 64 * 64);
+    let mut paper = sample.clone();
+    paper.input.truncate(6 * 64 * 64);
+    let b = Batch::from_samples(std::slice::from_ref(&paper), 64, 64, &device);
+    let expected = masked_rmse(six.forward(b.input), b.target, b.mask)
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap()[0] as f64;
+    assert!((losses[0] - expected).abs() < 1e-5, "{} vs {expected}", losses[0]);
+
+    // A seven-layer init for a six-layer run is refused, naming the layers.
+    let back = TrainConfig {
+        init: Some(dir.join(files::CHECKPOINT)),
+        ..small_config(1)
+    };
+    let narrow = scratch("widen-narrow");
+    let e = train(
+        &back,
+        &narrow,
+        false,
+        gridnav_unet::BackendKind::Flex,
+        &stop,
+        |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("input layers"), "{e}");
+    for d in [first, dir, narrow] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

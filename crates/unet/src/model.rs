@@ -10,6 +10,7 @@ use burn::module::Param;
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{Initializer, PaddingConfig2d};
 use burn::prelude::*;
+use burn::tensor::TensorData;
 use burn::tensor::activation::sigmoid;
 
 /// Spatial sizes must be multiples of this (five stride-2 stages).
@@ -91,6 +92,35 @@ impl Unet {
     /// Input channels the model expects.
     pub fn in_channels(&self) -> usize {
         self.encoder.conv1.weight.dims()[1]
+    }
+
+    /// The same network reading `channels` input layers: the first `in_channels` through the
+    /// stem convolution's weights as before, the new ones through zero weights, so for any
+    /// values in them the output is the model's own. How a model of the paper's six layers
+    /// starts a variant with more (its training then learns what the new layers are worth).
+    /// `None` if `channels` is fewer than the model has. The widened weight is a new
+    /// parameter (a leaf on an autodiff device, as the others are).
+    pub fn widen_input(mut self, channels: usize) -> Option<Self> {
+        let [out, have, kh, kw] = self.encoder.conv1.weight.dims();
+        if channels < have {
+            return None;
+        }
+        if channels > have {
+            // Built from the values: a new leaf parameter (on an autodiff device an operation
+            // on the old weight would not be one).
+            let weight = self.encoder.conv1.weight.val();
+            let device = weight.device();
+            let old = weight.into_data().convert::<f32>().try_to_vec::<f32>().ok()?;
+            let (kept, added) = (have * kh * kw, (channels - have) * kh * kw);
+            let mut values = Vec::with_capacity(out * (kept + added));
+            for filter in old.chunks(kept) {
+                values.extend_from_slice(filter);
+                values.resize(values.len() + added, 0.0);
+            }
+            let widened = Tensor::from_data(TensorData::new(values, [out, channels, kh, kw]), &device);
+            self.encoder.conv1.weight = Param::from_tensor(widened);
+        }
+        Some(self)
     }
 
     /// Pre-sigmoid output: `[B, C, H, W]` to `[B, classes, H, W]`.
