@@ -663,3 +663,20 @@ fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
         }
     }
 }
+
+/// Walk mode's value map is a shortest path to the walk's destination alone, so two
+/// neighbours are often equally valued; when the destination alternates between two goals
+/// from one step to the next, action-order ties can send the agent back and forth between two
+/// cells for good (the controller fed `bayes:3`'s maps did so for 4,000 steps on detection
+/// seed 30001). `ties=prediction` breaks them by the prediction and finds the true target.
+#[test]
+fn ties_broken_by_the_prediction_end_the_two_cell_loop() {
+    use gridnav_policies::{PolicySpec, Runner, ValueMapConfig};
+    let controller: ValueMapConfig = "paper/walk=128/ties=prediction".parse().unwrap();
+    let spec: PolicySpec = "nn-perfect:bayes:3".parse().unwrap();
+    let mut runner = Runner::new(Scenario::detection()).unwrap();
+    let record = runner
+        .run(spec.build(controller).unwrap().as_mut(), 30001)
+        .unwrap();
+    assert!(record.terminated && record.steps < 500, "{} steps", record.steps);
+}
