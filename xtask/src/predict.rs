@@ -3,7 +3,7 @@
 
 use crate::util;
 use anyhow::{Result, bail};
-use gridnav_policies::{INPUT_LAYERS, Predictor, RunError, Runner, Weighted};
+use gridnav_policies::{INPUT_LAYERS, InputLayers, Predictor, RunError, Runner, Weighted};
 use gridnav_render::prediction::{PredictionView, prediction_picture};
 use gridnav_trainer::UnetPredictor;
 use gridnav_trainer::loss::sample_rmse;
@@ -35,6 +35,13 @@ pub fn run(args: Args) -> Result<()> {
     let scenario = util::scenario(&args.scenario)?;
     let (rows, cols) = (scenario.rows, scenario.cols);
     let (mut predictor, manifest) = UnetPredictor::load(&args.checkpoint, &Device::flex())?;
+    if predictor.input_layers() != InputLayers::Paper {
+        bail!(
+            "{} reads the {} input layers; `predict` shows theta = 1's samples of the paper's six (run it with `eval` or `run`)",
+            args.checkpoint.display(),
+            predictor.input_layers()
+        );
+    }
     let mut runner = Runner::new(scenario)?;
     let mut teacher = Weighted::new(1.0);
     match runner.run_to(&mut teacher, args.seed, args.step) {
