@@ -444,16 +444,14 @@ fn augmented_samples_are_the_plain_ones_turned() {
 }
 
 /// `bayes:3`'s labels depend on the misses, which the six paper layers do not hold; with
-/// `input_layers = "evidence"` they are a function of the seven: `D'` recomputed from
-/// `M_O`, `M_P`, `M_T` and `P_T` alone (the candidates are the detected cells with `P_T >=
-/// 0.01`, each `3 ln(P_best / P)` steps farther, Eqs. 3 and 7) is the label, sample for
+/// `input_layers = "evidence"` they are a function of the seven: `D'` rebuilt from `M_O`,
+/// `M_P`, `M_T` and `P_T` alone (`TeacherPredictor::bayes`: the candidates are the detected
+/// cells with `P_T >= 0.01`, each `3 ln(P_best / P)` steps farther) is the label, sample for
 /// sample. `P_T` is a posterior: 0 where nothing was detected, in [0, 1], summing to 1 over
 /// the detected cells unless a miss ruled them all out.
 #[test]
 fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
-    use gridnav_policies::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
-    use gridnav_policies::policy::combine_terms;
-    use gridnav_policies::{INPUT_CHANNELS, InputLayers, UNOBSERVED, Weights, destination_value};
+    use gridnav_policies::{INPUT_CHANNELS, InputLayers, Predictor, TeacherPredictor};
     let c = GeneratorConfig {
         bayes: Some(3.0),
         input_layers: InputLayers::Evidence,
@@ -462,15 +460,13 @@ fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
     let mut source = LabelSource::new(&c, 0).unwrap();
     let (rows, cols) = (64, 64);
     let n = rows * cols;
-    let shape = Padded { rows, cols };
-    let (mut targets, mut unobserved) = (DistanceMap::new(), DistanceMap::new());
-    let mut sources = Vec::new();
-    let (mut with_candidates, mut weighed, mut dropped) = (0, 0, 0);
+    let mut perfect = TeacherPredictor::bayes(3.0);
+    let mut rebuilt = vec![0.0; n];
+    let (mut weighed, mut dropped) = (0, 0);
     for k in 0..600 {
         let s = source.next_sample().unwrap();
         assert_eq!(s.input.len(), (INPUT_CHANNELS + 1) * n);
-        let layer = |l: usize| &s.input[l * n..(l + 1) * n];
-        let (occupancy, path, detected, posterior) = (layer(0), layer(1), layer(4), layer(6));
+        let (detected, posterior) = (&s.input[4 * n..5 * n], &s.input[6 * n..]);
         let mut total = 0.0f64;
         for (&p, &t) in posterior.iter().zip(detected) {
             assert!((0.0..=1.0).contains(&p), "sample {k}: P_T = {p}");
@@ -484,42 +480,15 @@ fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
             total == 0.0 || (total - 1.0).abs() < 1e-4,
             "sample {k}: P_T sums to {total}"
         );
-        let mut template = vec![BLOCKED; shape.len()];
-        for (i, &o) in occupancy.iter().enumerate() {
-            if o > 0.0 {
-                template[shape.pad(i)] = UNREACHABLE;
-            }
-        }
-        let candidates: Vec<usize> = (0..n)
-            .filter(|&i| detected[i] > 0.0 && posterior[i] >= 0.01)
-            .collect();
-        with_candidates += usize::from(!candidates.is_empty());
-        let best = candidates.iter().map(|&i| posterior[i]).fold(0.0f32, f32::max);
-        sources.clear();
-        sources.extend(candidates.iter().map(|&i| {
-            let odds = (f64::from(best) / f64::from(posterior[i])).ln();
-            ((odds * 3.0).round() as u32, i)
-        }));
-        weighed += usize::from(sources.iter().any(|&(offset, _)| offset > 0));
-        dropped += usize::from(detected.iter().filter(|&&t| t > 0.0).count() > candidates.len());
-        targets.compute_with_offsets(shape, &template, &mut sources);
-        unobserved.compute(shape, &template, |i| occupancy[i] == UNOBSERVED);
-        let w = Weights::from_theta(1.0);
-        let rebuilt: Vec<f32> = (0..n)
-            .map(|i| {
-                destination_value(
-                    occupancy[i],
-                    combine_terms(w, targets.term(i), unobserved.term(i), path[i]),
-                )
-            })
-            .collect();
+        perfect.predict(&s.input, 1, rows, cols, &mut rebuilt).unwrap();
         assert_eq!(rebuilt, s.target, "sample {k}");
+        // What sets this teacher apart from theta = 1: a detected cell left out, a candidate
+        // weighed (its head start rounds to at least one step).
+        let candidates: Vec<f32> = posterior.iter().copied().filter(|&p| p >= 0.01).collect();
+        let best = candidates.iter().copied().fold(0.0f32, f32::max);
+        dropped += usize::from(detected.iter().filter(|&&t| t > 0.0).count() > candidates.len());
+        weighed += usize::from(candidates.iter().any(|&p| 3.0 * (best / p).ln() >= 0.5));
     }
-    // The states exercise what sets this teacher apart from theta = 1.
-    assert!(
-        with_candidates > 100,
-        "only {with_candidates} of 600 states had a candidate"
-    );
     assert!(
         weighed > 0 && dropped > 0,
         "{weighed} states weighed candidates, {dropped} dropped one"

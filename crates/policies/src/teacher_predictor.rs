@@ -1,11 +1,14 @@
 //! The flawless predictor (`nn-perfect`): the teacher's destination map computed from the
 //! network's own input layers, to show what the NN policy's controller does when every
-//! prediction is right.
+//! prediction is right. For the seven evidence layers, `bayes:COST`'s map from them: the
+//! proof that those layers carry everything its labels depend on.
 
 use crate::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
+use crate::input::InputLayers;
 use crate::mental_map::{INPUT_CHANNELS, UNOBSERVED};
 use crate::policy::{Weights, combine_terms, destination_value};
 use crate::predictor::{PredictError, Predictor};
+use crate::spec::BAYES_THRESHOLD;
 
 /// A flawless stand-in for the U-Net: the teacher's own destination map `D'` (the weighted
 /// policy's Eq. 3 and Eq. 7), computed from the input layers. With it, `NnPolicy` shows what
@@ -17,6 +20,10 @@ pub struct TeacherPredictor {
     targets: DistanceMap,
     unobserved: DistanceMap,
     template: Vec<u32>,
+    /// `bayes:COST`'s cost, reading the evidence layer `P_T`; `None`: the weighted teacher.
+    bayes: Option<f32>,
+    /// The candidates of the last sample with their head starts, reused.
+    sources: Vec<(u32, usize)>,
 }
 
 impl TeacherPredictor {
@@ -28,13 +35,37 @@ impl TeacherPredictor {
             targets: DistanceMap::new(),
             unobserved: DistanceMap::new(),
             template: Vec::new(),
+            bayes: None,
+            sources: Vec::new(),
+        }
+    }
+
+    /// `bayes:COST`'s map from the seven evidence layers ([`InputLayers::Evidence`]): the
+    /// candidates are the detected cells with `P_T >= 0.01`, each `COST * ln(P_best / P)`
+    /// steps farther in `D_T` (as [`crate::belief::Belief::with_cost`] computes them from its
+    /// own evidence), theta = 1's weights.
+    pub fn bayes(cost: f32) -> Self {
+        Self {
+            bayes: Some(cost),
+            ..Self::new(1.0)
         }
     }
 }
 
 impl Predictor for TeacherPredictor {
     fn name(&self) -> String {
-        format!("nn-perfect:{}", self.theta)
+        match self.bayes {
+            Some(cost) => format!("nn-perfect:bayes:{cost}"),
+            None => format!("nn-perfect:{}", self.theta),
+        }
+    }
+
+    fn input_layers(&self) -> InputLayers {
+        if self.bayes.is_some() {
+            InputLayers::Evidence
+        } else {
+            InputLayers::Paper
+        }
     }
 
     fn predict(
@@ -47,8 +78,9 @@ impl Predictor for TeacherPredictor {
     ) -> Result<(), PredictError> {
         let n = rows * cols;
         let shape = Padded { rows, cols };
+        let channels = self.input_layers().channels();
         for b in 0..batch {
-            let layers = &inputs[b * INPUT_CHANNELS * n..(b + 1) * INPUT_CHANNELS * n];
+            let layers = &inputs[b * channels * n..(b + 1) * channels * n];
             let (occupancy, path, targets) = (&layers[..n], &layers[n..2 * n], &layers[4 * n..5 * n]);
             self.template.clear();
             self.template.resize(shape.len(), BLOCKED);
@@ -57,7 +89,24 @@ impl Predictor for TeacherPredictor {
                     self.template[shape.pad(i)] = UNREACHABLE;
                 }
             }
-            self.targets.compute(shape, &self.template, |i| targets[i] > 0.0);
+            match self.bayes {
+                Some(cost) => {
+                    let posterior = &layers[INPUT_CHANNELS * n..(INPUT_CHANNELS + 1) * n];
+                    let candidate = |i: usize| targets[i] > 0.0 && posterior[i] >= BAYES_THRESHOLD;
+                    let best = (0..n)
+                        .filter(|&i| candidate(i))
+                        .map(|i| posterior[i])
+                        .fold(0.0f32, f32::max);
+                    self.sources.clear();
+                    self.sources.extend((0..n).filter(|&i| candidate(i)).map(|i| {
+                        let odds = (f64::from(best) / f64::from(posterior[i])).ln();
+                        ((odds * f64::from(cost)).round() as u32, i)
+                    }));
+                    self.targets
+                        .compute_with_offsets(shape, &self.template, &mut self.sources);
+                }
+                None => self.targets.compute(shape, &self.template, |i| targets[i] > 0.0),
+            }
             self.unobserved
                 .compute(shape, &self.template, |i| occupancy[i] == UNOBSERVED);
             let terms = self.targets.terms().zip(self.unobserved.terms());

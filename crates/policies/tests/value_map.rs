@@ -564,3 +564,40 @@ fn lockstep_visiting_shows_every_decision_state_once() {
         assert_eq!(agents[..], record.path[..record.steps], "seed {}", record.seed);
     }
 }
+
+/// A flawless seven-layer model: the NN policy fed `bayes:3`'s map rebuilt from the evidence
+/// layers it writes (`TeacherPredictor::bayes`) walks the episodes of the controller fed that
+/// teacher's own map (`nn-perfect:bayes:3`), one episode at a time and in lockstep: the
+/// evidence the NN policy gathers at run time is the teacher's, step for step.
+#[test]
+fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
+    use gridnav_policies::{PolicySpec, TeacherFed, TeacherSpec};
+    let scenario = Scenario::detection();
+    let seeds: Vec<u64> = (30000..30006).collect();
+    let controller: ValueMapConfig = "paper/walk=128/ties=prediction".parse().unwrap();
+    let mut predictor = TeacherPredictor::bayes(3.0);
+    let batched =
+        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
+            .unwrap();
+    let mut runner = Runner::new(scenario.clone()).unwrap();
+    for (rec, &seed) in batched.iter().zip(&seeds) {
+        let single = runner
+            .run(
+                &mut NnPolicy::with_config(TeacherPredictor::bayes(3.0), controller),
+                seed,
+            )
+            .unwrap();
+        let fed = runner
+            .run(&mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller), seed)
+            .unwrap();
+        assert_eq!(*rec, single, "seed {seed}: lockstep against one episode");
+        assert_eq!(
+            single.path, fed.path,
+            "seed {seed}: rebuilt from the layers against the teacher's own map"
+        );
+    }
+    assert_eq!(
+        PolicySpec::NnPerfectOf(TeacherSpec::Bayes(3.0), None).to_string(),
+        "nn-perfect:bayes:3"
+    );
+}
