@@ -130,7 +130,12 @@ pub struct GenerateArgs {
     /// Seed of the stream.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Output: `input [N,6,64,64]`, `target [N,1,64,64]`, `mask [N,1,64,64]`.
+    /// A training config whose `[generator]` stream to dump (its teacher, labels, input
+    /// layers and symmetries; `--seed` replaces its seed). Default: the paper's stream.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output: `input [N,6,64,64]` (`[N,7,64,64]` with the evidence layer), `target
+    /// [N,1,64,64]`, `mask [N,1,64,64]`.
     #[arg(long, default_value = "results/samples.safetensors")]
     out: PathBuf,
 }
@@ -140,9 +145,17 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
     if args.samples == 0 {
         bail!("--samples must be at least 1");
     }
+    let generator = match &args.config {
+        Some(path) => {
+            gridnav_trainer::TrainConfig::from_file(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+                .generator
+        }
+        None => gridnav_generator::GeneratorConfig::default(),
+    };
     let config = gridnav_generator::GeneratorConfig {
         seed: args.seed,
-        ..Default::default()
+        ..generator
     };
     let rate = gridnav_trainer::samples_file::write_samples(&config, args.samples, &args.out)?;
     println!(

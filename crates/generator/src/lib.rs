@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
     /// `[channels, rows, cols]`: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A` (scaled as
-    /// configured), and `P_T` with `input_layers = "evidence"`.
+    /// configured), and `C_T` with `input_layers = "evidence"`.
     pub input: Vec<f32>,
     /// `[rows, cols]`: the destination map `D'` (Eq. 7).
     pub target: Vec<f32>,
@@ -56,8 +56,8 @@ pub struct GeneratorConfig {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bayes: Option<f32>,
     /// The layers of the samples' input: `paper` (the six, the default, omitted from
-    /// manifests) or `evidence` (the six and each detected cell's posterior of being the true
-    /// target, `gridnav_policies::input`).
+    /// manifests) or `evidence` (the six and `C_T`, each detected cell's standing among the
+    /// candidates for the true target, `gridnav_policies::input`).
     #[serde(skip_serializing_if = "is_paper")]
     pub input_layers: InputLayers,
     /// With `belief`: the samples' input is the belief-filtered mental map (its `M_T` keeps

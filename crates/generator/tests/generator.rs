@@ -445,10 +445,10 @@ fn augmented_samples_are_the_plain_ones_turned() {
 
 /// `bayes:3`'s labels depend on the misses, which the six paper layers do not hold; with
 /// `input_layers = "evidence"` they are a function of the seven: `D'` rebuilt from `M_O`,
-/// `M_P`, `M_T` and `P_T` alone (`TeacherPredictor::bayes`: the candidates are the detected
-/// cells with `P_T >= 0.01`, each `3 ln(P_best / P)` steps farther) is the label, sample for
-/// sample. `P_T` is a posterior: 0 where nothing was detected, in [0, 1], summing to 1 over
-/// the detected cells unless a miss ruled them all out.
+/// `M_P`, `M_T` and `C_T` alone (`TeacherPredictor::bayes`: the candidates are the cells with
+/// `C_T > 0`, each `3 ln(100) (1 - C_T)` steps farther) is the label, sample for sample.
+/// `C_T` is a standing: 0 where nothing was detected, in [0, 1], exactly 1 for the likeliest
+/// candidate when there is one.
 #[test]
 fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
     use gridnav_policies::{INPUT_CHANNELS, InputLayers, Predictor, TeacherPredictor};
@@ -466,28 +466,26 @@ fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
     for k in 0..600 {
         let s = source.next_sample().unwrap();
         assert_eq!(s.input.len(), (INPUT_CHANNELS + 1) * n);
-        let (detected, posterior) = (&s.input[4 * n..5 * n], &s.input[6 * n..]);
-        let mut total = 0.0f64;
-        for (&p, &t) in posterior.iter().zip(detected) {
-            assert!((0.0..=1.0).contains(&p), "sample {k}: P_T = {p}");
+        let (detected, standing) = (&s.input[4 * n..5 * n], &s.input[6 * n..]);
+        for (&c, &t) in standing.iter().zip(detected) {
+            assert!((0.0..=1.0).contains(&c), "sample {k}: C_T = {c}");
             assert!(
-                t > 0.0 || p == 0.0,
-                "sample {k}: a posterior where nothing was detected"
+                t > 0.0 || c == 0.0,
+                "sample {k}: a standing where nothing was detected"
             );
-            total += f64::from(p);
         }
+        let candidates: Vec<f32> = standing.iter().copied().filter(|&c| c > 0.0).collect();
+        let best = candidates.iter().copied().fold(0.0f32, f32::max);
         assert!(
-            total == 0.0 || (total - 1.0).abs() < 1e-4,
-            "sample {k}: P_T sums to {total}"
+            candidates.is_empty() || best == 1.0,
+            "sample {k}: the likeliest stands at {best}"
         );
         perfect.predict(&s.input, 1, rows, cols, &mut rebuilt).unwrap();
         assert_eq!(rebuilt, s.target, "sample {k}");
         // What sets this teacher apart from theta = 1: a detected cell left out, a candidate
         // weighed (its head start rounds to at least one step).
-        let candidates: Vec<f32> = posterior.iter().copied().filter(|&p| p >= 0.01).collect();
-        let best = candidates.iter().copied().fold(0.0f32, f32::max);
         dropped += usize::from(detected.iter().filter(|&&t| t > 0.0).count() > candidates.len());
-        weighed += usize::from(candidates.iter().any(|&p| 3.0 * (best / p).ln() >= 0.5));
+        weighed += usize::from(candidates.iter().any(|&c| 3.0 * 100f32.ln() * (1.0 - c) >= 0.5));
     }
     assert!(
         weighed > 0 && dropped > 0,

@@ -2,9 +2,21 @@
 //! a seventh that carries the evidence Bayes' rule has gathered about each detection, for
 //! students of the teachers that tell targets apart (`bayes:COST`), whose labels depend on
 //! misses that no paper layer holds.
+//!
+//! The seventh layer `C_T` is each detected cell's standing among the candidates for the
+//! true target: with `p` its posterior among the detected cells (Eqs. 1-2, Bayes' rule,
+//! [`Evidence`]) and `p_best` the likeliest one's, `C_T = 1 - ln(p_best / p) / ln(1 / p_min)`
+//! for a candidate (`p >= p_min`, `p_min` = [`BAYES_THRESHOLD`], 0.01), 0 for a cell that is
+//! not one (nothing detected, ruled out, or below `p_min`). So the likeliest candidate is 1,
+//! the others fall linearly in log odds, and `bayes:COST`'s head start of a candidate is
+//! `COST * ln(1 / p_min) * (1 - C_T)`. (A plain posterior layer, tried first, left the
+//! network to find out from values around 0.1 whether any candidate is left, the switch
+//! that turns every unobserved cell's label from near 0 to 1; a fine-tune stalled at a
+//! validation loss of 0.19 there: docs/experiments.md.)
 
 use crate::evidence::Evidence;
 use crate::mental_map::{INPUT_CHANNELS, InputScaling, MentalMap};
+use crate::spec::BAYES_THRESHOLD;
 use gridnav_env::DetectionConfig;
 use serde::{Deserialize, Serialize};
 
@@ -15,14 +27,19 @@ pub enum InputLayers {
     /// The paper's six: `[M_O, M_P, M_t1, M_t2, M_T, M_A]`.
     #[default]
     Paper,
-    /// The six and `P_T`: each detected cell's posterior of being the true target among the
-    /// detected cells (Bayes' rule over Eqs. 1-2, [`Evidence`]), 0 where nothing was
-    /// detected and where a miss ruled the cell out.
+    /// The six and `C_T`: each detected cell's standing among the candidates for the true
+    /// target (Bayes' rule over Eqs. 1-2; the module's documentation), 1 for the likeliest, 0
+    /// for a cell that is not a candidate.
     Evidence,
 }
 
 /// The seventh layer's name.
-pub const EVIDENCE_LAYER: &str = "P_T";
+pub const EVIDENCE_LAYER: &str = "C_T";
+
+/// `ln(1 / p_min)`: the log odds over which a candidate's standing falls from 1 to 0.
+pub fn standing_span() -> f64 {
+    (1.0 / f64::from(BAYES_THRESHOLD)).ln()
+}
 
 impl InputLayers {
     /// The number of layers (the U-Net's input channels).
@@ -56,7 +73,7 @@ impl std::fmt::Display for InputLayers {
 }
 
 /// Writes one episode's network inputs, step by step: the mental map's six layers and, for
-/// [`InputLayers::Evidence`], `P_T` from the evidence it gathers. Call
+/// [`InputLayers::Evidence`], `C_T` from the evidence it gathers. Call
 /// [`InputWriter::observe`] once per step (every step: the evidence counts each step's misses),
 /// then [`InputWriter::write`]. Reuses its buffers: after the first step it allocates nothing.
 #[derive(Clone, Debug)]
@@ -100,7 +117,7 @@ impl InputWriter {
     }
 
     /// Writes the input of `map` into `out` (`[channels, rows, cols]`), `M_P` and `M_T`
-    /// scaled as `scaling` says; `P_T` from the evidence observed so far.
+    /// scaled as `scaling` says; `C_T` from the evidence observed so far.
     pub fn write(&self, map: &MentalMap, out: &mut [f32], scaling: InputScaling) {
         let n = map.len();
         assert_eq!(
@@ -110,25 +127,31 @@ impl InputWriter {
         );
         map.write_input(&mut out[..INPUT_CHANNELS * n], scaling);
         if let Some(e) = &self.evidence {
-            write_posteriors(e, map.targets(), &mut out[INPUT_CHANNELS * n..]);
+            write_standing(e, map.targets(), &mut out[INPUT_CHANNELS * n..]);
         }
     }
 }
 
-/// `P_T` into `out` (`[rows, cols]`): each detected cell's posterior among the detected cells.
-fn write_posteriors(evidence: &Evidence, targets: &[f32], out: &mut [f32]) {
+/// `C_T` into `out` (`[rows, cols]`): each candidate's standing, 0 elsewhere.
+fn write_standing(evidence: &Evidence, targets: &[f32], out: &mut [f32]) {
+    out.fill(0.0);
     let llr = evidence.log_likelihood_ratios();
     if llr.len() != targets.len() {
-        // Nothing observed yet: no evidence, no detection.
-        out.fill(0.0);
-        return;
+        return; // nothing observed yet: no evidence, no detection
     }
+    // The candidates as `bayes:COST` takes them (`Evidence::in_running` at p_min).
     let normaliser = evidence.normaliser(targets);
-    for ((o, &t), &l) in out.iter_mut().zip(targets).zip(llr) {
-        *o = if t > 0.0 {
-            (l.exp() / normaliser) as f32
-        } else {
-            0.0
-        };
+    let candidate = |i: usize| targets[i] > 0.0 && (llr[i].exp() / normaliser) as f32 >= BAYES_THRESHOLD;
+    let best = (0..targets.len())
+        .filter(|&i| candidate(i))
+        .map(|i| llr[i])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let span = standing_span();
+    for (i, o) in out.iter_mut().enumerate() {
+        if candidate(i) {
+            // Posteriors sum to 1, so a second candidate at p_min leaves the best below 1 and
+            // every standing above 0; the floor keeps a candidate distinct from none.
+            *o = ((1.0 - (best - llr[i]) / span) as f32).max(f32::MIN_POSITIVE);
+        }
     }
 }

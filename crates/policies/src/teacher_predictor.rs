@@ -5,10 +5,10 @@
 
 use crate::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
 use crate::input::InputLayers;
+use crate::input::standing_span;
 use crate::mental_map::{INPUT_CHANNELS, UNOBSERVED};
 use crate::policy::{Weights, combine_terms, destination_value};
 use crate::predictor::{PredictError, Predictor};
-use crate::spec::BAYES_THRESHOLD;
 
 /// A flawless stand-in for the U-Net: the teacher's own destination map `D'` (the weighted
 /// policy's Eq. 3 and Eq. 7), computed from the input layers. With it, `NnPolicy` shows what
@@ -20,7 +20,7 @@ pub struct TeacherPredictor {
     targets: DistanceMap,
     unobserved: DistanceMap,
     template: Vec<u32>,
-    /// `bayes:COST`'s cost, reading the evidence layer `P_T`; `None`: the weighted teacher.
+    /// `bayes:COST`'s cost, reading the evidence layer `C_T`; `None`: the weighted teacher.
     bayes: Option<f32>,
     /// The candidates of the last sample with their head starts, reused.
     sources: Vec<(u32, usize)>,
@@ -41,9 +41,9 @@ impl TeacherPredictor {
     }
 
     /// `bayes:COST`'s map from the seven evidence layers ([`InputLayers::Evidence`]): the
-    /// candidates are the detected cells with `P_T >= 0.01`, each `COST * ln(P_best / P)`
-    /// steps farther in `D_T` (as [`crate::belief::Belief::with_cost`] computes them from its
-    /// own evidence), theta = 1's weights.
+    /// candidates are the cells with `C_T > 0`, each `COST * ln(1 / p_min) * (1 - C_T)`
+    /// steps farther in `D_T` (`COST * ln(p_best / p)`, as [`crate::belief::Belief::with_cost`]
+    /// computes it from its own evidence), theta = 1's weights.
     pub fn bayes(cost: f32) -> Self {
         Self {
             bayes: Some(cost),
@@ -91,17 +91,14 @@ impl Predictor for TeacherPredictor {
             }
             match self.bayes {
                 Some(cost) => {
-                    let posterior = &layers[INPUT_CHANNELS * n..(INPUT_CHANNELS + 1) * n];
-                    let candidate = |i: usize| targets[i] > 0.0 && posterior[i] >= BAYES_THRESHOLD;
-                    let best = (0..n)
-                        .filter(|&i| candidate(i))
-                        .map(|i| posterior[i])
-                        .fold(0.0f32, f32::max);
+                    let standing = &layers[INPUT_CHANNELS * n..(INPUT_CHANNELS + 1) * n];
+                    let span = standing_span() * f64::from(cost);
                     self.sources.clear();
-                    self.sources.extend((0..n).filter(|&i| candidate(i)).map(|i| {
-                        let odds = (f64::from(best) / f64::from(posterior[i])).ln();
-                        ((odds * f64::from(cost)).round() as u32, i)
-                    }));
+                    self.sources.extend(
+                        (0..n)
+                            .filter(|&i| standing[i] > 0.0)
+                            .map(|i| (((1.0 - f64::from(standing[i])) * span).round() as u32, i)),
+                    );
                     self.targets
                         .compute_with_offsets(shape, &self.template, &mut self.sources);
                 }

@@ -1,6 +1,7 @@
 //! Where an evaluation's time goes: a [`Predictor`] wrapper that counts and times its batches
 //! by size (`eval` prints its report on stderr).
 
+use crate::input::InputLayers;
 use crate::mental_map::InputScaling;
 use crate::predictor::{PredictError, Predictor};
 use std::time::Instant;
@@ -78,6 +79,10 @@ impl Predictor for TimedPredictor<'_> {
 
     fn input_scaling(&self) -> InputScaling {
         self.inner.input_scaling()
+    }
+
+    fn input_layers(&self) -> InputLayers {
+        self.inner.input_layers()
     }
 }
 

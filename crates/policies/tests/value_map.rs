@@ -567,7 +567,8 @@ fn lockstep_visiting_shows_every_decision_state_once() {
 
 /// A flawless seven-layer model: the NN policy fed `bayes:3`'s map rebuilt from the evidence
 /// layers it writes (`TeacherPredictor::bayes`) walks the episodes of the controller fed that
-/// teacher's own map (`nn-perfect:bayes:3`), one episode at a time and in lockstep: the
+/// teacher's own map (`nn-perfect:bayes:3`), one episode at a time and in lockstep (timed or
+/// not, as `eval` runs it): the
 /// evidence the NN policy gathers at run time is the teacher's, step for step.
 #[test]
 fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
@@ -579,6 +580,11 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
     let batched =
         gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
             .unwrap();
+    // As `eval` runs it: through the timing wrapper, which passes the layers on.
+    let mut timed = gridnav_policies::timed::TimedPredictor::new(&mut predictor);
+    let timed_run =
+        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut timed, controller, |_| {}).unwrap();
+    assert_eq!(timed_run, batched);
     let mut runner = Runner::new(scenario.clone()).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner

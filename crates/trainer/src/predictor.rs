@@ -81,10 +81,17 @@ impl Predictor for UnetPredictor {
         cols: usize,
         out: &mut [f32],
     ) -> Result<(), PredictError> {
-        let x = Tensor::<4>::from_data(
-            TensorData::new(inputs.to_vec(), [batch, self.layers.channels(), rows, cols]),
-            &self.device,
-        );
+        let shape = [batch, self.layers.channels(), rows, cols];
+        if inputs.len() != shape.iter().product::<usize>() {
+            return Err(format!(
+                "{} input values for a {batch} x {} x {rows} x {cols} batch (the model reads the {} layers)",
+                inputs.len(),
+                self.layers.channels(),
+                self.layers
+            )
+            .into());
+        }
+        let x = Tensor::<4>::from_data(TensorData::new(inputs.to_vec(), shape), &self.device);
         let y = self.model.try_forward(x)?.into_data();
         let values = y
             .try_to_vec::<f32>()
