@@ -115,11 +115,8 @@ impl Teacher for Belief {
         if self.cost > 0.0 {
             let llr = evidence.log_likelihood_ratios();
             self.sources.clear();
-            let candidates = (0..targets.len()).filter(|&i| evidence.in_running(targets, i, normaliser));
-            let best = candidates
-                .clone()
-                .map(|i| llr[i])
-                .fold(f64::NEG_INFINITY, f64::max);
+            let candidates = evidence.candidates(targets, normaliser);
+            let best = evidence.best(candidates.clone());
             let cost = f64::from(self.cost);
             self.sources
                 .extend(candidates.map(|i| (((best - llr[i]) * cost).round() as u32, i)));

@@ -109,6 +109,21 @@ impl Evidence {
     pub fn in_running(&self, targets: &[f32], i: usize, normaliser: f64) -> bool {
         targets[i] > 0.0 && (self.llr[i].exp() / normaliser) as f32 >= self.threshold
     }
+
+    /// The detected cells still in the running ([`Evidence::in_running`]), in index order.
+    pub fn candidates<'a>(
+        &'a self,
+        targets: &'a [f32],
+        normaliser: f64,
+    ) -> impl Iterator<Item = usize> + Clone + 'a {
+        (0..targets.len()).filter(move |&i| self.in_running(targets, i, normaliser))
+    }
+
+    /// The largest log-likelihood ratio among `candidates` (the likeliest one's; `-inf` for
+    /// none).
+    pub fn best(&self, candidates: impl Iterator<Item = usize>) -> f64 {
+        candidates.map(|i| self.llr[i]).fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 /// The NN policy's belief filter (controller setting `belief=THRESHOLD`): a copy of the mental

@@ -92,8 +92,8 @@ impl InputWriter {
     pub fn with_detection(layers: InputLayers, detection: DetectionConfig) -> Self {
         Self {
             layers,
-            // The threshold plays no part in the posteriors written.
-            evidence: (layers == InputLayers::Evidence).then(|| Evidence::new(0.0, detection)),
+            // The candidates as `bayes:COST` takes them.
+            evidence: (layers == InputLayers::Evidence).then(|| Evidence::new(BAYES_THRESHOLD, detection)),
         }
     }
 
@@ -139,19 +139,12 @@ fn write_standing(evidence: &Evidence, targets: &[f32], out: &mut [f32]) {
     if llr.len() != targets.len() {
         return; // nothing observed yet: no evidence, no detection
     }
-    // The candidates as `bayes:COST` takes them (`Evidence::in_running` at p_min).
-    let normaliser = evidence.normaliser(targets);
-    let candidate = |i: usize| targets[i] > 0.0 && (llr[i].exp() / normaliser) as f32 >= BAYES_THRESHOLD;
-    let best = (0..targets.len())
-        .filter(|&i| candidate(i))
-        .map(|i| llr[i])
-        .fold(f64::NEG_INFINITY, f64::max);
+    let candidates = evidence.candidates(targets, evidence.normaliser(targets));
+    let best = evidence.best(candidates.clone());
     let span = standing_span();
-    for (i, o) in out.iter_mut().enumerate() {
-        if candidate(i) {
-            // Posteriors sum to 1, so a second candidate at p_min leaves the best below 1 and
-            // every standing above 0; the floor keeps a candidate distinct from none.
-            *o = ((1.0 - (best - llr[i]) / span) as f32).max(f32::MIN_POSITIVE);
-        }
+    for i in candidates {
+        // Posteriors sum to 1, so a second candidate at p_min leaves the best below 1 and
+        // every standing above 0; the floor keeps a candidate distinct from none.
+        out[i] = ((1.0 - (best - llr[i]) / span) as f32).max(f32::MIN_POSITIVE);
     }
 }
