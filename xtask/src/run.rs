@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 pub struct Args {
     /// The policy, named as in `eval --policies`: greedy, weighted:THETA (> 0 exploitation,
-    /// < 0 exploration), belief:THRESHOLD, bayes:COST, oracle, nn (a trained U-Net,
+    /// < 0 exploration), belief:THRESHOLD, bayes:COST, rollout:WORLDS, oracle, nn (a trained U-Net,
     /// `--checkpoint`), nn-perfect (fed the teacher's own destination map), nn-perfect:TEACHER
     /// (fed that teacher's map); `nn` and `nn-perfect` take a controller after `@`. The older spelling `--policy weighted --theta THETA` still works.
     #[arg(long, default_value = "weighted:1")]

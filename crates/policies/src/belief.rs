@@ -71,6 +71,11 @@ impl Belief {
         self.evidence.threshold()
     }
 
+    /// The evidence gathered so far this episode.
+    pub fn evidence(&self) -> &Evidence {
+        &self.evidence
+    }
+
     /// The log-likelihood ratio of each cell (row-major).
     pub fn log_likelihood_ratios(&self) -> &[f64] {
         self.evidence.log_likelihood_ratios()

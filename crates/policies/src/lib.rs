@@ -29,6 +29,7 @@ pub mod nn;
 pub mod oracle;
 pub mod policy;
 pub mod predictor;
+pub mod rollout;
 pub mod runner;
 pub mod spec;
 pub mod stats;

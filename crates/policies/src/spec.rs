@@ -24,6 +24,9 @@ pub enum PolicySpec {
     /// `bayes:COST`: `belief:0.01` whose candidates are also weighed by their posterior, each
     /// `COST * ln(p_best / p)` steps farther than it is ([`crate::belief::Belief::with_cost`]).
     Bayes(f32),
+    /// `rollout:WORLDS`: rollout improvement of `bayes:3`, each decision simulated in that
+    /// many sampled worlds per option ([`crate::rollout::Rollout`], detection scenario).
+    Rollout(usize),
     /// `nn[@CONTROLLER]`: Algorithm 1 with a trained model, which the caller loads; `None`:
     /// the caller's default controller.
     Nn(Option<ValueMapConfig>),
@@ -61,6 +64,16 @@ impl PolicySpec {
             PolicySpec::Bayes(cost) => {
                 Some(Box::new(crate::belief::Belief::with_cost(BAYES_THRESHOLD, cost)))
             }
+            PolicySpec::Rollout(worlds) => {
+                let config = crate::rollout::RolloutConfig {
+                    worlds,
+                    ..Default::default()
+                };
+                // The built-in detection scenario is valid by construction (tested).
+                let rollout = crate::rollout::Rollout::new(config, gridnav_env::Scenario::detection())
+                    .expect("the detection scenario is valid");
+                Some(Box::new(rollout))
+            }
             PolicySpec::NnPerfect(c) => Some(Box::new(NnPolicy::with_config(
                 TeacherPredictor::new(1.0),
                 c.unwrap_or(default),
@@ -82,6 +95,7 @@ impl std::fmt::Display for PolicySpec {
             PolicySpec::Belief(threshold) => write!(f, "belief:{threshold}"),
             PolicySpec::Bayes(cost) => write!(f, "bayes:{cost}"),
             PolicySpec::Oracle => write!(f, "oracle"),
+            PolicySpec::Rollout(worlds) => write!(f, "rollout:{worlds}"),
             PolicySpec::Nn(None) => write!(f, "nn"),
             PolicySpec::Nn(Some(c)) => write!(f, "nn@{c}"),
             PolicySpec::NnPerfect(None) => write!(f, "nn-perfect"),
@@ -167,6 +181,14 @@ impl std::str::FromStr for PolicySpec {
                 .map(PolicySpec::Belief)
                 .ok_or_else(|| format!("policy `{name}`: the threshold must be a number in [0, 1]"));
         }
+        if let Some(worlds) = base.strip_prefix("rollout:") {
+            return worlds
+                .parse::<usize>()
+                .ok()
+                .filter(|k| *k > 0)
+                .map(PolicySpec::Rollout)
+                .ok_or_else(|| format!("policy `{name}`: the number of worlds must be a positive integer"));
+        }
         if let Some(cost) = base.strip_prefix("bayes:") {
             return cost
                 .parse::<f32>()
@@ -176,7 +198,7 @@ impl std::str::FromStr for PolicySpec {
                 .ok_or_else(|| format!("policy `{name}`: the cost must be a positive number"));
         }
         Err(format!(
-            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, greedy or oracle"
+            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, rollout:WORLDS, greedy or oracle"
         ))
     }
 }
