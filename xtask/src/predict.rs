@@ -1,9 +1,15 @@
 //! `cargo xtask predict`: what the U-Net makes of one moment of an episode (Figs. 10-11) —
-//! the six input layers, the teacher's destination map `D'` and the prediction side by side.
+//! the input layers, the teacher's destination map `D'` and the prediction side by side. A
+//! model of the paper's six layers is shown on a moment of weighted theta = 1's episode; a
+//! model of the seven evidence layers on a moment of its own teacher's, `bayes:COST`.
 
 use crate::util;
 use anyhow::{Result, bail};
-use gridnav_policies::{INPUT_LAYERS, InputLayers, Predictor, RunError, Runner, Weighted};
+use gridnav_generator::GeneratorConfig;
+use gridnav_policies::input::EVIDENCE_LAYER;
+use gridnav_policies::{
+    INPUT_LAYERS, InputLayers, InputWriter, MentalMap, Policy, Predictor, RunError, Runner, Teacher, Weighted,
+};
 use gridnav_render::prediction::{PredictionView, prediction_picture};
 use gridnav_trainer::UnetPredictor;
 use gridnav_trainer::loss::sample_rmse;
@@ -22,7 +28,8 @@ pub struct Args {
     /// Episode seed.
     #[arg(long, default_value_t = 2000)]
     seed: u64,
-    /// The step of the teacher's (weighted theta = 1) episode to show.
+    /// The step of the teacher's episode to show (weighted theta = 1's; for a model of the
+    /// evidence layers, `bayes:COST`'s with the cost it was trained on).
     #[arg(long, default_value_t = 20)]
     step: usize,
     /// Output PNG.
@@ -35,16 +42,25 @@ pub fn run(args: Args) -> Result<()> {
     let scenario = util::scenario(&args.scenario)?;
     let (rows, cols) = (scenario.rows, scenario.cols);
     let (mut predictor, manifest) = UnetPredictor::load(&args.checkpoint, &Device::flex())?;
-    if predictor.input_layers() != InputLayers::Paper {
-        bail!(
-            "{} reads the {} input layers; `predict` shows theta = 1's samples of the paper's six (run it with `eval` or `run`)",
-            args.checkpoint.display(),
-            predictor.input_layers()
-        );
-    }
+    let layers = predictor.input_layers();
+    let teacher = match layers {
+        InputLayers::Paper => Box::new(Weighted::new(1.0)) as Box<dyn Teacher + Send>,
+        // The label stream's own teacher, from the configuration its manifest records (an
+        // evidence model's labels are `bayes:COST`'s; 3 where no cost is recorded).
+        InputLayers::Evidence => {
+            let mut generator: GeneratorConfig =
+                serde_json::from_value(manifest.provenance.details["config"]["generator"].clone())
+                    .unwrap_or_default();
+            generator.bayes.get_or_insert(3.0);
+            generator.teacher()
+        }
+    };
+    let mut observed = Observed {
+        teacher,
+        writer: InputWriter::with_detection(layers, scenario.detection.clone()),
+    };
     let mut runner = Runner::new(scenario)?;
-    let mut teacher = Weighted::new(1.0);
-    match runner.run_to(&mut teacher, args.seed, args.step) {
+    match runner.run_to(&mut observed, args.seed, args.step) {
         Err(RunError::Ended { steps, .. }) => bail!(
             "the episode of seed {} ends after {steps} steps; choose --step < {steps}",
             args.seed
@@ -54,7 +70,9 @@ pub fn run(args: Args) -> Result<()> {
     let map = runner.map();
     let n = rows * cols;
     // This moment's training sample (SPEC 8), made as the label stream makes it.
-    let sample = gridnav_generator::label(map, &mut teacher, predictor.input_scaling());
+    observed.writer.observe(map);
+    let mut sample = gridnav_generator::label(map, observed.teacher.as_mut(), predictor.input_scaling());
+    gridnav_generator::write_layers(&observed.writer, map, &mut sample, predictor.input_scaling());
     let mut prediction = vec![0.0; n];
     predictor
         .predict(&sample.input, 1, rows, cols, &mut prediction)
@@ -72,6 +90,7 @@ pub fn run(args: Args) -> Result<()> {
         .collect();
     let inputs: Vec<(&str, &[f32])> = INPUT_LAYERS
         .iter()
+        .chain((layers == InputLayers::Evidence).then_some(&EVIDENCE_LAYER))
         .enumerate()
         .map(|(k, name)| (*name, &input[k * n..(k + 1) * n]))
         .collect();
@@ -97,4 +116,27 @@ pub fn run(args: Args) -> Result<()> {
     prediction_picture(&args.out, &view)?;
     println!("wrote {} (masked RMSE {rmse:.4})", args.out.display());
     Ok(())
+}
+
+/// The teacher whose episode is shown, with the input writer taking in every step it sees
+/// (the evidence layer accumulates over the episode, as in the label stream).
+struct Observed {
+    teacher: Box<dyn Teacher + Send>,
+    writer: InputWriter,
+}
+
+impl Policy for Observed {
+    fn name(&self) -> String {
+        self.teacher.name()
+    }
+
+    fn reset(&mut self, episode_seed: u64) {
+        self.teacher.reset(episode_seed);
+        self.writer.reset();
+    }
+
+    fn act(&mut self, map: &MentalMap) -> gridnav_env::Action {
+        self.writer.observe(map);
+        self.teacher.act(map)
+    }
 }

@@ -724,3 +724,73 @@ fn zero_counts_are_clean_errors() {
     }
     assert!(!std::path::Path::new("/tmp/gridnav-never-written").exists());
 }
+
+/// `predict` draws a moment of the teacher's episode for a model of the paper's six layers
+/// (weighted theta = 1's episode) and for a model of the seven evidence layers (`bayes:3`'s
+/// episode, `C_T` among the inputs), and names the episode's end when the step is past it.
+#[test]
+fn predict_shows_six_and_seven_layer_models() {
+    let dir = scratch("predict");
+    let six = dir.join("six");
+    import_reference_weights(&six);
+    let config = dir.join("evidence.toml");
+    std::fs::write(
+        &config,
+        "steps = 1\nbatch = 2\nlr = 1e-3\nlog_every = 1\nvalidate_every = 1\ncheckpoint_every = 1\n\
+         validation_samples = 2\nvalidation_stride = 5\nvalidation_seeds = [9000]\n\
+         [schedule]\nkind = \"constant\"\n[generator]\nseed = 3\nshuffle_buffer = 8\nqueue = 4\n\
+         bayes = 3.0\ninput_layers = \"evidence\"\n",
+    )
+    .unwrap();
+    let run = dir.join("seven");
+    let out = xtask(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for (name, ck) in [("six", six.clone()), ("seven", run.join("checkpoint"))] {
+        let png = dir.join(format!("{name}.png"));
+        let out = xtask(&[
+            "predict",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--seed",
+            "9018",
+            "--step",
+            "30",
+            "--out",
+            png.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("masked RMSE"),
+            "{name}"
+        );
+        // The PNG's height, from its header: seven input layers take a third row of small
+        // panels, a taller picture.
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{name}");
+        let height = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+        assert_eq!(height > 400, name == "seven", "{name}: {height}");
+    }
+    let past = xtask(&[
+        "predict",
+        "--checkpoint",
+        run.join("checkpoint").to_str().unwrap(),
+        "--seed",
+        "9018",
+        "--step",
+        "100000",
+        "--out",
+        dir.join("never.png").to_str().unwrap(),
+    ]);
+    assert_clean_failure(&past, "--step");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

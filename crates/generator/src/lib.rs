@@ -298,12 +298,7 @@ impl LabelSource {
             Some(oracle) => label_with(input, &self.map, &oracle.map, scaling),
             None => label_input(input, &self.map, self.teacher.as_mut(), scaling),
         };
-        if self.writer.layers() != InputLayers::Paper {
-            sample
-                .input
-                .resize(self.writer.layers().channels() * self.map.len(), 0.0);
-            self.writer.write(input, &mut sample.input, scaling);
-        }
+        write_layers(&self.writer, input, &mut sample, scaling);
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
         let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
@@ -355,6 +350,16 @@ impl OracleLabel {
                 oracle_destination_map(grid, &self.goals, &mut self.map);
             }
         }
+    }
+}
+
+/// Widens `sample`'s input from the paper's six layers to `writer`'s and writes them from
+/// `input` (`C_T` from the evidence the writer has observed this episode); for the paper's
+/// layers it leaves the sample as it is.
+pub fn write_layers(writer: &InputWriter, input: &MentalMap, sample: &mut Sample, scaling: InputScaling) {
+    if writer.layers() != InputLayers::Paper {
+        sample.input.resize(writer.layers().channels() * input.len(), 0.0);
+        writer.write(input, &mut sample.input, scaling);
     }
 }
 

@@ -35,9 +35,12 @@ fn draw_prediction_picture(file: &Path, view: &PredictionView<'_>) -> Result<()>
     draw::init_fonts();
     let cell = (256 / cols.max(rows)).max(2) as i32;
     let small = (cell / 2).max(1);
+    // Tall enough for the large panels and for every row of three input layers (seven
+    // layers take three rows).
+    let input_rows = view.inputs.len().div_ceil(3) as i32;
     let (w, h) = (
         view.maps.len() as i32 * (cell * cols as i32 + 20) + 3 * (small * cols as i32 + 12) + 40,
-        cell * rows as i32 + 110,
+        (cell * rows as i32 + 110).max(50 + input_rows * (small * rows as i32 + 28) + 10),
     );
     let area = BitMapBackend::new(file, (w as u32, h as u32)).into_drawing_area();
     area.fill(&WHITE).map_err(draw::de)?;
