@@ -437,12 +437,7 @@ impl Rollout {
         };
         for steps in 1..=self.config.horizon {
             let action = match goal {
-                Some(c) => {
-                    self.goal_distance
-                        .compute_from(sim_map.padded(), sim_map.bfs_template(), c);
-                    let d = &self.goal_distance;
-                    best_neighbour(sim_map, |i| d.term(i))
-                }
+                Some(c) => walk_to(&mut self.goal_distance, sim_map, c),
                 None => self.sim_base.act(sim_map),
             };
             let Ok(step) = self.env.step(action) else {
@@ -465,6 +460,13 @@ impl Rollout {
         }
         self.config.horizon
     }
+}
+
+/// The first move of the shortest walk over `map` to cell `goal` (row-major), by a BFS from
+/// the goal into `distance`.
+fn walk_to(distance: &mut DistanceMap, map: &MentalMap, goal: usize) -> Action {
+    distance.from_cell(map, goal);
+    best_neighbour(map, |i| distance.term(i))
 }
 
 /// The detected cells of `map` still in the running by `belief`'s evidence, in index order.
@@ -500,21 +502,14 @@ impl Policy for Rollout {
             *seen |= t > 0.0;
         }
         self.base.compute(map);
-        let mut candidates = std::mem::take(&mut self.candidates);
-        candidates_of(&self.base, map, &mut candidates);
-        self.candidates = candidates;
+        candidates_of(&self.base, map, &mut self.candidates);
         if self.decisions == 0 || self.candidates != self.planned_for {
             self.planned_for.clone_from(&self.candidates);
             self.decide(map);
         }
         match self.plan {
             Plan::Base => self.base.act(map),
-            Plan::Goto(c) => {
-                self.goal_distance
-                    .compute_from(map.padded(), map.bfs_template(), c);
-                let d = &self.goal_distance;
-                best_neighbour(map, |i| d.term(i))
-            }
+            Plan::Goto(c) => walk_to(&mut self.goal_distance, map, c),
         }
     }
 }
