@@ -27,7 +27,9 @@ def evaluate(
     policy in ``policies`` with ``mean``, ``median``, ``std``, ``min``, ``max``,
     ``truncated``, ``oracle_ratio``, ``steps`` (per episode, in suite order) and ``paired``
     (against ``reference``, default ``weighted:1`` where evaluated: ``geometric_mean_ratio``,
-    ``mean_difference``, ``difference_se``, ``better``, ``worse``).
+    ``ratio_interval`` (its 95% interval, a seeded bootstrap over maps), ``tail`` (the shares
+    of maps over 1.5x and 2x the reference's steps), ``mean_difference``, ``difference_se``,
+    ``better``, ``worse``).
 
     ``nn`` needs the trained model and burn, which this package does not build: use
     ``cargo xtask eval`` for it."""

@@ -153,7 +153,12 @@ pub fn run_hand_written(
         .unzip();
     let driver = |c: usize| match specs[c] {
         PolicySpec::Oracle => Driver::Oracle,
-        spec => Driver::Policy(spec.build(controller).expect("neither nn nor the oracle")),
+        // run_grid has made an environment of the scenario before it asks for a driver.
+        spec => Driver::Policy(
+            spec.build(controller, scenario)
+                .expect("run_grid checked the scenario")
+                .expect("neither nn nor the oracle"),
+        ),
     };
     Ok(run_grid(scenario, &names, seeds, driver, on_episode)?)
 }
@@ -246,12 +251,13 @@ impl EvalSummary {
             .unwrap_or(0)
             .max(14);
         let mut out = format!(
-            "map for map against {refname}: the geometric mean of per-map step ratios, the paired \
-             difference of steps (mean +- standard error), maps with fewer/more steps\n"
+            "map for map against {refname}: the geometric mean of per-map step ratios with its 95% \
+             interval (a bootstrap over maps), the shares of maps over 1.5x and 2x its steps, the \
+             paired difference of steps (mean +- standard error), maps with fewer/more steps\n"
         );
         let _ = writeln!(
             out,
-            "{:<w$} {:>8} {:>8} {:>8} {:>9} {:>8} {:>10} {:>16} {:>12}",
+            "{:<w$} {:>8} {:>8} {:>8} {:>9} {:>8} {:>10} {:>14} {:>6} {:>6} {:>16} {:>12}",
             "policy",
             "mean",
             "median",
@@ -259,16 +265,25 @@ impl EvalSummary {
             "truncated",
             "x oracle",
             "geo ratio",
+            "95% interval",
+            ">1.5x",
+            ">2x",
             "paired diff",
             "better/worse"
         );
         for row in &self.policies {
             let s = &row.summary;
-            let (ratio, diff, count) = row.paired.as_ref().map_or_else(
-                || ("-".into(), "-".into(), "-".into()),
+            let dash = || "-".to_owned();
+            let (ratio, interval, tail15, tail2, diff, count) = row.paired.as_ref().map_or_else(
+                || (dash(), dash(), dash(), dash(), dash(), dash()),
                 |p| {
+                    let [lo, hi] = p.ratio_interval;
+                    let percent = |share: f64| format!("{:.0}%", 100.0 * share);
                     (
                         format!("{:.3}", p.geometric_mean_ratio),
+                        format!("{lo:.3}-{hi:.3}"),
+                        percent(p.tail[0]),
+                        percent(p.tail[1]),
                         format!("{:+.1} +- {:.1}", p.mean_difference, p.difference_se),
                         format!("{}/{}", p.better, p.worse),
                     )
@@ -276,7 +291,8 @@ impl EvalSummary {
             );
             let _ = writeln!(
                 out,
-                "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>9} {:>8.2} {ratio:>10} {diff:>16} {count:>12}",
+                "{:<w$} {:>8.1} {:>8.1} {:>8.1} {:>9} {:>8.2} {ratio:>10} {interval:>14} {tail15:>6} \
+                 {tail2:>6} {diff:>16} {count:>12}",
                 row.name, s.mean, s.median, s.std, s.truncated, s.oracle_ratio,
             );
         }

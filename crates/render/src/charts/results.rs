@@ -16,6 +16,7 @@ pub fn eval_chart(summary: &EvalSummary) -> Vec<LineChart> {
             mean: row.summary.mean,
             median: row.summary.median,
             geometric_mean_ratio: row.paired.as_ref().map(|p| p.geometric_mean_ratio),
+            ratio_interval: row.paired.as_ref().map(|p| p.ratio_interval),
         })
         .collect();
     let reference = summary
@@ -38,11 +39,14 @@ pub struct EvalSeries {
     pub median: f64,
     /// Its geometric mean of per-map step ratios against the reference.
     pub geometric_mean_ratio: Option<f64>,
+    /// Its 95% interval, `[low, high]`.
+    pub ratio_interval: Option<[f64; 2]>,
 }
 
 /// The evaluation's chart (Fig. 13, map for map): on top, with a reference, each other
 /// policy's per-map steps divided by the reference's, sorted (an empirical distribution: the
-/// fraction of maps at or below each ratio); below, each policy's steps per map, sorted, on a
+/// fraction of maps at or below each ratio) with its geometric mean and 95% interval as an
+/// error bar in the panel's middle; below, each policy's steps per map, sorted, on a
 /// log scale. One colour per policy in both.
 pub fn eval_panels(suite: &str, series: &[EvalSeries], reference: Option<usize>) -> Vec<LineChart> {
     let n = series.first().map_or(0, |s| s.steps.len()).max(1);
@@ -58,10 +62,8 @@ pub fn eval_panels(suite: &str, series: &[EvalSeries], reference: Option<usize>)
     let steps = |s: &EvalSeries| s.steps.iter().map(|&x| x.max(1) as f64).collect::<Vec<f64>>();
     let mut panels = Vec::new();
     if let Some(r) = reference {
-        let lines: Vec<Line> = series
-            .iter()
-            .enumerate()
-            .filter(|&(k, _)| k != r)
+        let others = || series.iter().enumerate().filter(move |&(k, _)| k != r);
+        let lines: Vec<Line> = others()
             .map(|(k, s)| {
                 let ratios = steps(s)
                     .iter()
@@ -69,19 +71,33 @@ pub fn eval_panels(suite: &str, series: &[EvalSeries], reference: Option<usize>)
                     .map(|(a, b)| a / b)
                     .collect();
                 let geo = s.geometric_mean_ratio.unwrap_or(f64::NAN);
-                Line::new(
-                    format!("{} (geometric mean {geo:.2})", s.name),
-                    sorted(ratios),
-                    palette::series(k),
-                    2,
-                )
+                let label = match s.ratio_interval {
+                    Some([lo, hi]) => format!("{} (geometric mean {geo:.3}, 95% {lo:.3}-{hi:.3})", s.name),
+                    None => format!("{} (geometric mean {geo:.3})", s.name),
+                };
+                Line::new(label, sorted(ratios), palette::series(k), 2)
             })
+            .collect();
+        // Each interval as an error bar (a dot at the geometric mean), side by side in the
+        // middle of the panel, where the sorted ratios cross 1.
+        let count = others().count().max(1) as f64;
+        let bars: Vec<Line> = others()
+            .enumerate()
+            .filter_map(|(j, (k, s))| {
+                let ([lo, hi], geo) = (s.ratio_interval?, s.geometric_mean_ratio?);
+                let x = 0.4 + 0.2 * (j as f64 + 0.5) / count;
+                let colour = palette::series(k);
+                let mut dot = Line::new("", vec![(x, geo)], colour, 1);
+                dot.markers = true;
+                Some([Line::new("", vec![(x, lo), (x, hi)], colour, 4), dot])
+            })
+            .flatten()
             .collect();
         let all = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1));
         let (lo, hi) = all.fold((1.0f64, 1.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
         let mut chart = LineChart::new(
             format!(
-                "{n} maps of {suite}: steps / {}'s steps, map for map (sorted)",
+                "{n} maps of {suite}: steps / {}'s steps, map for map (sorted); bars: geometric mean, 95% interval",
                 series[r].name
             ),
             "fraction of maps",
@@ -96,6 +112,7 @@ pub fn eval_panels(suite: &str, series: &[EvalSeries], reference: Option<usize>)
             .lines
             .push(Line::new("", vec![(0.0, 1.0), (1.0, 1.0)], BLACK, 1));
         chart.lines.extend(lines);
+        chart.lines.extend(bars);
         panels.push(chart);
     }
     let lines: Vec<Line> = series
