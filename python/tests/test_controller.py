@@ -41,6 +41,22 @@ def test_fed_the_teachers_map_it_is_nn_perfect_episode_for_episode(tmp_path, spe
     assert controlled_steps(spec, seeds, scenario_file) == rust
 
 
+def test_on_other_detection_curves_it_weighs_evidence_as_eval_does(tmp_path):
+    """The belief filter reads the scenario's curves in the controller and in `eval` alike
+    (crates/policies/tests/value_map.rs checks `run` against eval's lockstep run)."""
+    suite = json.loads(SUITE.read_text())
+    detection = suite["scenario"]["detection"]
+    detection["meadow"]["true_a"], detection["forest"]["true_a"] = 2.0, 1.0
+    detection["false_alarm_peak"] = 0.95
+    suite["seeds"] = suite["seeds"][:4]
+    suite_file, scenario_file = tmp_path / "suite.json", tmp_path / "scenario.json"
+    suite_file.write_text(json.dumps(suite))
+    scenario_file.write_text(json.dumps(suite["scenario"]))
+    spec = "paper/walk=128/belief=0.1"
+    rust = gridnav.evaluate(suite_file, f"nn-perfect@{spec}")["policies"][0]["steps"]
+    assert controlled_steps(spec, suite["seeds"], scenario_file) == rust
+
+
 def test_a_new_episode_starts_the_controller_afresh():
     env = gridnav.GridNavEnv("detection")
     controller = gridnav.Controller()

@@ -55,7 +55,8 @@ pub struct Args {
     /// the walk's destination until it is reached or observed), belief (THRESHOLD|off: the
     /// network and the controller see only the detections whose posterior of being the
     /// true target is at least THRESHOLD), symmetries (1|2|4|8: the prediction averaged over
-    /// that many turns and mirror images of the map, one forward pass each).
+    /// that many turns and mirror images of the map, one forward pass each), ties
+    /// (order|prediction: how walk mode breaks a tie between neighbours).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,
     /// Where the U-Net of `nn` runs.
@@ -64,7 +65,7 @@ pub struct Args {
 }
 
 /// [`default_checkpoint`] of this project, naming the other model folders on stderr.
-fn shipped_checkpoint() -> Option<PathBuf> {
+pub fn shipped_checkpoint() -> Option<PathBuf> {
     let (shipped, others) = default_checkpoint(&util::project_root());
     if let Some(note) = other_models_note(shipped.as_deref(), &others) {
         eprintln!("{note}");

@@ -7,6 +7,7 @@ use gridnav_env::Env;
 use gridnav_policies::{EpisodeRecord, NnPolicy, Policy, PolicySpec, Runner, ValueMapConfig};
 use gridnav_render::episode::{self, FrameSchedule, PathView};
 use gridnav_trainer::UnetPredictor;
+use gridnav_trainer::nn_eval::SHIPPED_CHECKPOINT;
 use gridnav_unet::burn::prelude::Device;
 use std::path::{Path, PathBuf};
 
@@ -14,8 +15,8 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 pub struct Args {
     /// The policy, named as in `eval --policies`: greedy, weighted:THETA (> 0 exploitation,
-    /// < 0 exploration), belief:THRESHOLD, bayes:COST, rollout:WORLDS, oracle, nn (a trained U-Net,
-    /// `--checkpoint`), nn-perfect (fed the teacher's own destination map), nn-perfect:TEACHER
+    /// < 0 exploration), belief:THRESHOLD, bayes:COST, rollout:WORLDS, oracle, nn (a trained U-Net:
+    /// the shipped model unless `--checkpoint` names another), nn-perfect (fed the teacher's own destination map), nn-perfect:TEACHER
     /// (fed that teacher's map); `nn` and `nn-perfect` take a controller after `@`. The older spelling `--policy weighted --theta THETA` still works.
     #[arg(long, default_value = "weighted:1")]
     policy: String,
@@ -28,7 +29,8 @@ pub struct Args {
     /// Episode seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// The U-Net checkpoint folder of `--policy nn`.
+    /// The U-Net checkpoint folder of `--policy nn` (default: the shipped model,
+    /// checkpoints/unet).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// The value-map controller of `nn` and `nn-perfect`: `paper` (SPEC 9) followed by
@@ -75,21 +77,34 @@ pub fn run(args: Args) -> Result<()> {
         PolicySpec::NnPerfectOf(t, _) => format!("nn-perfect:{t}"),
         _ => spec.to_string(),
     };
-    let make = || -> Result<Box<dyn Policy>> {
-        if let PolicySpec::Nn(_) = spec {
-            let Some(dir) = &args.checkpoint else {
-                bail!("--policy nn needs --checkpoint DIR (a training run's checkpoint folder)");
-            };
+    let checkpoint = match spec {
+        PolicySpec::Nn(_) => Some(
+            match args.checkpoint.clone().or_else(crate::eval::shipped_checkpoint) {
+                Some(dir) => dir,
+                None => bail!(
+                    "--policy nn: no shipped model in {SHIPPED_CHECKPOINT}; pass --checkpoint DIR (a \
+                 training run's checkpoint folder)"
+                ),
+            },
+        ),
+        _ => None,
+    };
+    let detection = runner.scenario().detection.clone();
+    let make = |scenario: &gridnav_env::Scenario| -> Result<Box<dyn Policy>> {
+        if let Some(dir) = &checkpoint {
             let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
-            return Ok(Box::new(NnPolicy::with_config(predictor, controller)));
+            return Ok(Box::new(NnPolicy::with_config(predictor, controller, &detection)));
         }
         Ok(spec
-            .build(controller)
+            .build(controller, scenario)?
             .expect("not the oracle, which has no policy"))
     };
     let record = match spec {
         PolicySpec::Oracle => runner.run_oracle(args.seed)?,
-        _ => runner.run(make()?.as_mut(), args.seed)?,
+        _ => {
+            let mut policy = make(runner.scenario())?;
+            runner.run(policy.as_mut(), args.seed)?
+        }
     };
     if let Some(gif) = &args.gif {
         // Replay the same deterministic episode, drawing frames as it goes.
@@ -98,7 +113,8 @@ pub fn run(args: Args) -> Result<()> {
             steps: record.steps,
             every: args.gif_every,
         };
-        episode::animate_episode(&mut runner, make()?.as_mut(), args.seed, schedule, gif)?;
+        let mut policy = make(runner.scenario())?;
+        episode::animate_episode(&mut runner, policy.as_mut(), args.seed, schedule, gif)?;
         if !args.json {
             println!("wrote {}", gif.display());
         }

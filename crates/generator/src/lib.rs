@@ -25,7 +25,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// One training example, all row-major over a `rows x cols` grid.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Sample {
     /// `[channels, rows, cols]`: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A` (scaled as
     /// configured), and `C_T` with `input_layers = "evidence"`.
@@ -34,6 +34,28 @@ pub struct Sample {
     pub target: Vec<f32>,
     /// `[rows, cols]`: 1 where the loss counts (`M_O != 0`), else 0.
     pub mask: Vec<f32>,
+}
+
+impl Sample {
+    /// Turns the sample (input, label and mask) by `s` on a `(rows, cols)` grid, writing
+    /// through `scratch` (whose buffers it swaps with its own, so a caller that keeps one
+    /// scratch sample allocates nothing after the first call).
+    pub fn turn(
+        &mut self,
+        s: gridnav_policies::Symmetry,
+        (rows, cols): (usize, usize),
+        scratch: &mut Sample,
+    ) {
+        for (from, to) in [
+            (&mut self.input, &mut scratch.input),
+            (&mut self.target, &mut scratch.target),
+            (&mut self.mask, &mut scratch.mask),
+        ] {
+            to.resize(from.len(), 0.0);
+            s.transform(from, rows, cols, to);
+            std::mem::swap(from, to);
+        }
+    }
 }
 
 /// Configuration of the label stream.
@@ -107,7 +129,7 @@ impl GeneratorConfig {
         match (self.belief, self.bayes) {
             (Some(threshold), _) => Box::new(Belief::with_detection(threshold, detection)),
             (None, Some(cost)) => Box::new(
-                Belief::with_detection(gridnav_policies::spec::BAYES_THRESHOLD, detection).weighed(cost),
+                Belief::with_detection(gridnav_policies::evidence::BAYES_THRESHOLD, detection).weighed(cost),
             ),
             (None, None) => Box::new(Weighted::new(self.theta)),
         }
@@ -571,17 +593,7 @@ impl Generator {
 
     /// Turns `sample` (input, label and mask) by `s`, through the generator's buffers.
     fn turn(&mut self, sample: &mut Sample, s: gridnav_policies::Symmetry) {
-        let (rows, cols) = self.grid;
-        let t = &mut self.turned;
-        for (from, to) in [
-            (&mut sample.input, &mut t.input),
-            (&mut sample.target, &mut t.target),
-            (&mut sample.mask, &mut t.mask),
-        ] {
-            to.resize(from.len(), 0.0);
-            s.transform(from, rows, cols, to);
-            std::mem::swap(from, to);
-        }
+        sample.turn(s, self.grid, &mut self.turned);
     }
 
     /// Skips `n` samples (to resume a stream where a run stopped).

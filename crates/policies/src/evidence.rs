@@ -13,6 +13,10 @@
 use crate::mental_map::MentalMap;
 use gridnav_env::{DetectionConfig, Terrain};
 
+/// The posterior below which `bayes:COST` drops a detected cell (`belief:0.01`'s), and the
+/// seventh input layer's floor.
+pub const BAYES_THRESHOLD: f32 = 0.01;
+
 /// The evidence of one episode: per cell, the log-likelihood ratio true target : false alarm
 /// of what was seen there.
 #[derive(Clone, Debug)]

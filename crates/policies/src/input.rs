@@ -14,9 +14,9 @@
 //! that turns every unobserved cell's label from near 0 to 1; a fine-tune stalled at a
 //! validation loss of 0.19 there: docs/experiments.md.)
 
+use crate::evidence::BAYES_THRESHOLD;
 use crate::evidence::Evidence;
 use crate::mental_map::{INPUT_CHANNELS, InputScaling, MentalMap};
-use crate::spec::BAYES_THRESHOLD;
 use gridnav_env::DetectionConfig;
 use serde::{Deserialize, Serialize};
 

@@ -51,13 +51,15 @@ pub use mental_map::{
 };
 pub use nn::NnPolicy;
 pub use oracle::{OracleError, held_karp, oracle_path, oracle_steps};
-pub use policy::{Greedy, Policy, Teacher, Weighted, Weights, best_neighbour, destination_value};
-pub use predictor::{PredictError, Predictor};
+pub use policy::{
+    Greedy, Policy, PredictError, Teacher, Weighted, Weights, best_neighbour, destination_value,
+};
+pub use predictor::Predictor;
 pub use runner::{EpisodeRecord, RunError, Runner};
 pub use spec::PolicySpec;
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
-pub use symmetry::{Symmetries, Symmetry};
+pub use symmetry::{Symmetries, Symmetry, UnfitSymmetries};
 pub use teacher_fed::{TeacherFed, TeacherSpec};
 pub use teacher_predictor::TeacherPredictor;
 pub use value_map::ValueMap;
@@ -66,7 +68,8 @@ pub use value_map::ValueMap;
 /// `weighted:-0.5`); [`PolicySpec`] parses the name.
 pub fn policy_by_name(name: &str) -> Option<Box<dyn Policy + Send>> {
     match name.parse::<PolicySpec>().ok()? {
-        spec @ (PolicySpec::Greedy | PolicySpec::Weighted(_)) => spec.build(ValueMapConfig::default()),
+        PolicySpec::Greedy => Some(Box::new(Greedy::new())),
+        PolicySpec::Weighted(theta) => Some(Box::new(Weighted::new(theta))),
         _ => None,
     }
 }

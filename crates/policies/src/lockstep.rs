@@ -80,11 +80,11 @@ fn lockstep(
     let (rows, cols) = (scenario.rows, scenario.cols);
     let n = rows * cols;
     if let Some(c) = controllers.iter().find(|c| !c.symmetries.fit(rows, cols)) {
-        return Err(RunError::Symmetries {
+        return Err(RunError::Symmetries(crate::symmetry::UnfitSymmetries {
             count: c.symmetries.count(),
             rows,
             cols,
-        });
+        }));
     }
     let layers = predictor.input_layers();
     let channels = layers.channels();

@@ -6,10 +6,11 @@ use crate::evidence::BeliefFilter;
 use crate::input::InputWriter;
 use crate::mental_map::MentalMap;
 use crate::policy::Policy;
-use crate::predictor::{PredictError, Predictor};
+use crate::policy::PredictError;
+use crate::predictor::Predictor;
 use crate::symmetry::Symmetries;
 use crate::value_map::ValueMap;
-use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
+use gridnav_env::{Action, DetectionConfig, EpisodeRng, Stream, episode_rng};
 
 /// The neural-network policy `pi_NN`: a predictor plus the value map (Algorithm 1). Its
 /// destination sampling draws from the episode's policy stream, so runs are reproducible.
@@ -32,13 +33,15 @@ pub struct NnPolicy<P: Predictor> {
 }
 
 impl<P: Predictor> NnPolicy<P> {
-    /// The policy for a predictor, with the default controller.
+    /// The policy for a predictor, with the default controller, on the built-in scenarios'
+    /// detection curves.
     pub fn new(predictor: P) -> Self {
-        Self::with_config(predictor, ValueMapConfig::default())
+        Self::with_config(predictor, ValueMapConfig::default(), &DetectionConfig::default())
     }
 
-    /// The policy for a predictor and a controller.
-    pub fn with_config(predictor: P, config: ValueMapConfig) -> Self {
+    /// The policy for a predictor and a controller on a scenario whose detection curves are
+    /// `detection` (the belief filter's and the evidence layer's).
+    pub fn with_config(predictor: P, config: ValueMapConfig, detection: &DetectionConfig) -> Self {
         Self {
             value_map: ValueMap::new(config),
             rng: episode_rng(0, Stream::Policy),
@@ -47,8 +50,8 @@ impl<P: Predictor> NnPolicy<P> {
             batch_inputs: Vec::new(),
             batch_predictions: Vec::new(),
             error: None,
-            filter: belief_filter(&config),
-            writer: InputWriter::new(predictor.input_layers()),
+            filter: belief_filter(&config, detection),
+            writer: InputWriter::with_detection(predictor.input_layers(), detection.clone()),
             predictor,
         }
     }
@@ -104,7 +107,7 @@ impl<P: Predictor> Policy for NnPolicy<P> {
                 .predict(&self.input, 1, rows, cols, &mut self.prediction)
         } else if !symmetries.fit(rows, cols) {
             // The same error as the lockstep run's, as this policy's predictor error.
-            Err(Box::new(crate::runner::RunError::Symmetries {
+            Err(Box::new(crate::symmetry::UnfitSymmetries {
                 count: symmetries.count(),
                 rows,
                 cols,
@@ -137,8 +140,6 @@ impl<P: Predictor> Policy for NnPolicy<P> {
 
 /// The belief filter a controller asks for ([`ValueMapConfig::belief`]), with the detection
 /// scenario's curves.
-pub fn belief_filter(config: &ValueMapConfig) -> Option<BeliefFilter> {
-    config
-        .belief
-        .map(|t| BeliefFilter::new(t, gridnav_env::DetectionConfig::default()))
+pub fn belief_filter(config: &ValueMapConfig, detection: &DetectionConfig) -> Option<BeliefFilter> {
+    config.belief.map(|t| BeliefFilter::new(t, detection.clone()))
 }

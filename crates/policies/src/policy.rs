@@ -5,6 +5,10 @@ use crate::distance::DistanceMap;
 use crate::mental_map::MentalMap;
 use gridnav_env::Action;
 
+/// Why a policy's model could not answer ([`Policy::take_error`], a failed
+/// [`crate::Predictor`]): the error of its own library.
+pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
+
 /// Chooses a move from the mental map. Implementations are deterministic given the map and
 /// the seed passed to [`Policy::reset`].
 pub trait Policy {
@@ -22,7 +26,7 @@ pub trait Policy {
     }
     /// The error that kept the last [`Policy::act`] from deciding (a failed model), taken
     /// out; the runner ends the episode with it. Hand-written policies never fail.
-    fn take_error(&mut self) -> Option<crate::predictor::PredictError> {
+    fn take_error(&mut self) -> Option<PredictError> {
         None
     }
 }

@@ -5,9 +5,7 @@
 
 use crate::input::InputLayers;
 use crate::mental_map::InputScaling;
-
-/// Why a [`Predictor`] could not answer (the model failed): the error of its own library.
-pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
+use crate::policy::PredictError;
 
 /// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
 pub trait Predictor {

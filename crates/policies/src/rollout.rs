@@ -23,9 +23,9 @@
 
 use crate::belief::Belief;
 use crate::distance::DistanceMap;
+use crate::evidence::BAYES_THRESHOLD;
 use crate::mental_map::{MentalMap, OBSERVED_FREE, OBSERVED_WALL};
 use crate::policy::{Policy, Teacher, best_neighbour};
-use crate::spec::BAYES_THRESHOLD;
 use gridnav_env::{
     Action, Cell, Env, EnvError, EpisodeRng, Grid, Pos, Scenario, Target, World, caves, paint_terrain,
 };

@@ -17,18 +17,11 @@ pub enum RunError {
     Oracle(#[from] OracleError),
     /// The policy's model failed to predict.
     #[error("the policy's predictor failed")]
-    Predictor(#[source] crate::predictor::PredictError),
+    Predictor(#[source] crate::policy::PredictError),
     /// A controller averages over symmetries that do not map the scenario's grid onto
-    /// itself ([`crate::Symmetries::fit`]).
-    #[error("a prediction averaged over {count} symmetries needs a square grid, not {rows} x {cols}")]
-    Symmetries {
-        /// The symmetries asked for.
-        count: usize,
-        /// The grid's rows.
-        rows: usize,
-        /// The grid's columns.
-        cols: usize,
-    },
+    /// itself.
+    #[error(transparent)]
+    Symmetries(#[from] crate::symmetry::UnfitSymmetries),
     /// [`Runner::run_to`] was asked for a step the episode does not reach.
     #[error("the episode of seed {seed} ends after {steps} steps")]
     Ended {

@@ -2,11 +2,14 @@
 //! `nn[@CONTROLLER]` and `nn-perfect[@CONTROLLER]`, for the command line, tables and the
 //! Python package.
 
+use crate::belief::Belief;
 use crate::controller::ValueMapConfig;
+use crate::evidence::BAYES_THRESHOLD;
 use crate::nn::NnPolicy;
 use crate::policy::{Greedy, Policy, Weighted};
 use crate::teacher_fed::{TeacherFed, TeacherSpec};
 use crate::teacher_predictor::TeacherPredictor;
+use gridnav_env::{EnvError, Scenario};
 
 /// A policy as it is named on the command line and in tables.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,9 +41,6 @@ pub enum PolicySpec {
     NnPerfectOf(TeacherSpec, Option<ValueMapConfig>),
 }
 
-/// The posterior below which `bayes:COST` drops a detected cell (`belief:0.01`'s).
-pub const BAYES_THRESHOLD: f32 = 0.01;
-
 impl PolicySpec {
     /// The controller of `nn` and `nn-perfect` (`default` where the name gave none); `None`
     /// for the other policies.
@@ -53,36 +53,42 @@ impl PolicySpec {
         }
     }
 
-    /// The policy, ready to run, for every spec that needs no trained model and no true map:
-    /// greedy, weighted and nn-perfect (with `default` as its controller where the name gave
-    /// none); `None` for the oracle and `nn`.
-    pub fn build(&self, default: ValueMapConfig) -> Option<Box<dyn Policy + Send>> {
-        match *self {
-            PolicySpec::Greedy => Some(Box::new(Greedy::new())),
-            PolicySpec::Weighted(theta) => Some(Box::new(Weighted::new(theta))),
-            PolicySpec::Belief(threshold) => Some(Box::new(crate::belief::Belief::new(threshold))),
+    /// The policy, ready to run on `scenario` (whose detection curves the policies that
+    /// weigh evidence use, and whose worlds `rollout` samples), for every spec that needs no
+    /// trained model and no true map (with `default` as its controller where the name gave
+    /// none); `Ok(None)` for the oracle and `nn`. An error only for a scenario that cannot
+    /// make an environment.
+    pub fn build(
+        &self,
+        default: ValueMapConfig,
+        scenario: &Scenario,
+    ) -> Result<Option<Box<dyn Policy + Send>>, EnvError> {
+        let detection = &scenario.detection;
+        let policy: Box<dyn Policy + Send> = match *self {
+            PolicySpec::Greedy => Box::new(Greedy::new()),
+            PolicySpec::Weighted(theta) => Box::new(Weighted::new(theta)),
+            PolicySpec::Belief(threshold) => Box::new(Belief::with_detection(threshold, detection.clone())),
             PolicySpec::Bayes(cost) => {
-                Some(Box::new(crate::belief::Belief::with_cost(BAYES_THRESHOLD, cost)))
+                Box::new(Belief::with_detection(BAYES_THRESHOLD, detection.clone()).weighed(cost))
             }
             PolicySpec::Rollout(worlds) => {
                 let config = crate::rollout::RolloutConfig {
                     worlds,
                     ..Default::default()
                 };
-                // The built-in detection scenario is valid by construction (tested).
-                let rollout = crate::rollout::Rollout::new(config, gridnav_env::Scenario::detection())
-                    .expect("the detection scenario is valid");
-                Some(Box::new(rollout))
+                Box::new(crate::rollout::Rollout::new(config, scenario.clone())?)
             }
-            PolicySpec::NnPerfect(c) => Some(Box::new(NnPolicy::with_config(
+            PolicySpec::NnPerfect(c) => Box::new(NnPolicy::with_config(
                 TeacherPredictor::new(1.0),
                 c.unwrap_or(default),
-            ))),
+                detection,
+            )),
             PolicySpec::NnPerfectOf(teacher, c) => {
-                Some(Box::new(TeacherFed::new(teacher, c.unwrap_or(default))))
+                Box::new(TeacherFed::new(teacher, c.unwrap_or(default), detection))
             }
-            PolicySpec::Oracle | PolicySpec::Nn(_) => None,
-        }
+            PolicySpec::Oracle | PolicySpec::Nn(_) => return Ok(None),
+        };
+        Ok(Some(policy))
     }
 }
 

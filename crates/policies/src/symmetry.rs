@@ -101,6 +101,19 @@ impl Symmetry {
     }
 }
 
+/// A controller averages over symmetries that do not map the scenario's grid onto itself
+/// ([`Symmetries::fit`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("a prediction averaged over {count} symmetries needs a square grid, not {rows} x {cols}")]
+pub struct UnfitSymmetries {
+    /// The symmetries asked for.
+    pub count: usize,
+    /// The grid's rows.
+    pub rows: usize,
+    /// The grid's columns.
+    pub cols: usize,
+}
+
 /// How many of the grid's symmetries a prediction is averaged over: 1 (the network's own
 /// prediction), 2, 4 or 8 ([`Symmetry::ALL`]'s first `k`). Eight need a square grid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -7,13 +7,13 @@
 
 use crate::belief::Belief;
 use crate::controller::ValueMapConfig;
+use crate::evidence::BAYES_THRESHOLD;
 use crate::evidence::BeliefFilter;
 use crate::mental_map::MentalMap;
 use crate::nn::belief_filter;
 use crate::policy::{Policy, Teacher, Weighted};
-use crate::spec::BAYES_THRESHOLD;
 use crate::value_map::ValueMap;
-use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
+use gridnav_env::{Action, DetectionConfig, EpisodeRng, Stream, episode_rng};
 
 /// A hand-written teacher, as `nn-perfect:TEACHER` names it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,12 +27,14 @@ pub enum TeacherSpec {
 }
 
 impl TeacherSpec {
-    /// The teacher, with the detection scenario's curves where it weighs evidence.
-    pub fn build(&self) -> Box<dyn Teacher + Send> {
+    /// The teacher, weighing evidence (`belief`, `bayes`) by a scenario's detection curves.
+    pub fn build(&self, detection: &DetectionConfig) -> Box<dyn Teacher + Send> {
         match *self {
             TeacherSpec::Weighted(theta) => Box::new(Weighted::new(theta)),
-            TeacherSpec::Belief(threshold) => Box::new(Belief::new(threshold)),
-            TeacherSpec::Bayes(cost) => Box::new(Belief::with_cost(BAYES_THRESHOLD, cost)),
+            TeacherSpec::Belief(threshold) => Box::new(Belief::with_detection(threshold, detection.clone())),
+            TeacherSpec::Bayes(cost) => {
+                Box::new(Belief::with_detection(BAYES_THRESHOLD, detection.clone()).weighed(cost))
+            }
         }
     }
 }
@@ -63,15 +65,16 @@ pub struct TeacherFed {
 }
 
 impl TeacherFed {
-    /// The controller `config` fed `spec`'s destination maps.
-    pub fn new(spec: TeacherSpec, config: ValueMapConfig) -> Self {
+    /// The controller `config` fed `spec`'s destination maps, the teacher and the belief
+    /// filter weighing evidence by the scenario's `detection` curves.
+    pub fn new(spec: TeacherSpec, config: ValueMapConfig, detection: &DetectionConfig) -> Self {
         Self {
             spec,
-            teacher: spec.build(),
+            teacher: spec.build(detection),
             value_map: ValueMap::new(config),
             rng: episode_rng(0, Stream::Policy),
             prediction: Vec::new(),
-            filter: belief_filter(&config),
+            filter: belief_filter(&config, detection),
         }
     }
 }

@@ -7,8 +7,9 @@ use crate::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
 use crate::input::InputLayers;
 use crate::input::standing_span;
 use crate::mental_map::{INPUT_CHANNELS, UNOBSERVED};
+use crate::policy::PredictError;
 use crate::policy::{Weights, combine_terms, destination_value};
-use crate::predictor::{PredictError, Predictor};
+use crate::predictor::Predictor;
 
 /// A flawless stand-in for the U-Net: the teacher's own destination map `D'` (the weighted
 /// policy's Eq. 3 and Eq. 7), computed from the input layers. With it, `NnPolicy` shows what

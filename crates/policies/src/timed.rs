@@ -3,7 +3,8 @@
 
 use crate::input::InputLayers;
 use crate::mental_map::InputScaling;
-use crate::predictor::{PredictError, Predictor};
+use crate::policy::PredictError;
+use crate::predictor::Predictor;
 use std::time::Instant;
 
 /// The batch-size ranges of [`TimedPredictor::report`], by their upper bounds 1, 3, 7, 15,

@@ -453,13 +453,15 @@ fn policy_names_round_trip() {
         "greedy"
             .parse::<PolicySpec>()
             .unwrap()
-            .build(ValueMapConfig::default())
+            .build(ValueMapConfig::default(), &Scenario::detection())
+            .unwrap()
             .is_some()
     );
     assert!(
         "nn".parse::<PolicySpec>()
             .unwrap()
-            .build(ValueMapConfig::default())
+            .build(ValueMapConfig::default(), &Scenario::detection())
+            .unwrap()
             .is_none()
     );
     for (bad, says) in [
@@ -656,9 +658,24 @@ fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
         let fed = PolicySpec::NnPerfectOf(TeacherSpec::Weighted(1.0), Some(controller));
         for seed in [2, 5, 11] {
             let a = runner
-                .run(plain.build(controller).unwrap().as_mut(), seed)
+                .run(
+                    plain
+                        .build(controller, &Scenario::detection())
+                        .unwrap()
+                        .unwrap()
+                        .as_mut(),
+                    seed,
+                )
                 .unwrap();
-            let b = runner.run(fed.build(controller).unwrap().as_mut(), seed).unwrap();
+            let b = runner
+                .run(
+                    fed.build(controller, &Scenario::detection())
+                        .unwrap()
+                        .unwrap()
+                        .as_mut(),
+                    seed,
+                )
+                .unwrap();
             assert_eq!(a.path, b.path, "{controller} seed {seed}");
         }
     }
@@ -676,7 +693,13 @@ fn ties_broken_by_the_prediction_end_the_two_cell_loop() {
     let spec: PolicySpec = "nn-perfect:bayes:3".parse().unwrap();
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let record = runner
-        .run(spec.build(controller).unwrap().as_mut(), 30001)
+        .run(
+            spec.build(controller, &Scenario::detection())
+                .unwrap()
+                .unwrap()
+                .as_mut(),
+            30001,
+        )
         .unwrap();
     assert!(record.terminated && record.steps < 500, "{} steps", record.steps);
 }

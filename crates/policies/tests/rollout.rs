@@ -3,8 +3,8 @@
 
 use gridnav_env::{Cell, Env, EpisodeRng, Scenario, Stream, episode_rng};
 use gridnav_policies::belief::Belief;
+use gridnav_policies::evidence::BAYES_THRESHOLD;
 use gridnav_policies::rollout::{Rollout, RolloutConfig, WorldSampler};
-use gridnav_policies::spec::BAYES_THRESHOLD;
 use gridnav_policies::{OBSERVED_FREE, OBSERVED_WALL, PolicySpec, Runner};
 use gridnav_test_support::invariants::free_regions;
 
@@ -116,8 +116,24 @@ fn rollout_episodes_are_reproducible() {
     assert!("rollout:x".parse::<PolicySpec>().is_err());
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let default = gridnav_policies::ValueMapConfig::default();
-    let first = runner.run(spec.build(default).unwrap().as_mut(), 4).unwrap();
-    let second = runner.run(spec.build(default).unwrap().as_mut(), 4).unwrap();
+    let first = runner
+        .run(
+            spec.build(default, &Scenario::detection())
+                .unwrap()
+                .unwrap()
+                .as_mut(),
+            4,
+        )
+        .unwrap();
+    let second = runner
+        .run(
+            spec.build(default, &Scenario::detection())
+                .unwrap()
+                .unwrap()
+                .as_mut(),
+            4,
+        )
+        .unwrap();
     assert!(first.terminated, "the true target was not found");
     assert_eq!(first.path, second.path);
 }

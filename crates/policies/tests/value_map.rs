@@ -6,7 +6,7 @@
 mod common;
 
 use common::env_on;
-use gridnav_env::{Scenario, Stream, episode_rng};
+use gridnav_env::{DetectionConfig, Scenario, Stream, episode_rng};
 use gridnav_policies::Reduction;
 use gridnav_policies::value_map::{propagate, temporary_values};
 use gridnav_policies::{
@@ -210,6 +210,35 @@ fn the_nn_policy_is_reproducible() {
     assert_eq!(a, b);
 }
 
+/// On a scenario whose detection curves are not the defaults, the one-episode policy (`run`)
+/// and the lockstep run (`eval`) weigh evidence by the scenario's curves alike, so the belief
+/// filter keeps the same detections and the episodes agree; with the default curves in the
+/// one-episode policy (as it had them before) they do not.
+#[test]
+fn run_and_lockstep_agree_on_a_scenario_with_other_detection_curves() {
+    let mut scenario = Scenario::detection();
+    scenario.detection.meadow.true_a = 2.0;
+    scenario.detection.forest.true_a = 1.0;
+    scenario.detection.false_alarm_peak = 0.95;
+    let seeds: Vec<u64> = (9000..9004).collect();
+    let controller: ValueMapConfig = "paper/walk=128/belief=0.1".parse().unwrap();
+    let mut predictor = TeacherPredictor::new(1.0);
+    let batched =
+        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
+            .unwrap();
+    let mut runner = Runner::new(scenario.clone()).unwrap();
+    let mut differs = 0;
+    for (rec, &seed) in batched.iter().zip(&seeds) {
+        let detection = &scenario.detection;
+        let mut policy = NnPolicy::with_config(TeacherPredictor::new(1.0), controller, detection);
+        assert_eq!(*rec, runner.run(&mut policy, seed).unwrap(), "seed {seed}");
+        let default = DetectionConfig::default();
+        let mut wrong = NnPolicy::with_config(TeacherPredictor::new(1.0), controller, &default);
+        differs += usize::from(runner.run(&mut wrong, seed).unwrap().path != rec.path);
+    }
+    assert!(differs > 0, "the curves should matter on these seeds");
+}
+
 /// Lockstep batching changes nothing: the same records as one episode at a time, with the
 /// belief filter as without it, and with the prediction averaged over symmetries (a block of
 /// samples per episode in the batch).
@@ -232,7 +261,11 @@ fn lockstep_equals_one_episode_at_a_time() {
         for (rec, &seed) in batched.iter().zip(&seeds) {
             let single = runner
                 .run(
-                    &mut NnPolicy::with_config(TeacherPredictor::new(1.0), controller),
+                    &mut NnPolicy::with_config(
+                        TeacherPredictor::new(1.0),
+                        controller,
+                        &DetectionConfig::default(),
+                    ),
                     seed,
                 )
                 .unwrap();
@@ -255,7 +288,10 @@ fn the_belief_filter_changes_only_what_bayes_rules_out() {
     for seed in 3000..3012 {
         let mut run = |c| {
             runner
-                .run(&mut NnPolicy::with_config(TeacherPredictor::new(1.0), c), seed)
+                .run(
+                    &mut NnPolicy::with_config(TeacherPredictor::new(1.0), c, &DetectionConfig::default()),
+                    seed,
+                )
                 .unwrap()
         };
         let (plain, zero, filtered) = (run(with(None)), run(with(Some(0.0))), run(with(Some(0.1))));
@@ -376,7 +412,11 @@ fn steering_by_a_perfect_prediction_is_the_teacher() {
     for seed in 2000..2010 {
         let nn = runner
             .run(
-                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), controller),
+                &mut NnPolicy::with_config(
+                    TeacherPredictor::new(1.0),
+                    controller,
+                    &DetectionConfig::default(),
+                ),
                 seed,
             )
             .unwrap();
@@ -395,13 +435,17 @@ fn a_revisit_threshold_of_one_always_steers_by_value() {
     for seed in 2000..2005 {
         let a = runner
             .run(
-                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), hybrid),
+                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), hybrid, &DetectionConfig::default()),
                 seed,
             )
             .unwrap();
         let b = runner
             .run(
-                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), ValueMapConfig::paper()),
+                &mut NnPolicy::with_config(
+                    TeacherPredictor::new(1.0),
+                    ValueMapConfig::paper(),
+                    &DetectionConfig::default(),
+                ),
                 seed,
             )
             .unwrap();
@@ -425,7 +469,11 @@ fn lockstep_uses_its_controller() {
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner
             .run(
-                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), controller),
+                &mut NnPolicy::with_config(
+                    TeacherPredictor::new(1.0),
+                    controller,
+                    &DetectionConfig::default(),
+                ),
                 seed,
             )
             .unwrap();
@@ -499,7 +547,10 @@ fn walk_mode_finishes_the_map_where_the_teacher_is_stuck() {
     let teacher = runner.run(&mut Weighted::new(1.0), 2070).unwrap();
     assert!(teacher.truncated, "the teacher is stuck on seed 2070");
     let nn = runner
-        .run(&mut NnPolicy::with_config(TeacherPredictor::new(1.0), walk), 2070)
+        .run(
+            &mut NnPolicy::with_config(TeacherPredictor::new(1.0), walk, &DetectionConfig::default()),
+            2070,
+        )
         .unwrap();
     assert!(
         nn.terminated,
@@ -589,12 +640,19 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner
             .run(
-                &mut NnPolicy::with_config(TeacherPredictor::bayes(3.0), controller),
+                &mut NnPolicy::with_config(
+                    TeacherPredictor::bayes(3.0),
+                    controller,
+                    &DetectionConfig::default(),
+                ),
                 seed,
             )
             .unwrap();
         let fed = runner
-            .run(&mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller), seed)
+            .run(
+                &mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &DetectionConfig::default()),
+                seed,
+            )
             .unwrap();
         assert_eq!(*rec, single, "seed {seed}: lockstep against one episode");
         assert_eq!(

@@ -190,7 +190,13 @@ pub fn references(
 ) -> Result<(Summary, Summary), gridnav_policies::GridError> {
     let specs = [PolicySpec::Weighted(1.0), PolicySpec::NnPerfect(Some(controller))];
     let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
-    let driver = |c: usize| Driver::Policy(specs[c].build(controller).expect("no model needed"));
+    // run_grid has made an environment of the scenario before it asks for a driver.
+    let driver = |c: usize| {
+        let policy = specs[c]
+            .build(controller, scenario)
+            .expect("run_grid checked the scenario");
+        Driver::Policy(policy.expect("no model needed"))
+    };
     let runs = gridnav_policies::run_grid(scenario, &names, seeds, driver, on_episode)?;
     Ok((Summary::of(&runs[0]), Summary::of(&runs[1])))
 }
