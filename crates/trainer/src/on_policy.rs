@@ -13,7 +13,9 @@
 
 use crate::predictor::UnetPredictor;
 use gridnav_generator::{Sample, episode_seed, label};
-use gridnav_policies::{MentalMap, Summary, ValueMapConfig, Weighted, lockstep::run_lockstep_visiting};
+use gridnav_policies::{
+    MentalMap, Summary, Symmetries, ValueMapConfig, Weighted, lockstep::run_lockstep_visiting,
+};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -235,15 +237,33 @@ impl OnPolicyBuffer {
     }
 
     /// `n` samples drawn uniformly with replacement, for training step `step` of a stream
-    /// with seed `seed`: the same draw whenever that step is trained.
-    pub fn draw(&self, seed: u64, step: u64, n: usize) -> Vec<Sample> {
+    /// with seed `seed`: the same draw whenever that step is trained. With `symmetries`
+    /// (the label stream's augmentation) each drawn sample is turned by one of them, drawn
+    /// from the same RNG after its pick, as the teacher's stream turns its samples; a
+    /// `(rows, cols)` grid.
+    pub fn draw(
+        &self,
+        seed: u64,
+        step: u64,
+        n: usize,
+        symmetries: Symmetries,
+        grid: (usize, usize),
+    ) -> Vec<Sample> {
         if self.samples.is_empty() {
             return Vec::new();
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ROLLOUT_SALT ^ 0xd7a3);
         rng.set_stream(step);
+        let mut scratch = Sample::default();
         (0..n)
-            .map(|_| self.samples[rng.random_range(0..self.samples.len())].clone())
+            .map(|_| {
+                let mut sample = self.samples[rng.random_range(0..self.samples.len())].clone();
+                if symmetries != Symmetries::NONE {
+                    let k = rng.random_range(0..symmetries.count());
+                    sample.turn(symmetries.members()[k], grid, &mut scratch);
+                }
+                sample
+            })
             .collect()
     }
 }

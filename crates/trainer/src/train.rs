@@ -403,7 +403,15 @@ impl<'a> TrainingRun<'a> {
             .collect::<Result<_, _>>()?;
         self.state.samples += samples.len() as u64;
         if let Some(run) = &self.on_policy {
-            let drawn = run.buffer.draw(config.generator.seed, self.state.step, per_batch);
+            let generator = &config.generator;
+            let grid = (generator.scenario.rows, generator.scenario.cols);
+            let drawn = run.buffer.draw(
+                generator.seed,
+                self.state.step,
+                per_batch,
+                generator.symmetries,
+                grid,
+            );
             self.state.on_policy_samples += drawn.len() as u64;
             samples.extend(drawn);
         }
