@@ -53,7 +53,8 @@ pub struct InferArgs {
     /// A checkpoint folder.
     #[arg(long)]
     checkpoint: PathBuf,
-    /// A safetensors file with an f32 tensor `input` of shape [B, 6, H, W].
+    /// A safetensors file with an f32 tensor `input` of shape [B, C, H, W], C the model's
+    /// input layers (6, or 7 with the evidence layer).
     #[arg(long)]
     input: PathBuf,
     /// Output safetensors file: `output` [B, 1, H, W], the model in eval mode.

@@ -568,6 +568,17 @@ fn eval_runs_a_checkpoint_as_the_nn_policy() {
     ] {
         assert!(v["policies"][0]["paired"][key].is_number(), "paired.{key}");
     }
+    // The interval holds the point estimate; the tail shares are shares.
+    let paired = &v["policies"][0]["paired"];
+    let (lo, hi) = (
+        paired["ratio_interval"][0].as_f64().unwrap(),
+        paired["ratio_interval"][1].as_f64().unwrap(),
+    );
+    let geo = paired["geometric_mean_ratio"].as_f64().unwrap();
+    assert!(lo <= geo && geo <= hi, "{lo} {geo} {hi}");
+    for share in paired["tail"].as_array().unwrap() {
+        assert!((0.0..=1.0).contains(&share.as_f64().unwrap()));
+    }
     for (k, name) in [(0, "nn"), (2, "nn@paper")] {
         let nn = &v["policies"][k];
         assert_eq!(nn["name"], name, "the table keeps the order asked for");
@@ -712,17 +723,19 @@ fn a_training_run_killed_with_sigkill_resumes_as_if_never_stopped() {
 /// Counts of zero are refused with one line, never a panic or a table of nothing.
 #[test]
 fn zero_counts_are_clean_errors() {
+    let never = std::env::temp_dir().join("gridnav-never-written");
+    let never_arg = never.to_str().unwrap();
     for (args, mentions) in [
         (&["bench", "unet", "--batches", "0"][..], "--batches"),
         (&["bench", "env", "--runs", "0"][..], "--runs"),
         (
-            &["train", "--workers", "0", "--out", "/tmp/gridnav-never-written"][..],
+            &["train", "--workers", "0", "--out", never_arg][..],
             "generator.workers",
         ),
     ] {
         assert_clean_failure(&xtask(args), mentions);
     }
-    assert!(!std::path::Path::new("/tmp/gridnav-never-written").exists());
+    assert!(!never.exists());
 }
 
 /// `predict` draws a moment of the teacher's episode for a model of the paper's six layers

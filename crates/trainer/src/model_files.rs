@@ -78,7 +78,7 @@ pub fn convert(dir: &Path, precision: Precision, out: &Path) -> Result<(Manifest
 }
 
 /// Runs the checkpoint folder `dir` (eval mode, BatchNorm folded) on `device` over the f32
-/// tensor `input` `[B, 6, H, W]` of the safetensors file `input`, writing `output`
+/// tensor `input` `[B, C, H, W]` (C the model's input layers, 6 or 7) of the safetensors file `input`, writing `output`
 /// `[B, 1, H, W]` to the safetensors file `out`. Returns the output's shape.
 pub fn infer_file(dir: &Path, input: &Path, out: &Path, device: &Device) -> Result<Vec<usize>, UnetError> {
     let (model, _) = checkpoint::load(dir, device)?;
@@ -94,7 +94,7 @@ pub fn infer_file(dir: &Path, input: &Path, out: &Path, device: &Device) -> Resu
     let dims: [usize; 4] = shape
         .as_slice()
         .try_into()
-        .map_err(|_| format(format!("`input` has shape {shape:?}, expected [B, 6, H, W]")))?;
+        .map_err(|_| format(format!("`input` has shape {shape:?}, expected [B, C, H, W]")))?;
     let x = Tensor::<4>::from_data(TensorData::new(values.clone(), dims), device);
     let y = model.try_forward(x)?;
     let shape = y.dims().to_vec();

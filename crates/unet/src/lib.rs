@@ -4,7 +4,8 @@
 //! `segmentation_models_pytorch.Unet(encoder_name="resnet34", in_channels=6, classes=1,
 //! activation="sigmoid")`, 24,445,777 parameters, whose module names follow smp's
 //! `state_dict` keys so that weights move both ways between burn and PyTorch
-//! ([`weights`]). It knows nothing of grids: input `[B, 6, H, W]`, output `[B, 1, H, W]`.
+//! ([`weights`]). It knows nothing of grids: input `[B, C, H, W]` (C = 6 by default, 7 for
+//! a model of the evidence layer), output `[B, 1, H, W]`.
 
 pub mod backend;
 pub mod checkpoint;

@@ -1,0 +1,224 @@
+//! The commands the documentation shows, parsed by the command line: a renamed flag or
+//! subcommand, a value it no longer takes, or a config, suite or model the docs name that is
+//! not in the repository fails `cargo test`.
+
+use clap::Parser;
+use std::path::Path;
+use xtask::Cli;
+
+/// The documents whose commands a user copies.
+const DOCUMENTS: [&str; 4] = [
+    "README.md",
+    "docs/commands.md",
+    "python/README.md",
+    "checkpoints/README.md",
+];
+
+/// Flags whose value is a file or folder a command writes, so need not exist yet.
+const OUTPUT_FLAGS: [&str; 3] = ["--out", "--out-dir", "--gif"];
+
+/// Folders of the repository whose files the docs refer to by path.
+const REPOSITORY_FOLDERS: [&str; 3] = ["configs/", "datasets/", "checkpoints/unet"];
+
+/// One command as a document shows it.
+#[derive(Debug)]
+struct Documented {
+    /// `FILE:LINE`.
+    place: String,
+    /// The words after `cargo xtask`.
+    words: Vec<String>,
+}
+
+/// Every `cargo xtask ...` of `text`: in code blocks, a line from `cargo xtask` to a
+/// comment, a backtick or its end; in prose, an inline code span (which may run over a line
+/// break). `cargo xtask-cuda` and `xtask-wgpu` lines need features `cargo test` lacks and are
+/// left out.
+fn commands_of(file: &str, text: &str) -> Vec<Documented> {
+    let mut found = Vec::new();
+    let mut in_block = false;
+    let lines: Vec<&str> = text.lines().collect();
+    let mut k = 0;
+    while k < lines.len() {
+        let line = lines[k];
+        let place = format!("{file}:{}", k + 1);
+        if line.trim_start().starts_with("```") {
+            in_block = !in_block;
+            k += 1;
+            continue;
+        }
+        if in_block {
+            if let Some(at) = line.find("cargo xtask ") {
+                let mut command = line[at..].split('`').next().unwrap_or("").to_owned();
+                // A continued line (`\` at its end) goes on below.
+                while command.trim_end().ends_with('\\') && k + 1 < lines.len() {
+                    command = command.trim_end().trim_end_matches('\\').to_owned();
+                    k += 1;
+                    command.push(' ');
+                    command.push_str(lines[k].trim());
+                }
+                found.push(Documented {
+                    place,
+                    words: words(strip_comment(&command)),
+                });
+            }
+        } else {
+            // Inline spans: join the paragraph's next line, as markdown does.
+            let joined = match lines.get(k + 1) {
+                Some(next) if !next.trim().is_empty() && !next.trim_start().starts_with("```") => {
+                    format!("{line} {}", next.trim())
+                }
+                _ => line.to_owned(),
+            };
+            let mut rest = line;
+            let mut offset = 0;
+            while let Some(at) = rest.find("`cargo xtask ") {
+                let start = offset + at + 1;
+                if let Some(len) = joined[start..].find('`') {
+                    found.push(Documented {
+                        place: place.clone(),
+                        words: words(&joined[start..start + len]),
+                    });
+                }
+                offset = start;
+                rest = &line[start..];
+            }
+        }
+        k += 1;
+    }
+    // `cargo xtask COMMAND --help` names every subcommand at once: no command to parse.
+    found
+        .into_iter()
+        .filter(|d| d.words.len() > 2 && d.words[0] == "cargo" && d.words[1] == "xtask" && d.words[2] != "1")
+        .collect()
+}
+
+/// The command without a trailing shell comment (`#` after a blank).
+fn strip_comment(command: &str) -> &str {
+    match command.find(" #") {
+        Some(at) => &command[..at],
+        None => command,
+    }
+}
+
+/// Shell words: split at blanks, quotes kept together and removed; a placeholder in capitals
+/// (`N`, `RUN`, `STEP`) stands for a value, here `1` (a number, and a name).
+fn words(command: &str) -> Vec<String> {
+    let placeholder = |w: &str| {
+        w.chars().any(|c| c.is_ascii_uppercase())
+            && w.chars()
+                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
+    };
+    split(command)
+        .into_iter()
+        .map(|w| if placeholder(&w) { "1".to_owned() } else { w })
+        .collect()
+}
+
+/// Shell words: split at blanks, quotes kept together and removed.
+fn split(command: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut word = String::new();
+    let mut quote = None;
+    for c in command.chars() {
+        match (quote, c) {
+            (None, '\'' | '"') => quote = Some(c),
+            (Some(q), c) if c == q => quote = None,
+            (None, c) if c.is_whitespace() => {
+                if !word.is_empty() {
+                    out.push(std::mem::take(&mut word));
+                }
+            }
+            (_, c) => word.push(c),
+        }
+    }
+    if !word.is_empty() {
+        out.push(word);
+    }
+    out
+}
+
+/// The repository's root (xtask's parent).
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lies in the workspace")
+}
+
+/// All documented commands of [`DOCUMENTS`].
+fn documented() -> Vec<Documented> {
+    DOCUMENTS
+        .iter()
+        .flat_map(|file| {
+            let text = std::fs::read_to_string(root().join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+            commands_of(file, &text)
+        })
+        .collect()
+}
+
+#[test]
+fn every_documented_command_parses() {
+    let commands = documented();
+    assert!(
+        commands.len() >= 40,
+        "only {} documented commands found",
+        commands.len()
+    );
+    let mut failures = Vec::new();
+    for d in &commands {
+        let argv = std::iter::once("cargo-xtask").chain(d.words[2..].iter().map(String::as_str));
+        if let Err(e) = Cli::try_parse_from(argv) {
+            let first = e.to_string().lines().next().unwrap_or("").to_owned();
+            failures.push(format!("{}: `{}`: {first}", d.place, d.words.join(" ")));
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "documented commands this command line refuses:\n{}",
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn every_file_a_documented_command_reads_exists() {
+    let mut missing = Vec::new();
+    for d in documented() {
+        for (k, word) in d.words.iter().enumerate() {
+            let written = k > 0 && OUTPUT_FLAGS.contains(&d.words[k - 1].as_str());
+            // `--flag=value` and comma lists: every path among them.
+            let value = word.rsplit('=').next().unwrap_or(word);
+            for path in value.split(',') {
+                if !written
+                    && REPOSITORY_FOLDERS.iter().any(|f| path.starts_with(f))
+                    && !root().join(path).exists()
+                {
+                    missing.push(format!("{}: {path}", d.place));
+                }
+            }
+        }
+    }
+    assert!(
+        missing.is_empty(),
+        "documented files missing from the repository:\n{}",
+        missing.join("\n")
+    );
+}
+
+/// The extraction itself: code-block lines with comments and continuations, inline spans
+/// over a line break, quotes.
+#[test]
+fn commands_are_found_in_blocks_and_prose() {
+    let text = "Run `cargo xtask eval\n--episodes N` now, `cargo xtask COMMAND --help`.\n\n```\ncargo xtask map --seed 7   # a map\n\
+                X=1 cargo xtask eval --policies 'nn,oracle' \\\n    --json\ncargo xtask-cuda bench unet\n```\n";
+    let found: Vec<String> = commands_of("f", text)
+        .iter()
+        .map(|d| d.words[2..].join(" "))
+        .collect();
+    assert_eq!(
+        found,
+        [
+            "eval --episodes 1",
+            "map --seed 7",
+            "eval --policies nn,oracle --json"
+        ]
+    );
+}
