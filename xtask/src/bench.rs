@@ -28,25 +28,25 @@ pub struct Args {
     /// What to measure.
     target: Target,
     /// Repetitions; the median is reported.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, value_parser = at_least_one())]
     runs: usize,
     /// Maps generated per run.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = at_least_one())]
     maps: usize,
     /// Environment steps per run.
-    #[arg(long, default_value_t = 200_000)]
+    #[arg(long, default_value_t = 200_000, value_parser = at_least_one())]
     steps: usize,
     /// Print a JSON summary instead of a table.
     #[arg(long)]
     json: bool,
     /// unet: training batch sizes to time.
-    #[arg(long, value_delimiter = ',', default_value = "1,8,32")]
+    #[arg(long, value_delimiter = ',', default_value = "1,8,32", value_parser = at_least_one())]
     batches: Vec<usize>,
     /// unet: inference batch sizes to time.
-    #[arg(long, value_delimiter = ',', default_value = "1,32")]
+    #[arg(long, value_delimiter = ',', default_value = "1,32", value_parser = at_least_one())]
     infer_batches: Vec<usize>,
     /// unet: timed steps per configuration (after one warm-up step); the median is reported.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = at_least_one())]
     unet_steps: usize,
     /// unet: where the U-Net runs.
     #[command(flatten)]
@@ -94,33 +94,12 @@ pub struct Args {
     python: std::path::PathBuf,
 }
 
-impl Args {
-    /// Every count must be at least 1 (a batch of 0 has nothing to time).
-    fn validate(&self) -> Result<()> {
-        for (flag, value) in [
-            ("--runs", self.runs),
-            ("--maps", self.maps),
-            ("--steps", self.steps),
-            ("--unet-steps", self.unet_steps),
-        ] {
-            if value == 0 {
-                anyhow::bail!("{flag} must be at least 1");
-            }
-        }
-        for (flag, sizes) in [
-            ("--batches", &self.batches),
-            ("--infer-batches", &self.infer_batches),
-        ] {
-            if sizes.is_empty() || sizes.contains(&0) {
-                anyhow::bail!("{flag} must list batch sizes of at least 1, e.g. 1,8,32");
-            }
-        }
-        Ok(())
-    }
+/// Counts and batch sizes of at least 1 (a batch of 0 has nothing to time).
+fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..)
 }
 
 pub fn run(args: Args) -> Result<()> {
-    args.validate()?;
     match args.target {
         Target::Env => bench_env(&args),
         Target::Policy => bench_policy(&args),

@@ -725,17 +725,26 @@ fn a_training_run_killed_with_sigkill_resumes_as_if_never_stopped() {
 fn zero_counts_are_clean_errors() {
     let never = std::env::temp_dir().join("gridnav-never-written");
     let never_arg = never.to_str().unwrap();
+    assert_clean_failure(
+        &xtask(&["train", "--workers", "0", "--out", never_arg]),
+        "generator.workers",
+    );
+    assert!(!never.exists());
+    // Refused by the argument parser: a usage error (exit 2) whose first line names the flag.
     for (args, mentions) in [
         (&["bench", "unet", "--batches", "0"][..], "--batches"),
-        (&["bench", "env", "--runs", "0"][..], "--runs"),
         (
-            &["train", "--workers", "0", "--out", never_arg][..],
-            "generator.workers",
+            &["bench", "unet", "--infer-batches", "1,0"][..],
+            "--infer-batches",
         ),
+        (&["bench", "env", "--runs", "0"][..], "--runs"),
     ] {
-        assert_clean_failure(&xtask(args), mentions);
+        let out = xtask(args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        let first = stderr.lines().next().unwrap_or("");
+        assert!(first.starts_with("error") && first.contains(mentions), "{stderr}");
     }
-    assert!(!never.exists());
 }
 
 /// `predict` draws a moment of the teacher's episode for a model of the paper's six layers

@@ -15,6 +15,7 @@ pub mod init;
 pub mod loss;
 pub mod metrics;
 pub mod model_files;
+pub mod moment;
 pub mod nn_eval;
 pub mod on_policy;
 pub mod parallel;
