@@ -112,7 +112,7 @@ impl Teacher for Belief {
         }
         self.computed = Some(step);
         self.evidence.observe(map);
-        let targets = map.targets();
+        let targets = map.detections();
         // Every detected cell ruled out: none is the true target, so (above threshold 0) all
         // are dropped and the policy explores.
         let normaliser = self.evidence.normaliser(targets);

@@ -67,7 +67,7 @@ impl Evidence {
         }
         let agent = map.agent();
         let cols = map.cols();
-        let (targets, recency) = (map.targets(), map.recency());
+        let (targets, recency) = (map.detections(), map.recency());
         for i in 0..n {
             if recency[i] != 1.0 || i == map.agent_index() {
                 continue;
@@ -166,7 +166,7 @@ impl BeliefFilter {
             }
             slot => slot.insert(map.clone()),
         };
-        let targets = map.targets();
+        let targets = map.detections();
         let normaliser = self.evidence.normaliser(targets);
         let evidence = &self.evidence;
         filtered.retain_targets(|i| evidence.in_running(targets, i, normaliser));

@@ -127,7 +127,7 @@ impl InputWriter {
         );
         map.write_input(&mut out[..INPUT_CHANNELS * n], scaling);
         if let Some(e) = &self.evidence {
-            write_standing(e, map.targets(), &mut out[INPUT_CHANNELS * n..]);
+            write_standing(e, map.detections(), &mut out[INPUT_CHANNELS * n..]);
         }
     }
 }

@@ -13,7 +13,7 @@ impl DistanceMap {
         if self.key == Some(key) {
             return;
         }
-        let t = map.targets();
+        let t = map.detections();
         self.compute(map.padded(), map.bfs_template(), |i| t[i] > 0.0);
         self.key = Some(key);
     }

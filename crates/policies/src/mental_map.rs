@@ -394,8 +394,9 @@ impl MentalMap {
         &self.forest
     }
 
-    /// `M_T`, row-major.
-    pub fn targets(&self) -> &[f32] {
+    /// `M_T`, row-major: how often each cell was detected as a target, false alarms included
+    /// (a detection, not necessarily a target).
+    pub fn detections(&self) -> &[f32] {
         &self.targets
     }
 

@@ -127,7 +127,7 @@ impl WorldSampler {
         let agent = map.agent();
         let a = map.agent_index();
         self.connect(&mut grid, occupancy, a, rng);
-        let targets = map.targets();
+        let targets = map.detections();
         let n = rows * cols;
         // Cells that may hold a target never detected: reachable, never stood on, not
         // detected, at least the placement's separation from the agent's first cell.
@@ -473,7 +473,7 @@ fn walk_to(distance: &mut DistanceMap, map: &MentalMap, goal: usize) -> Action {
 fn candidates_of(belief: &Belief, map: &MentalMap, out: &mut Vec<usize>) {
     out.clear();
     let evidence = belief.evidence();
-    let targets = map.targets();
+    let targets = map.detections();
     let normaliser = evidence.normaliser(targets);
     out.extend(evidence.candidates(targets, normaliser));
 }
@@ -498,7 +498,7 @@ impl Policy for Rollout {
             self.start = Some(map.agent());
             self.ever_detected = vec![false; map.len()];
         }
-        for (seen, &t) in self.ever_detected.iter_mut().zip(map.targets()) {
+        for (seen, &t) in self.ever_detected.iter_mut().zip(map.detections()) {
             *seen |= t > 0.0;
         }
         self.base.compute(map);

@@ -194,7 +194,7 @@ impl ValueMap {
 /// Whether the walk of [`teacher_walk`] stops at cell `i`: an unobserved cell
 /// (`M_O = 0.5`) or a known target (`M_T > 0`).
 fn is_goal(map: &MentalMap, i: usize) -> bool {
-    map.occupancy()[i] == UNOBSERVED || map.targets()[i] > 0.0
+    map.occupancy()[i] == UNOBSERVED || map.detections()[i] > 0.0
 }
 
 /// The teacher's walk on a prediction: from the agent, each step to the traversable
@@ -252,7 +252,7 @@ pub fn temporary_values(
     gamma: f32,
     reduction: Reduction,
 ) {
-    let (o, t, r) = (map.occupancy(), map.targets(), map.recency());
+    let (o, t, r) = (map.occupancy(), map.detections(), map.recency());
     for (i, v) in values.iter_mut().enumerate() {
         if o[i] <= 0.0 {
             *v = 0.0;

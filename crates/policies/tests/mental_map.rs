@@ -48,7 +48,7 @@ fn first_observation_sets_every_layer() {
         }
     }
     assert_eq!(m.path()[idx((1, 1))], 1.0, "the start cell counts once");
-    assert_eq!(m.targets()[idx((3, 3))], 1.0, "the visible target is in M_T");
+    assert_eq!(m.detections()[idx((3, 3))], 1.0, "the visible target is in M_T");
     assert_eq!(m.agent(), Pos::new(1, 1));
     let mut input = vec![0.0; 6 * 256];
     m.write_input(&mut input, InputScaling::RAW);
@@ -68,7 +68,7 @@ fn path_targets_and_recency_evolve_step_by_step() {
     m.update(s.observation);
     assert_eq!(m.path()[idx((1, 2))], 1.0);
     assert_eq!(m.path()[idx((1, 1))], 1.0);
-    assert_eq!(m.targets()[idx((3, 3))], 2.0, "detected twice");
+    assert_eq!(m.detections()[idx((3, 3))], 2.0, "detected twice");
     let s = env.step(Action::Left).unwrap();
     m.update(s.observation);
     assert_eq!(m.path()[idx((1, 1))], 2.0, "revisits count");
@@ -78,7 +78,11 @@ fn path_targets_and_recency_evolve_step_by_step() {
         m.update(s.observation);
     }
     assert_eq!(env.agent(), Pos::new(3, 3));
-    assert_eq!(m.targets()[idx((3, 3))], 0.0, "entering a target cell resets M_T");
+    assert_eq!(
+        m.detections()[idx((3, 3))],
+        0.0,
+        "entering a target cell resets M_T"
+    );
     // A cell seen long ago decays by 0.99 per step; the far room was never seen from the
     // left, so M_R is 0 there.
     let seen_now = env.field_of_view();
@@ -252,7 +256,7 @@ fn matches_a_brute_force_reference_over_many_episodes() {
             for step in 0..400 {
                 assert_eq!(m.occupancy(), &reference.o[..], "M_O, seed {seed} step {step}");
                 assert_eq!(m.path(), &reference.p[..], "M_P, seed {seed} step {step}");
-                assert_eq!(m.targets(), &reference.t[..], "M_T, seed {seed} step {step}");
+                assert_eq!(m.detections(), &reference.t[..], "M_T, seed {seed} step {step}");
                 assert_eq!(m.recency(), &reference.r[..], "M_R, seed {seed} step {step}");
                 // Mix policy moves with random ones to reach odd configurations.
                 let a = if rng.random_bool(0.3) {
@@ -331,7 +335,7 @@ fn terrain_layers_keep_what_was_seen() {
     m.write_input(&mut input, InputScaling::RAW);
     assert_eq!(&input[2 * 256..3 * 256], m.meadow());
     assert_eq!(&input[3 * 256..4 * 256], m.forest());
-    assert_eq!(&input[4 * 256..5 * 256], m.targets());
+    assert_eq!(&input[4 * 256..5 * 256], m.detections());
 }
 
 #[test]

@@ -26,7 +26,7 @@ fn sampled_worlds_agree_with_the_mental_map() {
         let map = runner.map();
         let start = runner.env().world().unwrap().agent;
         let llr = base.log_likelihood_ratios().to_vec();
-        let ever = map.targets().iter().filter(|t| **t > 0.0).count();
+        let ever = map.detections().iter().filter(|t| **t > 0.0).count();
         detected_somewhere |= ever > 0;
         for k in 0..5u64 {
             let mut rng: EpisodeRng = episode_rng(k, Stream::Policy);
@@ -63,7 +63,7 @@ fn sampled_worlds_agree_with_the_mental_map() {
             );
             assert_eq!(world.targets.iter().filter(|t| t.is_true).count(), 1);
             assert!(world.targets.len() <= scenario.placement.targets);
-            for (i, _) in map.targets().iter().enumerate().filter(|(_, t)| **t > 0.0) {
+            for (i, _) in map.detections().iter().enumerate().filter(|(_, t)| **t > 0.0) {
                 assert!(
                     world.targets.iter().any(|t| g.index(t.pos) == i),
                     "seed {seed} world {k}: detected cell {i} holds no target"
@@ -72,7 +72,7 @@ fn sampled_worlds_agree_with_the_mental_map() {
             for t in &world.targets {
                 let i = g.index(t.pos);
                 assert!(
-                    map.targets()[i] > 0.0 || map.path()[i] == 0.0,
+                    map.detections()[i] > 0.0 || map.path()[i] == 0.0,
                     "seed {seed} world {k}: a target where the agent has stood"
                 );
             }

@@ -114,7 +114,7 @@ fn equations_10_and_11_on_hand_built_layers() {
             assert_eq!(v[i], 0.0);
             continue;
         }
-        let lambda = if m.targets()[i] > 0.0 {
+        let lambda = if m.detections()[i] > 0.0 {
             1.0
         } else {
             1.0 - m.recency()[i]
@@ -126,7 +126,7 @@ fn equations_10_and_11_on_hand_built_layers() {
     // the shadow behind the pillar keeps its value.
     let mut kept = 0;
     for i in 0..256 {
-        if m.recency()[i] == 1.0 && m.targets()[i] == 0.0 {
+        if m.recency()[i] == 1.0 && m.detections()[i] == 0.0 {
             assert_eq!(v[i], 0.0, "cell {i} is in view");
         } else if m.occupancy()[i] > 0.0 {
             assert!(v[i] > 0.0, "cell {i} is out of view");
@@ -520,7 +520,7 @@ fn the_walk_on_a_perfect_prediction_starts_with_the_teachers_move() {
                 if let Some(g) = goal {
                     assert_eq!(trail.last(), Some(&g), "seed {seed}: the goal ends the walk");
                     assert!(
-                        map.occupancy()[g] == gridnav_policies::UNOBSERVED || map.targets()[g] > 0.0,
+                        map.occupancy()[g] == gridnav_policies::UNOBSERVED || map.detections()[g] > 0.0,
                         "seed {seed}: a goal is unobserved or a known target"
                     );
                 } else {

@@ -268,7 +268,7 @@ pub fn mental_map_layers<'a>(map: &'a MentalMap, policy: &'a dyn Policy) -> [Lay
         },
         Layer {
             title: "M_T target history",
-            values: map.targets(),
+            values: map.detections(),
             shading: viridis(false),
         },
         Layer {
