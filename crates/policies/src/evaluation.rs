@@ -6,7 +6,7 @@
 //! hand-written policies with this same code.
 
 use crate::controller::ValueMapConfig;
-use crate::grid::{Driver, GridError, run_grid};
+use crate::jobs::{Driver, JobsError, run_jobs};
 use crate::runner::EpisodeRecord;
 use crate::spec::PolicySpec;
 use crate::stats::{Paired, Summary};
@@ -42,7 +42,7 @@ pub enum EvalError {
     },
     /// Running the episodes failed.
     #[error(transparent)]
-    Grid(#[from] GridError),
+    Jobs(#[from] JobsError),
 }
 
 /// The policies of one evaluation: each name as written (tables keep it), what it stands for,
@@ -153,14 +153,14 @@ pub fn run_hand_written(
         .unzip();
     let driver = |c: usize| match specs[c] {
         PolicySpec::Oracle => Driver::Oracle,
-        // run_grid has made an environment of the scenario before it asks for a driver.
+        // run_jobs has made an environment of the scenario before it asks for a driver.
         spec => Driver::Policy(
             spec.build(controller, scenario)
-                .expect("run_grid checked the scenario")
+                .expect("run_jobs checked the scenario")
                 .expect("neither nn nor the oracle"),
         ),
     };
-    Ok(run_grid(scenario, &names, seeds, driver, on_episode)?)
+    Ok(run_jobs(scenario, &names, seeds, driver, on_episode)?)
 }
 
 /// The records of every policy of `plan`, in its order, from those of [`run_hand_written`]

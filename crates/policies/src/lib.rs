@@ -5,7 +5,7 @@
 //! ([`DistanceMap`]), the greedy and weighted policies of Section III-C ([`Greedy`],
 //! [`Weighted`], Eqs. 3-6) with the destination map of Eq. 7, oracle lower bounds
 //! ([`oracle`]), the episode [`Runner`], evaluation [`Suite`]s, policies by name
-//! ([`PolicySpec`]) and the parallel evaluator ([`run_grid`]; [`lockstep`] for the NN policy).
+//! ([`PolicySpec`]) and the parallel evaluator ([`run_jobs`]; [`lockstep`] for the NN policy).
 //!
 //! ```
 //! use gridnav_env::Scenario;
@@ -20,8 +20,8 @@ pub mod controller;
 pub mod distance;
 pub mod evaluation;
 pub mod evidence;
-pub mod grid;
 pub mod input;
+pub mod jobs;
 pub mod lockstep;
 pub mod map_distances;
 pub mod mental_map;
@@ -44,8 +44,8 @@ pub mod value_map;
 pub use controller::{Reduction, Sampling, Steering, Ties, ValueMapConfig};
 pub use distance::{DistanceMap, UNREACHABLE};
 pub use evaluation::{EvalError, EvalPlan, EvalSummary, PolicyRow};
-pub use grid::{Driver, GridError, run_grid};
 pub use input::{InputLayers, InputWriter};
+pub use jobs::{Driver, JobsError, run_jobs};
 pub use mental_map::{
     INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap, OBSERVED_FREE, OBSERVED_WALL, UNOBSERVED,
 };

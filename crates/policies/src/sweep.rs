@@ -2,7 +2,7 @@
 //! of a grid on the same maps, and its summary (the JSON and the table of `cargo xtask
 //! sweep`). The chart is `gridnav_render::charts::sweep_chart`.
 
-use crate::grid::{Driver, GridError, run_grid};
+use crate::jobs::{Driver, JobsError, run_jobs};
 use crate::policy::Weighted;
 use crate::runner::EpisodeRecord;
 use crate::stats::Summary;
@@ -43,9 +43,9 @@ pub fn run_sweep(
     thetas: &[f32],
     seeds: &[u64],
     on_episode: impl Fn() + Sync,
-) -> Result<Vec<Vec<EpisodeRecord>>, GridError> {
+) -> Result<Vec<Vec<EpisodeRecord>>, JobsError> {
     let names: Vec<String> = thetas.iter().map(|t| format!("weighted:{t}")).collect();
-    run_grid(
+    run_jobs(
         scenario,
         &names,
         seeds,

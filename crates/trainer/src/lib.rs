@@ -35,7 +35,7 @@ pub use init::{seeded_init, seeded_init_of};
 pub use loss::TrainLoss;
 pub use metrics::Progress;
 pub use nn_eval::{NnEvalError, NnRuns, run_nn};
-pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, Rollout};
+pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, OnPolicyRollout};
 pub use predictor::UnetPredictor;
 pub use run_folder::{RunRequest, checkpoint_samples, files, prepare_run, read_config, recover_checkpoint};
 pub use state::{Outcome, TrainState};

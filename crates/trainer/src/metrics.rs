@@ -2,7 +2,7 @@
 //! `metrics.csv`: the one writer (the training loop) and the one reader (plots, tools), so the
 //! columns are defined in one place.
 
-use crate::on_policy::Rollout;
+use crate::on_policy::OnPolicyRollout;
 use std::path::Path;
 
 /// A metrics line.
@@ -27,7 +27,7 @@ pub struct Progress {
     /// Global L2 norm of the step's gradient, before clipping.
     pub grad_norm: f64,
     /// The on-policy rollout made since the last line, if any.
-    pub rollout: Option<Rollout>,
+    pub rollout: Option<OnPolicyRollout>,
 }
 
 /// The header line of `metrics.csv`.

@@ -110,7 +110,7 @@ impl OnPolicyConfig {
 
 /// What one rollout did: a line of the run's `rollouts.csv`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Rollout {
+pub struct OnPolicyRollout {
     /// The training step it was made at (with the weight average of that step).
     pub step: u64,
     /// The NN policy's episodes: steps, truncations (cut at `max_episode_steps` included).
@@ -124,7 +124,7 @@ pub struct Rollout {
 /// The header line of `rollouts.csv`.
 pub const ROLLOUTS_HEADER: &str = "step,episodes,mean_steps,median_steps,truncated,states,kept";
 
-impl std::fmt::Display for Rollout {
+impl std::fmt::Display for OnPolicyRollout {
     /// The line `train` prints for a rollout.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
@@ -142,7 +142,7 @@ impl std::fmt::Display for Rollout {
     }
 }
 
-impl Rollout {
+impl OnPolicyRollout {
     /// Its `rollouts.csv` line (no newline).
     pub fn csv_line(&self) -> String {
         format!(
@@ -174,7 +174,7 @@ impl OnPolicyBuffer {
         policy: &Unet,
         step: u64,
         device: &Device,
-    ) -> Result<(Self, Rollout), gridnav_policies::RunError> {
+    ) -> Result<(Self, OnPolicyRollout), gridnav_policies::RunError> {
         let mut scenario = generator.scenario.clone();
         scenario.max_steps = scenario.max_steps.min(config.max_episode_steps);
         let index = step / config.every.max(1);
@@ -217,7 +217,7 @@ impl OnPolicyBuffer {
             ValueMapConfig::default(),
             &mut keep,
         )?;
-        let rollout = Rollout {
+        let rollout = OnPolicyRollout {
             step,
             summary: Summary::of(&records),
             states: visited,

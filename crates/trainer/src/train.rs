@@ -13,7 +13,7 @@ use crate::config::TrainConfig;
 use crate::error::{TrainError, io_err};
 use crate::init::seeded_init_of;
 use crate::metrics::{self, Progress};
-use crate::on_policy::{OnPolicyBuffer, ROLLOUTS_HEADER, Rollout};
+use crate::on_policy::{OnPolicyBuffer, OnPolicyRollout, ROLLOUTS_HEADER};
 use crate::parallel::{TrainOptimizer, forward_backward};
 use crate::run_folder::{
     checkpoint_samples, files, keep_average, open_csv, recover_checkpoint, save_checkpoint, truncate_csv,
@@ -129,7 +129,7 @@ impl CsvLog {
 struct OnPolicyRun {
     buffer: OnPolicyBuffer,
     policy: Option<Unet>,
-    pending: Option<Rollout>,
+    pending: Option<OnPolicyRollout>,
     log: CsvLog,
 }
 

@@ -1,4 +1,4 @@
-//! Many episodes on all cores: every `(column, seed)` pair of a grid of runs (policies or
+//! Many episodes on all cores: every `(column, seed)` job of a table of runs (policies or
 //! thetas by seeds), the engine behind `eval` and `sweep`. [`crate::lockstep`] is its
 //! counterpart for the NN policy, which batches its predictions instead.
 
@@ -17,7 +17,7 @@ pub enum Driver {
 
 /// Why a grid of runs failed.
 #[derive(Debug, thiserror::Error)]
-pub enum GridError {
+pub enum JobsError {
     /// The scenario cannot make an environment.
     #[error(transparent)]
     Scenario(#[from] EnvError),
@@ -37,13 +37,13 @@ pub enum GridError {
 /// Runs every `(column, seed)` pair over rayon's pool; returns, per column, the records in
 /// seed order. `driver(column)` makes a fresh driver for each episode; `names[column]`
 /// names it in errors; `on_episode()` is called once per finished episode (a progress bar).
-pub fn run_grid(
+pub fn run_jobs(
     scenario: &Scenario,
     names: &[String],
     seeds: &[u64],
     driver: impl Fn(usize) -> Driver + Sync,
     on_episode: impl Fn() + Sync,
-) -> Result<Vec<Vec<EpisodeRecord>>, GridError> {
+) -> Result<Vec<Vec<EpisodeRecord>>, JobsError> {
     // A scenario that cannot make an environment fails here, once, not in every worker.
     Runner::new(scenario.clone())?;
     let columns = names.len();
@@ -55,7 +55,7 @@ pub fn run_grid(
         .map_init(
             || Runner::new(scenario.clone()).expect("the same scenario made a runner above"),
             |runner, &(c, seed)| {
-                let fail = |source: RunError| GridError::Episode {
+                let fail = |source: RunError| JobsError::Episode {
                     column: names[c].clone(),
                     seed,
                     source,
@@ -69,7 +69,7 @@ pub fn run_grid(
                 Ok((c, record))
             },
         )
-        .collect::<Result<_, GridError>>()?;
+        .collect::<Result<_, JobsError>>()?;
     let mut per_column: Vec<Vec<EpisodeRecord>> = vec![Vec::new(); columns];
     for (c, record) in results {
         per_column[c].push(record);
