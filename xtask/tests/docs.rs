@@ -1,6 +1,7 @@
 //! The commands the documentation shows, parsed by the command line: a renamed flag or
 //! subcommand, a value it no longer takes, or a config, suite or model the docs name that is
-//! not in the repository fails `cargo test`.
+//! not in the repository fails `cargo test`. The README's own code blocks also run, in short
+//! variants (two episodes, two training steps, outputs in a scratch folder), in CI.
 
 use clap::Parser;
 use std::path::Path;
@@ -201,6 +202,103 @@ fn every_file_a_documented_command_reads_exists() {
         "documented files missing from the repository:\n{}",
         missing.join("\n")
     );
+}
+
+/// The words of a documented command made short and kept out of the repository's folders:
+/// `--episodes 2` for the commands that run episodes, two steps of two samples on one label
+/// worker for `train` (`--steps 4` to resume one), every output and every run folder a
+/// placeholder or `results/` names moved under `scratch`.
+fn short_variant(words: &[String], scratch: &Path) -> Vec<String> {
+    let sub = words[0].as_str();
+    let moved = |w: &str| {
+        let first = w.split('/').next().unwrap_or("");
+        let placeholder = first.chars().any(|c| c.is_ascii_uppercase())
+            && first
+                .chars()
+                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit());
+        if w.starts_with("results/") || placeholder {
+            scratch.join(w).display().to_string()
+        } else {
+            w.to_owned()
+        }
+    };
+    let mut out = vec![sub.to_owned()];
+    let mut k = 1;
+    while k < words.len() {
+        let flag = words[k].as_str();
+        if matches!(flag, "--episodes" | "--steps") {
+            k += 2;
+            continue;
+        }
+        out.push(flag.to_owned());
+        if flag.starts_with("--") && k + 1 < words.len() && !words[k + 1].starts_with("--") {
+            out.push(moved(&words[k + 1]));
+            k += 1;
+        }
+        k += 1;
+    }
+    let (has_out_dir, resumes) = (
+        out.iter().any(|w| w == "--out-dir"),
+        out.iter().any(|w| w == "--resume"),
+    );
+    match sub {
+        "eval" | "sweep" | "curve" => {
+            out.extend(["--episodes".into(), "2".into()]);
+            if !has_out_dir {
+                out.extend(["--out-dir".into(), scratch.join(sub).display().to_string()]);
+            }
+        }
+        "train" if resumes => out.extend(["--steps".into(), "4".into()]),
+        "train" => out.extend(["--steps", "2", "--batch", "2", "--workers", "1"].map(String::from)),
+        _ => {}
+    }
+    out
+}
+
+/// About 45 s on 2 cores (three short training runs and two model loads), so it is left out
+/// of `cargo test` and run by CI on its own: `cargo test --release -p xtask --test docs --
+/// --ignored`.
+#[test]
+#[ignore = "45 s: CI runs it on its own (.ci/run)"]
+fn the_readmes_commands_run_in_short_variants() {
+    let text = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let scratch = std::env::temp_dir().join(format!("gridnav-docs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&scratch);
+    std::fs::create_dir_all(&scratch).unwrap();
+    let mut ran = 0;
+    let mut in_block = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            in_block = !in_block;
+            continue;
+        }
+        let Some(at) = line.find("cargo xtask ").filter(|_| in_block) else {
+            continue;
+        };
+        let words = split(strip_comment(&line[at..]));
+        let args = short_variant(&words[2..], &scratch);
+        let started = std::time::Instant::now();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(&args)
+            .current_dir(root())
+            .output()
+            .expect("the binary runs");
+        assert!(
+            out.status.success(),
+            "README.md: `{}` as `xtask {}` failed: {}",
+            words.join(" "),
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        eprintln!(
+            "{:.1} s: xtask {}",
+            started.elapsed().as_secs_f64(),
+            args.join(" ")
+        );
+        ran += 1;
+    }
+    assert!(ran >= 5, "only {ran} README commands ran");
+    let _ = std::fs::remove_dir_all(&scratch);
 }
 
 /// The extraction itself: code-block lines with comments and continuations, inline spans
