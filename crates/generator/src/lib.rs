@@ -13,10 +13,9 @@
 //! workers.
 
 use gridnav_env::{Env, EnvError, Goal, Pos, Scenario, Stream, episode_rng};
-use gridnav_policies::belief::Belief;
 use gridnav_policies::evidence::BeliefFilter;
 use gridnav_policies::oracle::oracle_destination_map;
-use gridnav_policies::{InputLayers, InputScaling, InputWriter, MentalMap, Symmetries, Teacher, Weighted};
+use gridnav_policies::{InputLayers, InputScaling, InputWriter, MentalMap, Symmetries, Teacher, TeacherSpec};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -58,25 +57,18 @@ impl Sample {
     }
 }
 
-/// Configuration of the label stream.
+/// Configuration of the label stream. Read from a config or manifest through
+/// [`GeneratorConfigFile`], which also takes the teacher's older spelling.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(try_from = "GeneratorConfigFile")]
 pub struct GeneratorConfig {
     /// The scenario episodes are drawn from.
     pub scenario: Scenario,
-    /// Theta of the teacher (the paper: 1).
-    pub theta: f32,
-    /// The teacher is `belief:THRESHOLD` (theta = 1 without the detected cells Bayes' rule
-    /// over Eqs. 1-2 gives a posterior below THRESHOLD, `gridnav_policies::belief`) instead
-    /// of `weighted:theta`. Absent: the paper's teacher.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub belief: Option<f32>,
-    /// The teacher is `bayes:COST` (`belief:0.01` whose candidates are weighed by their
-    /// posterior, `COST * ln(p_best / p)` steps farther each, `gridnav_policies::belief`)
-    /// instead of `weighted:theta`. Its labels depend on misses that the paper's six layers
-    /// do not hold: train on them with `input_layers = "evidence"`. Absent: not this teacher.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub bayes: Option<f32>,
+    /// The teacher whose episodes give the states and whose `D'` labels them: `weighted:1`
+    /// (the paper's), `belief:THRESHOLD` or `bayes:COST` (whose labels depend on misses that
+    /// the paper's six layers do not hold: train on them with `input_layers = "evidence"`, or
+    /// `belief_filter`).
+    pub teacher: TeacherSpec,
     /// The layers of the samples' input: `paper` (the six, the default, omitted from
     /// manifests) or `evidence` (the six and `C_T`, each detected cell's standing among the
     /// candidates for the true target, `gridnav_policies::input`).
@@ -122,17 +114,98 @@ pub struct GeneratorConfig {
 }
 
 impl GeneratorConfig {
-    /// The teacher this config names: `belief:THRESHOLD` where `belief` is set,
-    /// `bayes:COST` where `bayes` is, else `weighted:theta`.
+    /// The teacher this config names, on its scenario's detection curves.
     pub fn teacher(&self) -> Box<dyn Teacher + Send> {
-        let detection = self.scenario.detection.clone();
-        match (self.belief, self.bayes) {
-            (Some(threshold), _) => Box::new(Belief::with_detection(threshold, detection)),
-            (None, Some(cost)) => Box::new(
-                Belief::with_detection(gridnav_policies::evidence::BAYES_THRESHOLD, detection).weighed(cost),
-            ),
-            (None, None) => Box::new(Weighted::new(self.theta)),
+        self.teacher.build(&self.scenario.detection)
+    }
+}
+
+/// A [`GeneratorConfig`] as written in a config or manifest: every field, each with its
+/// default, and the teacher's older spelling (`theta = THETA`, `belief = THRESHOLD`,
+/// `bayes = COST`, from before the teacher had one name) read into `teacher`, so that older
+/// configs and manifests still load.
+#[derive(Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GeneratorConfigFile {
+    scenario: Scenario,
+    teacher: Option<TeacherSpec>,
+    theta: Option<f32>,
+    belief: Option<f32>,
+    bayes: Option<f32>,
+    input_layers: InputLayers,
+    belief_filter: bool,
+    labels: Labels,
+    seed: u64,
+    workers: usize,
+    shuffle_buffer: usize,
+    queue: usize,
+    input_scaling: InputScaling,
+    max_episode_steps: usize,
+    symmetries: Symmetries,
+}
+
+impl Default for GeneratorConfigFile {
+    fn default() -> Self {
+        let c = GeneratorConfig::default();
+        Self {
+            scenario: c.scenario,
+            teacher: None,
+            theta: None,
+            belief: None,
+            bayes: None,
+            input_layers: c.input_layers,
+            belief_filter: c.belief_filter,
+            labels: c.labels,
+            seed: c.seed,
+            workers: c.workers,
+            shuffle_buffer: c.shuffle_buffer,
+            queue: c.queue,
+            input_scaling: c.input_scaling,
+            max_episode_steps: c.max_episode_steps,
+            symmetries: c.symmetries,
         }
+    }
+}
+
+impl TryFrom<GeneratorConfigFile> for GeneratorConfig {
+    type Error = String;
+
+    fn try_from(f: GeneratorConfigFile) -> Result<Self, String> {
+        let older = match (f.theta, f.belief, f.bayes) {
+            (None, None, None) => None,
+            (None | Some(1.0), Some(t), None) => Some(format!("belief:{t}")),
+            (None | Some(1.0), None, Some(c)) => Some(format!("bayes:{c}")),
+            (Some(theta), None, None) => Some(format!("weighted:{theta}")),
+            _ => {
+                return Err(
+                    "`theta`, `belief` and `bayes` (the older spelling of `teacher`) name one teacher: \
+                 `belief` and `bayes` go with theta 1 and not with each other"
+                        .into(),
+                );
+            }
+        };
+        let teacher = match (f.teacher, older) {
+            (Some(_), Some(_)) => {
+                return Err("`teacher` replaces `theta`, `belief` and `bayes`: give only `teacher`".into());
+            }
+            (Some(t), None) => t,
+            (None, Some(name)) => name.parse()?,
+            (None, None) => TeacherSpec::default(),
+        };
+        Ok(Self {
+            scenario: f.scenario,
+            teacher,
+            input_layers: f.input_layers,
+            belief_filter: f.belief_filter,
+            labels: f.labels,
+            seed: f.seed,
+            workers: f.workers,
+            shuffle_buffer: f.shuffle_buffer,
+            queue: f.queue,
+            input_scaling: f.input_scaling,
+            max_episode_steps: f.max_episode_steps,
+            symmetries: f.symmetries,
+        })
     }
 }
 
@@ -140,9 +213,7 @@ impl Default for GeneratorConfig {
     fn default() -> Self {
         Self {
             scenario: Scenario::detection(),
-            theta: 1.0,
-            belief: None,
-            bayes: None,
+            teacher: TeacherSpec::default(),
             input_layers: InputLayers::Paper,
             belief_filter: false,
             labels: Labels::Teacher,
@@ -268,10 +339,12 @@ impl LabelSource {
             env: Env::new(s.clone())?,
             map: MentalMap::new(s.rows, s.cols),
             teacher: config.teacher(),
-            filter: config
-                .belief
-                .filter(|_| config.belief_filter)
-                .map(|t| BeliefFilter::new(t, s.detection.clone())),
+            filter: match config.teacher {
+                TeacherSpec::Belief(t) if config.belief_filter => {
+                    Some(BeliefFilter::new(t, s.detection.clone()))
+                }
+                _ => None,
+            },
             oracle: (config.labels == Labels::Oracle).then(|| OracleLabel::new(s.rows * s.cols)),
             writer: InputWriter::with_detection(config.input_layers, s.detection.clone()),
             config: config.clone(),
@@ -471,15 +544,11 @@ impl Generator {
                 reason: "must be at least 1".into(),
             });
         }
-        if let Some(t) = config.belief
-            && !((0.0..=1.0).contains(&t) && config.theta == 1.0)
-        {
+        // A teacher built in code, not parsed: the parser's ranges.
+        if let Err(reason) = config.teacher.to_string().parse::<TeacherSpec>() {
             return Err(GeneratorError::Invalid {
-                field: "belief",
-                reason: format!(
-                    "threshold {t} must be in [0, 1], with theta 1 (theta is {})",
-                    config.theta
-                ),
+                field: "teacher",
+                reason,
             });
         }
         if !config.symmetries.fit(config.scenario.rows, config.scenario.cols) {
@@ -493,27 +562,16 @@ impl Generator {
                 ),
             });
         }
-        if let Some(c) = config.bayes
-            && !(c.is_finite() && c > 0.0 && config.theta == 1.0 && config.belief.is_none())
-        {
-            return Err(GeneratorError::Invalid {
-                field: "bayes",
-                reason: format!(
-                    "cost {c} must be a positive number, with theta 1 (theta is {}) and no `belief`",
-                    config.theta
-                ),
-            });
-        }
-        if config.belief_filter && config.belief.is_none() {
+        if config.belief_filter && !matches!(config.teacher, TeacherSpec::Belief(_)) {
             return Err(GeneratorError::Invalid {
                 field: "belief_filter",
-                reason: "filters by the belief teacher's evidence: set `belief` too".into(),
+                reason: "filters by the belief teacher's evidence: set `teacher = \"belief:THRESHOLD\"` too"
+                    .into(),
             });
         }
         for (field, v) in [
             ("input_scaling.path", config.input_scaling.path),
             ("input_scaling.targets", config.input_scaling.targets),
-            ("theta", config.theta),
         ] {
             if !v.is_finite() {
                 return Err(GeneratorError::Invalid {

@@ -2,7 +2,7 @@
 
 use gridnav_env::{Cell, Env, Grid, Pos, Scenario, Target, World};
 use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource, label};
-use gridnav_policies::{MentalMap, Weighted};
+use gridnav_policies::{MentalMap, TeacherSpec, Weighted};
 
 fn config() -> GeneratorConfig {
     GeneratorConfig {
@@ -228,7 +228,10 @@ fn episodes_are_cut_at_the_cap() {
 #[test]
 fn the_belief_teacher_labels_as_the_teacher_at_zero_and_otherwise_differs() {
     let source = |belief: Option<f32>| {
-        let c = GeneratorConfig { belief, ..config() };
+        let c = GeneratorConfig {
+            teacher: belief.map_or(TeacherSpec::default(), TeacherSpec::Belief),
+            ..config()
+        };
         let mut s = LabelSource::new(&c, 0).unwrap();
         (0..600).map(|_| s.next_sample().unwrap()).collect::<Vec<_>>()
     };
@@ -250,20 +253,38 @@ fn the_belief_teacher_labels_as_the_teacher_at_zero_and_otherwise_differs() {
         differ > 0,
         "the belief teacher never labelled differently in 600 steps"
     );
+    let bad = GeneratorConfig {
+        teacher: TeacherSpec::Belief(1.5),
+        ..config()
+    };
+    let e = Generator::start(&bad).err().expect("refused").to_string();
+    assert!(e.contains("teacher") && e.contains("[0, 1]"), "{e}");
+    // The older spelling reads into `teacher`; a belief threshold with another theta is refused.
+    let older: GeneratorConfig = serde_json::from_str(r#"{"theta": 1.0, "belief": 0.1}"#).unwrap();
+    assert_eq!(older.teacher, TeacherSpec::Belief(0.1));
+    let older: GeneratorConfig = serde_json::from_str(r#"{"theta": 1.0, "bayes": 3.0}"#).unwrap();
+    assert_eq!(older.teacher, TeacherSpec::Bayes(3.0));
+    let older: GeneratorConfig = serde_json::from_str(r#"{"theta": -0.5}"#).unwrap();
+    assert_eq!(older.teacher, TeacherSpec::Weighted(-0.5));
     for bad in [
-        GeneratorConfig {
-            belief: Some(1.5),
-            ..config()
-        },
-        GeneratorConfig {
-            belief: Some(0.1),
-            theta: 0.5,
-            ..config()
-        },
+        r#"{"theta": 0.5, "belief": 0.1}"#,
+        r#"{"teacher": "weighted:1", "theta": 1.0}"#,
     ] {
-        let e = Generator::start(&bad).err().expect("refused").to_string();
-        assert!(e.contains("belief"), "{e}");
+        let e = serde_json::from_str::<GeneratorConfig>(bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("teacher"), "{e}");
     }
+    let json = serde_json::to_string(&GeneratorConfig {
+        teacher: TeacherSpec::Bayes(3.0),
+        ..config()
+    })
+    .unwrap();
+    assert!(json.contains(r#""teacher":"bayes:3""#), "{json}");
+    assert_eq!(
+        serde_json::from_str::<GeneratorConfig>(&json).unwrap().teacher,
+        TeacherSpec::Bayes(3.0)
+    );
 }
 
 /// With `belief_filter` the label is a function of the input: the paper teacher's `D'` of
@@ -275,7 +296,7 @@ fn belief_filtered_inputs_carry_everything_their_label_depends_on() {
     use gridnav_policies::{INPUT_CHANNELS, Predictor, TeacherPredictor};
     let samples = |belief_filter| {
         let c = GeneratorConfig {
-            belief: Some(0.1),
+            teacher: TeacherSpec::Belief(0.1),
             belief_filter,
             ..config()
         };
@@ -453,7 +474,7 @@ fn augmented_samples_are_the_plain_ones_turned() {
 fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
     use gridnav_policies::{INPUT_CHANNELS, InputLayers, Predictor, TeacherPredictor};
     let c = GeneratorConfig {
-        bayes: Some(3.0),
+        teacher: TeacherSpec::Bayes(3.0),
         input_layers: InputLayers::Evidence,
         ..config()
     };

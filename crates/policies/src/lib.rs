@@ -36,6 +36,7 @@ pub mod stats;
 pub mod suite;
 pub mod sweep;
 pub mod symmetry;
+pub mod teacher;
 pub mod teacher_fed;
 pub mod teacher_predictor;
 pub mod timed;
@@ -60,7 +61,8 @@ pub use spec::PolicySpec;
 pub use stats::Summary;
 pub use suite::{Suite, SuiteError};
 pub use symmetry::{Symmetries, Symmetry, UnfitSymmetries};
-pub use teacher_fed::{TeacherFed, TeacherSpec};
+pub use teacher::TeacherSpec;
+pub use teacher_fed::TeacherFed;
 pub use teacher_predictor::TeacherPredictor;
 pub use value_map::ValueMap;
 

@@ -7,7 +7,8 @@ use crate::controller::ValueMapConfig;
 use crate::evidence::BAYES_THRESHOLD;
 use crate::nn::NnPolicy;
 use crate::policy::{Greedy, Policy, Weighted};
-use crate::teacher_fed::{TeacherFed, TeacherSpec};
+use crate::teacher::TeacherSpec;
+use crate::teacher_fed::TeacherFed;
 use crate::teacher_predictor::TeacherPredictor;
 use gridnav_env::{EnvError, Scenario};
 
@@ -148,17 +149,9 @@ impl std::str::FromStr for PolicySpec {
             _ => {}
         }
         if let Some(teacher) = base.strip_prefix("nn-perfect:") {
-            let teacher = match teacher.parse::<PolicySpec>() {
-                Ok(PolicySpec::Weighted(theta)) => TeacherSpec::Weighted(theta),
-                Ok(PolicySpec::Belief(threshold)) => TeacherSpec::Belief(threshold),
-                Ok(PolicySpec::Bayes(cost)) => TeacherSpec::Bayes(cost),
-                Ok(_) => {
-                    return Err(format!(
-                        "policy `{name}`: nn-perfect's teacher is weighted:THETA, belief:THRESHOLD or bayes:COST"
-                    ));
-                }
-                Err(e) => return Err(format!("policy `{name}`: {e}")),
-            };
+            let teacher = teacher
+                .parse::<TeacherSpec>()
+                .map_err(|e| format!("policy `{name}`: nn-perfect's teacher {e}"))?;
             return Ok(PolicySpec::NnPerfectOf(teacher, controller));
         }
         match base {
@@ -171,21 +164,16 @@ impl std::str::FromStr for PolicySpec {
             "oracle" => return Ok(PolicySpec::Oracle),
             _ => {}
         }
-        if let Some(theta) = base.strip_prefix("weighted:") {
-            return theta
-                .parse::<f32>()
-                .ok()
-                .filter(|t| t.is_finite())
-                .map(PolicySpec::Weighted)
-                .ok_or_else(|| format!("policy `{name}`: theta must be a finite number"));
-        }
-        if let Some(threshold) = base.strip_prefix("belief:") {
-            return threshold
-                .parse::<f32>()
-                .ok()
-                .filter(|t| (0.0..=1.0).contains(t))
-                .map(PolicySpec::Belief)
-                .ok_or_else(|| format!("policy `{name}`: the threshold must be a number in [0, 1]"));
+        if ["weighted:", "belief:", "bayes:"]
+            .iter()
+            .any(|p| base.starts_with(p))
+        {
+            return match base.parse::<TeacherSpec>() {
+                Ok(TeacherSpec::Weighted(theta)) => Ok(PolicySpec::Weighted(theta)),
+                Ok(TeacherSpec::Belief(threshold)) => Ok(PolicySpec::Belief(threshold)),
+                Ok(TeacherSpec::Bayes(cost)) => Ok(PolicySpec::Bayes(cost)),
+                Err(e) => Err(format!("policy {e}")),
+            };
         }
         if let Some(worlds) = base.strip_prefix("rollout:") {
             return worlds
@@ -194,14 +182,6 @@ impl std::str::FromStr for PolicySpec {
                 .filter(|k| *k > 0)
                 .map(PolicySpec::Rollout)
                 .ok_or_else(|| format!("policy `{name}`: the number of worlds must be a positive integer"));
-        }
-        if let Some(cost) = base.strip_prefix("bayes:") {
-            return cost
-                .parse::<f32>()
-                .ok()
-                .filter(|c| c.is_finite() && *c > 0.0)
-                .map(PolicySpec::Bayes)
-                .ok_or_else(|| format!("policy `{name}`: the cost must be a positive number"));
         }
         Err(format!(
             "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, rollout:WORLDS, greedy or oracle"

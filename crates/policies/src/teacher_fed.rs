@@ -5,50 +5,14 @@
 //! It shows what a flawless student of that teacher would do with the NN policy's
 //! controller: the mark that training on the teacher's labels aims at.
 
-use crate::belief::Belief;
 use crate::controller::ValueMapConfig;
-use crate::evidence::BAYES_THRESHOLD;
 use crate::evidence::BeliefFilter;
 use crate::mental_map::MentalMap;
 use crate::nn::belief_filter;
-use crate::policy::{Policy, Teacher, Weighted};
+use crate::policy::{Policy, Teacher};
+pub use crate::teacher::TeacherSpec;
 use crate::value_map::ValueMap;
 use gridnav_env::{Action, DetectionConfig, EpisodeRng, Stream, episode_rng};
-
-/// A hand-written teacher, as `nn-perfect:TEACHER` names it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum TeacherSpec {
-    /// `weighted:THETA` (the paper's teacher at theta = 1).
-    Weighted(f32),
-    /// `belief:THRESHOLD` ([`Belief::new`]).
-    Belief(f32),
-    /// `bayes:COST` ([`Belief::with_cost`]).
-    Bayes(f32),
-}
-
-impl TeacherSpec {
-    /// The teacher, weighing evidence (`belief`, `bayes`) by a scenario's detection curves.
-    pub fn build(&self, detection: &DetectionConfig) -> Box<dyn Teacher + Send> {
-        match *self {
-            TeacherSpec::Weighted(theta) => Box::new(Weighted::new(theta)),
-            TeacherSpec::Belief(threshold) => Box::new(Belief::with_detection(threshold, detection.clone())),
-            TeacherSpec::Bayes(cost) => {
-                Box::new(Belief::with_detection(BAYES_THRESHOLD, detection.clone()).weighed(cost))
-            }
-        }
-    }
-}
-
-impl std::fmt::Display for TeacherSpec {
-    /// The teacher's policy name (`weighted:1`, `belief:0.1`, `bayes:3`).
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            TeacherSpec::Weighted(theta) => write!(f, "weighted:{theta}"),
-            TeacherSpec::Belief(threshold) => write!(f, "belief:{threshold}"),
-            TeacherSpec::Bayes(cost) => write!(f, "bayes:{cost}"),
-        }
-    }
-}
 
 /// Algorithm 1 fed the destination map of a teacher computed on the mental map (or, with
 /// the controller's belief filter, on the filtered map, as the NN policy sees it). The

@@ -244,12 +244,12 @@ impl TrainConfig {
             }
         }
         self.on_policy.validate(self.checkpoint_every)?;
-        if self.on_policy.enabled() && (self.generator.belief.is_some() || self.generator.bayes.is_some()) {
-            return Err(
-                "`on_policy` relabels the NN's states with weighted theta = 1; with `generator.belief` \
-                 or `generator.bayes` set it would mix two teachers: use one or the other"
-                    .into(),
-            );
+        if self.on_policy.enabled() && self.generator.teacher.weighs_evidence() {
+            return Err(format!(
+                "`on_policy` labels the NN's states on the paper's six input layers; the teacher {} weighs \
+                 evidence those layers do not hold: use weighted:THETA",
+                self.generator.teacher
+            ));
         }
         if self.on_policy.enabled() && self.generator.input_layers != gridnav_policies::InputLayers::Paper {
             return Err(
@@ -260,7 +260,7 @@ impl TrainConfig {
         }
         if self.on_policy.enabled() && !self.generator.labels.is_teacher() {
             return Err(
-                "`on_policy` relabels the NN's states with weighted theta = 1; with `generator.labels` = \
+                "`on_policy` relabels the NN's states with the run's teacher; with `generator.labels` = \
                  \"oracle\" it would mix two labels: use one or the other"
                     .into(),
             );

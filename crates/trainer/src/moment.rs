@@ -9,7 +9,7 @@ use crate::predictor::UnetPredictor;
 use gridnav_env::{Pos, Scenario};
 use gridnav_generator::{GeneratorConfig, Sample};
 use gridnav_policies::{
-    InputLayers, InputWriter, MentalMap, Policy, Predictor, RunError, Runner, Teacher, Weighted,
+    InputLayers, InputWriter, MentalMap, Policy, Predictor, RunError, Runner, Teacher, TeacherSpec, Weighted,
 };
 use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::checkpoint::Manifest;
@@ -75,11 +75,14 @@ pub fn moment(
         // The label stream's own teacher, from the configuration its manifest records (an
         // evidence model's labels are `bayes:COST`'s; 3 where no cost is recorded).
         InputLayers::Evidence => {
-            let mut generator: GeneratorConfig =
+            let generator: GeneratorConfig =
                 serde_json::from_value(manifest.provenance.details["config"]["generator"].clone())
                     .unwrap_or_default();
-            generator.bayes.get_or_insert(3.0);
-            generator.teacher()
+            match generator.teacher {
+                TeacherSpec::Weighted(_) => TeacherSpec::Bayes(3.0),
+                teacher => teacher,
+            }
+            .build(&scenario.detection)
         }
     };
     let mut observed = Observed {

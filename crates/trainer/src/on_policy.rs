@@ -13,9 +13,7 @@
 
 use crate::predictor::UnetPredictor;
 use gridnav_generator::{Sample, episode_seed, label};
-use gridnav_policies::{
-    MentalMap, Summary, Symmetries, ValueMapConfig, Weighted, lockstep::run_lockstep_visiting,
-};
+use gridnav_policies::{MentalMap, Summary, Symmetries, ValueMapConfig, lockstep::run_lockstep_visiting};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -186,7 +184,7 @@ impl OnPolicyBuffer {
         // The config refuses on-policy rollouts for any but the paper's six layers.
         let mut predictor = UnetPredictor::from_model(policy.clone(), scaling, device)
             .map_err(|e| gridnav_policies::RunError::Predictor(e.into()))?;
-        let mut teacher = Weighted::new(generator.theta);
+        let mut teacher = generator.teacher();
         let mut rng = ChaCha8Rng::seed_from_u64(stream);
         rng.set_stream(index);
         let capacity = config.buffer;
@@ -202,7 +200,7 @@ impl OnPolicyBuffer {
             };
             visited += 1;
             if let Some(slot) = slot {
-                let s = label(map, &mut teacher, scaling);
+                let s = label(map, teacher.as_mut(), scaling);
                 if slot == samples.len() {
                     samples.push(s);
                 } else {

@@ -763,7 +763,7 @@ fn an_evidence_run_widens_a_six_layer_init_and_trains_the_new_layer() {
     let ck = first.join(files::CHECKPOINT);
     let mut evidence = small_config(3);
     evidence.generator.input_layers = InputLayers::Evidence;
-    evidence.generator.bayes = Some(3.0);
+    evidence.generator.teacher = gridnav_policies::TeacherSpec::Bayes(3.0);
     evidence.init = Some(ck.clone());
     let dir = scratch("widen-second");
     let mut losses = Vec::new();
