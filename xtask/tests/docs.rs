@@ -206,7 +206,7 @@ fn every_file_a_documented_command_reads_exists() {
 
 /// The words of a documented command made short and kept out of the repository's folders:
 /// `--episodes 2` for the commands that run episodes, two steps of two samples on one label
-/// worker for `train` (`--steps 4` to resume one), every output and every run folder a
+/// worker for `train`, its kept averages at step 2 (`--steps 4` to resume one), every output and every run folder a
 /// placeholder or `results/` names moved under `scratch`.
 fn short_variant(words: &[String], scratch: &Path) -> Vec<String> {
     let sub = words[0].as_str();
@@ -249,7 +249,10 @@ fn short_variant(words: &[String], scratch: &Path) -> Vec<String> {
             }
         }
         "train" if resumes => out.extend(["--steps".into(), "4".into()]),
-        "train" => out.extend(["--steps", "2", "--batch", "2", "--workers", "1"].map(String::from)),
+        "train" => {
+            let short = ["--steps", "2", "--batch", "2", "--workers", "1", "--keep-averages", "2"];
+            out.extend(short.map(String::from));
+        }
         _ => {}
     }
     out
