@@ -10,8 +10,9 @@
 #   stage 3: configs/symmetry.toml from that float16 model (seed 12): 2,000 steps on the
 #            label stream turned by the grid's eight symmetries, the weight average at step
 #            2,000 stored in float16.
-# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; about 3 h 15 min on the
-# 2 cores of an AMD EPYC, Zen 3, at 17-30 samples per second). XTASK may name a built xtask
+# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; 217,600 samples: on the 2
+# cores of an AMD EPYC, Zen 3, about 2 h 10 min alone at 28-29 samples per second and about
+# 3 h 15 min beside other work at 17-20, BENCHMARKS.md). XTASK may name a built xtask
 # binary (default: cargo xtask). A stage already done is skipped, so the script can be rerun
 # after an interruption (a stopped stage resumes).
 set -euo pipefail

@@ -250,7 +250,16 @@ fn short_variant(words: &[String], scratch: &Path) -> Vec<String> {
         }
         "train" if resumes => out.extend(["--steps".into(), "4".into()]),
         "train" => {
-            let short = ["--steps", "2", "--batch", "2", "--workers", "1", "--keep-averages", "2"];
+            let short = [
+                "--steps",
+                "2",
+                "--batch",
+                "2",
+                "--workers",
+                "1",
+                "--keep-averages",
+                "2",
+            ];
             out.extend(short.map(String::from));
         }
         _ => {}
