@@ -74,9 +74,9 @@ pub struct GeneratorConfig {
     /// candidates for the true target, `gridnav_policies::input`).
     #[serde(skip_serializing_if = "is_paper")]
     pub input_layers: InputLayers,
-    /// With `belief`: the samples' input is the belief-filtered mental map (its `M_T` keeps
-    /// only the detected cells the teacher keeps, `gridnav_policies::evidence::BeliefFilter`),
-    /// the map the NN policy sees with the controller setting `belief=THRESHOLD`. The label is
+    /// With the teacher `belief:THRESHOLD`: the samples' input is the belief-filtered mental
+    /// map (its `M_T` keeps only the detected cells the teacher keeps,
+    /// `gridnav_policies::evidence::BeliefFilter`), the map the NN policy sees with the controller setting `belief=THRESHOLD`. The label is
     /// then the paper teacher's `D'` of the input itself, which the network can learn from the
     /// six layers; without it the input holds every detection and the label depends on
     /// evidence the input lacks.

@@ -290,7 +290,7 @@ fn the_belief_teacher_labels_as_the_teacher_at_zero_and_otherwise_differs() {
 /// With `belief_filter` the label is a function of the input: the paper teacher's `D'` of
 /// the sample's own six layers (what `nn-perfect` computes from them), sample for sample;
 /// without it the belief teacher's labels are not (they depend on evidence the input lacks).
-/// A filter without `belief` is refused.
+/// A filter without a `belief:THRESHOLD` teacher is refused.
 #[test]
 fn belief_filtered_inputs_carry_everything_their_label_depends_on() {
     use gridnav_policies::{INPUT_CHANNELS, Predictor, TeacherPredictor};
