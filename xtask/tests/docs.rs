@@ -267,11 +267,11 @@ fn short_variant(words: &[String], scratch: &Path) -> Vec<String> {
     out
 }
 
-/// About 45 s on 2 cores (three short training runs and two model loads), so it is left out
+/// About 80 s on 2 cores (three short training runs and two model loads), so it is left out
 /// of `cargo test` and run by CI on its own: `cargo test --release -p xtask --test docs --
 /// --ignored`.
 #[test]
-#[ignore = "45 s: CI runs it on its own (.ci/run)"]
+#[ignore = "80 s: CI runs it on its own (.ci/run)"]
 fn the_readmes_commands_run_in_short_variants() {
     let text = std::fs::read_to_string(root().join("README.md")).unwrap();
     let scratch = std::env::temp_dir().join(format!("gridnav-docs-{}", std::process::id()));
