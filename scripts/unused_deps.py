@@ -7,10 +7,39 @@ word in that code (`serde::`, `use rand`, `#[derive(thiserror::Error)]`, `propte
 hyphen read as an underscore). A dependency that only turns on features of another, or is
 named in a feature, is listed under [package.metadata.unused-ok] with its reason.
 Exit status 1 when one is unused. Usage: scripts/unused_deps.py [ROOT]"""
-import os, re, sys, tomllib
+import os, re, sys
+
+try:
+    import tomllib
+except ImportError:  # Python before 3.11: the few tables read here, by a small reader
+    tomllib = None
+
+
+def load(path):
+    """The tables of a Cargo.toml this script reads: [workspace] members, [dependencies],
+    [dev-dependencies] and [package.metadata.unused-ok] (names only, and `package = ...`)."""
+    if tomllib:
+        return tomllib.load(open(path, "rb"))
+    text = open(path, encoding="utf-8").read()
+    data, table = {}, None
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if m := re.fullmatch(r"\[([\w.-]+)\]", line):
+            table = data
+            for key in m.group(1).split("."):
+                table = table.setdefault(key, {})
+        elif m := re.match(r"([\w-]+)(\.workspace)?\s*=\s*(.*)", line):
+            name, value = m.group(1), m.group(3)
+            pkg = re.search(r'package\s*=\s*"([^"]+)"', value)
+            table[name] = {"package": pkg.group(1)} if pkg else value
+    members = re.search(r"members\s*=\s*\[(.*?)\]", text, re.S)
+    if members:
+        data.setdefault("workspace", {})["members"] = re.findall(r'"([^"]+)"', members.group(1))
+    return data
+
 
 root = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), "..")
-workspace = tomllib.load(open(os.path.join(root, "Cargo.toml"), "rb"))
+workspace = load(os.path.join(root, "Cargo.toml"))
 unused = []
 
 
@@ -25,7 +54,7 @@ def code(folder, subdirs, files=()):
 
 for member in workspace["workspace"]["members"]:
     folder = os.path.join(root, member)
-    manifest = tomllib.load(open(os.path.join(folder, "Cargo.toml"), "rb"))
+    manifest = load(os.path.join(folder, "Cargo.toml"))
     allowed = manifest.get("package", {}).get("metadata", {}).get("unused-ok", {})
     for table, subdirs in [("dependencies", ["src"]), ("dev-dependencies", ["src", "tests", "benches", "examples"])]:
         text = code(folder, subdirs, ["build.rs"])
