@@ -2,7 +2,7 @@
 //! training samples its checkpoints had seen (how much training buys what quality).
 
 use crate::episodes;
-use crate::eval::eval_nn;
+use crate::eval::eval_nn_controllers;
 use crate::util;
 use anyhow::{Context, Result};
 use gridnav_policies::ValueMapConfig;
@@ -47,7 +47,8 @@ pub fn run(args: Args) -> Result<()> {
             controller: &controller,
         };
         let (point, cached) = curve::point(dir, on, &args.out_dir, || {
-            eval_nn(dir, args.controller, &suite.scenario, &seeds, &Device::flex())
+            let runs = eval_nn_controllers(dir, &[args.controller], &suite.scenario, &seeds, &Device::flex());
+            runs.map(|mut r| r.pop().expect("one controller"))
         })?;
         eprintln!(
             "{}: {} samples, mean {:.1}, median {:.1}{}",

@@ -150,23 +150,10 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The NN policy with a trained checkpoint on `device`, all episodes in lockstep (one batch
-/// per step).
-pub fn eval_nn(
-    dir: &Path,
-    controller: ValueMapConfig,
-    scenario: &gridnav_env::Scenario,
-    seeds: &[u64],
-    device: &Device,
-) -> Result<Vec<EpisodeRecord>> {
-    let mut runs = eval_nn_controllers(dir, &[controller], scenario, seeds, device)?;
-    Ok(runs.pop().expect("one controller"))
-}
-
 /// The NN policy with a trained checkpoint under each of `controllers`, every episode of
 /// every controller in one lockstep run, with a progress bar; one list of records per
 /// controller. Says which model it runs, and where its time went, on stderr.
-fn eval_nn_controllers(
+pub fn eval_nn_controllers(
     dir: &Path,
     controllers: &[ValueMapConfig],
     scenario: &gridnav_env::Scenario,

@@ -8,7 +8,7 @@ use anyhow::Result;
 use gridnav_policies::input::EVIDENCE_LAYER;
 use gridnav_policies::{INPUT_LAYERS, InputLayers};
 use gridnav_render::prediction::{PredictionView, prediction_picture};
-use gridnav_trainer::moment::moment;
+use gridnav_trainer::moment::{MomentError, moment};
 use gridnav_unet::burn::prelude::*;
 use std::path::PathBuf;
 
@@ -36,8 +36,11 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
     let scenario = util::scenario(&args.scenario)?;
-    let m = moment(&args.checkpoint, scenario, args.seed, args.step, &Device::flex())
-        .map_err(|e| anyhow::anyhow!("--step {}: {e}", args.step))?;
+    let m =
+        moment(&args.checkpoint, scenario, args.seed, args.step, &Device::flex()).map_err(|e| match e {
+            MomentError::Ended { .. } => anyhow::anyhow!("--step {}: {e}", args.step),
+            e => e.into(),
+        })?;
     let (rows, cols) = m.grid;
     let n = rows * cols;
     let input = &m.sample.input;

@@ -77,23 +77,24 @@ pub fn run(args: Args) -> Result<()> {
         PolicySpec::NnPerfectOf(t, _) => format!("nn-perfect:{t}"),
         _ => spec.to_string(),
     };
+    let no_model = || anyhow::anyhow!("--policy nn: no model in {SHIPPED_CHECKPOINT}; pass --checkpoint DIR");
     let checkpoint = match spec {
         PolicySpec::Nn(_) => Some(
-            match args.checkpoint.clone().or_else(crate::eval::shipped_checkpoint) {
-                Some(dir) => dir,
-                None => bail!(
-                    "--policy nn: no shipped model in {SHIPPED_CHECKPOINT}; pass --checkpoint DIR (a \
-                 training run's checkpoint folder)"
-                ),
-            },
+            args.checkpoint
+                .clone()
+                .or_else(crate::eval::shipped_checkpoint)
+                .ok_or_else(no_model)?,
         ),
         _ => None,
     };
-    let detection = runner.scenario().detection.clone();
     let make = |scenario: &gridnav_env::Scenario| -> Result<Box<dyn Policy>> {
         if let Some(dir) = &checkpoint {
             let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
-            return Ok(Box::new(NnPolicy::with_config(predictor, controller, &detection)));
+            return Ok(Box::new(NnPolicy::with_config(
+                predictor,
+                controller,
+                &scenario.detection,
+            )));
         }
         Ok(spec
             .build(controller, scenario)?

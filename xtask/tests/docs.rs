@@ -26,8 +26,33 @@ const REPOSITORY_FOLDERS: [&str; 3] = ["configs/", "datasets/", "checkpoints/une
 struct Documented {
     /// `FILE:LINE`.
     place: String,
-    /// The words after `cargo xtask`.
+    /// The shell words after `cargo xtask`, placeholders (`N`, `RUN/checkpoint`) as written.
     words: Vec<String>,
+    /// Whether it stands in a code block (a command to copy) rather than in prose.
+    in_block: bool,
+}
+
+impl Documented {
+    /// The words as the parser is given them: a placeholder stands for a value, here `1` (a
+    /// number, and a name).
+    fn parsed(&self) -> Vec<String> {
+        let one = |w: &String| {
+            if is_placeholder(w) {
+                "1".to_owned()
+            } else {
+                w.clone()
+            }
+        };
+        self.words.iter().map(one).collect()
+    }
+}
+
+/// A word in capitals (`N`, `RUN`, `RUN1`, `STEP`): a placeholder for a value.
+fn is_placeholder(word: &str) -> bool {
+    word.chars().any(|c| c.is_ascii_uppercase())
+        && word
+            .chars()
+            .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
 }
 
 /// Every `cargo xtask ...` of `text`: in code blocks, a line from `cargo xtask` to a
@@ -57,10 +82,7 @@ fn commands_of(file: &str, text: &str) -> Vec<Documented> {
                     command.push(' ');
                     command.push_str(lines[k].trim());
                 }
-                found.push(Documented {
-                    place,
-                    words: words(strip_comment(&command)),
-                });
+                found.push((place, split(strip_comment(&command)), true));
             }
         } else {
             // Inline spans: join the paragraph's next line, as markdown does.
@@ -75,10 +97,7 @@ fn commands_of(file: &str, text: &str) -> Vec<Documented> {
             while let Some(at) = rest.find("`cargo xtask ") {
                 let start = offset + at + 1;
                 if let Some(len) = joined[start..].find('`') {
-                    found.push(Documented {
-                        place: place.clone(),
-                        words: words(&joined[start..start + len]),
-                    });
+                    found.push((place.clone(), split(&joined[start..start + len]), false));
                 }
                 offset = start;
                 rest = &line[start..];
@@ -89,7 +108,12 @@ fn commands_of(file: &str, text: &str) -> Vec<Documented> {
     // `cargo xtask COMMAND --help` names every subcommand at once: no command to parse.
     found
         .into_iter()
-        .filter(|d| d.words.len() > 2 && d.words[0] == "cargo" && d.words[1] == "xtask" && d.words[2] != "1")
+        .filter(|(_, w, _)| w.len() > 2 && w[0] == "cargo" && w[1] == "xtask" && !is_placeholder(&w[2]))
+        .map(|(place, words, in_block)| Documented {
+            place,
+            words: words[2..].to_vec(),
+            in_block,
+        })
         .collect()
 }
 
@@ -99,20 +123,6 @@ fn strip_comment(command: &str) -> &str {
         Some(at) => &command[..at],
         None => command,
     }
-}
-
-/// Shell words: split at blanks, quotes kept together and removed; a placeholder in capitals
-/// (`N`, `RUN`, `STEP`) stands for a value, here `1` (a number, and a name).
-fn words(command: &str) -> Vec<String> {
-    let placeholder = |w: &str| {
-        w.chars().any(|c| c.is_ascii_uppercase())
-            && w.chars()
-                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_')
-    };
-    split(command)
-        .into_iter()
-        .map(|w| if placeholder(&w) { "1".to_owned() } else { w })
-        .collect()
 }
 
 /// Shell words: split at blanks, quotes kept together and removed.
@@ -166,7 +176,7 @@ fn every_documented_command_parses() {
     );
     let mut failures = Vec::new();
     for d in &commands {
-        let argv = std::iter::once("cargo-xtask").chain(d.words[2..].iter().map(String::as_str));
+        let argv = std::iter::once("cargo-xtask".to_owned()).chain(d.parsed());
         if let Err(e) = Cli::try_parse_from(argv) {
             let first = e.to_string().lines().next().unwrap_or("").to_owned();
             failures.push(format!("{}: `{}`: {first}", d.place, d.words.join(" ")));
@@ -211,12 +221,7 @@ fn every_file_a_documented_command_reads_exists() {
 fn short_variant(words: &[String], scratch: &Path) -> Vec<String> {
     let sub = words[0].as_str();
     let moved = |w: &str| {
-        let first = w.split('/').next().unwrap_or("");
-        let placeholder = first.chars().any(|c| c.is_ascii_uppercase())
-            && first
-                .chars()
-                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit());
-        if w.starts_with("results/") || placeholder {
+        if w.starts_with("results/") || is_placeholder(w.split('/').next().unwrap_or("")) {
             scratch.join(w).display().to_string()
         } else {
             w.to_owned()
@@ -278,17 +283,8 @@ fn the_readmes_commands_run_in_short_variants() {
     let _ = std::fs::remove_dir_all(&scratch);
     std::fs::create_dir_all(&scratch).unwrap();
     let mut ran = 0;
-    let mut in_block = false;
-    for line in text.lines() {
-        if line.trim_start().starts_with("```") {
-            in_block = !in_block;
-            continue;
-        }
-        let Some(at) = line.find("cargo xtask ").filter(|_| in_block) else {
-            continue;
-        };
-        let words = split(strip_comment(&line[at..]));
-        let args = short_variant(&words[2..], &scratch);
+    for d in commands_of("README.md", &text).into_iter().filter(|d| d.in_block) {
+        let args = short_variant(&d.words, &scratch);
         let started = std::time::Instant::now();
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_xtask"))
             .args(&args)
@@ -297,8 +293,9 @@ fn the_readmes_commands_run_in_short_variants() {
             .expect("the binary runs");
         assert!(
             out.status.success(),
-            "README.md: `{}` as `xtask {}` failed: {}",
-            words.join(" "),
+            "{}: `{}` as `xtask {}` failed: {}",
+            d.place,
+            d.words.join(" "),
             args.join(" "),
             String::from_utf8_lossy(&out.stderr)
         );
@@ -321,7 +318,7 @@ fn commands_are_found_in_blocks_and_prose() {
                 X=1 cargo xtask eval --policies 'nn,oracle' \\\n    --json\ncargo xtask-cuda bench unet\n```\n";
     let found: Vec<String> = commands_of("f", text)
         .iter()
-        .map(|d| d.words[2..].join(" "))
+        .map(|d| d.parsed().join(" "))
         .collect();
     assert_eq!(
         found,

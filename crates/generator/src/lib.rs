@@ -545,10 +545,10 @@ impl Generator {
             });
         }
         // A teacher built in code, not parsed: the parser's ranges.
-        if let Err(reason) = config.teacher.to_string().parse::<TeacherSpec>() {
+        if let Err(range) = config.teacher.check() {
             return Err(GeneratorError::Invalid {
                 field: "teacher",
-                reason,
+                reason: format!("`{}`: {range}", config.teacher),
             });
         }
         if !config.symmetries.fit(config.scenario.rows, config.scenario.cols) {

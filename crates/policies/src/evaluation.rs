@@ -151,15 +151,7 @@ pub fn run_hand_written(
         .filter(|(_, s)| !is_nn(s))
         .map(|(n, s)| (n.clone(), *s))
         .unzip();
-    let driver = |c: usize| match specs[c] {
-        PolicySpec::Oracle => Driver::Oracle,
-        // run_jobs has made an environment of the scenario before it asks for a driver.
-        spec => Driver::Policy(
-            spec.build(controller, scenario)
-                .expect("run_jobs checked the scenario")
-                .expect("neither nn nor the oracle"),
-        ),
-    };
+    let driver = |c: usize| Driver::of(specs[c], controller, scenario).expect("not nn");
     Ok(run_jobs(scenario, &names, seeds, driver, on_episode)?)
 }
 

@@ -2,8 +2,10 @@
 //! thetas by seeds), the engine behind `eval` and `sweep`. [`crate::lockstep`] is its
 //! counterpart for the NN policy, which batches its predictions instead.
 
+use crate::controller::ValueMapConfig;
 use crate::policy::Policy;
 use crate::runner::{EpisodeRecord, RunError, Runner};
+use crate::spec::PolicySpec;
 use gridnav_env::{EnvError, Scenario};
 use rayon::prelude::*;
 
@@ -13,6 +15,22 @@ pub enum Driver {
     Policy(Box<dyn Policy + Send>),
     /// The oracle, which walks the shortest route on the true map.
     Oracle,
+}
+
+impl Driver {
+    /// The driver of the policy `spec` names on `scenario` (`controller` where the name
+    /// gives none), for a job of [`run_jobs`]; `None` for `nn`, which needs a trained model.
+    /// Only a scenario that cannot make an environment fails to build a policy, and
+    /// [`run_jobs`] has refused such a scenario before it asks for a driver.
+    pub fn of(spec: PolicySpec, controller: ValueMapConfig, scenario: &Scenario) -> Option<Driver> {
+        match spec {
+            PolicySpec::Oracle => Some(Driver::Oracle),
+            spec => spec
+                .build(controller, scenario)
+                .expect("run_jobs checked the scenario")
+                .map(Driver::Policy),
+        }
+    }
 }
 
 /// Why a grid of runs failed.

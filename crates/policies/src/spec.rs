@@ -2,11 +2,9 @@
 //! `nn[@CONTROLLER]` and `nn-perfect[@CONTROLLER]`, for the command line, tables and the
 //! Python package.
 
-use crate::belief::Belief;
 use crate::controller::ValueMapConfig;
-use crate::evidence::BAYES_THRESHOLD;
 use crate::nn::NnPolicy;
-use crate::policy::{Greedy, Policy, Weighted};
+use crate::policy::{Greedy, Policy};
 use crate::teacher::TeacherSpec;
 use crate::teacher_fed::TeacherFed;
 use crate::teacher_predictor::TeacherPredictor;
@@ -54,6 +52,17 @@ impl PolicySpec {
         }
     }
 
+    /// The hand-written teacher this spec names (`weighted:THETA`, `belief:THRESHOLD`,
+    /// `bayes:COST`), if it names one.
+    pub fn teacher(&self) -> Option<TeacherSpec> {
+        match *self {
+            PolicySpec::Weighted(theta) => Some(TeacherSpec::Weighted(theta)),
+            PolicySpec::Belief(threshold) => Some(TeacherSpec::Belief(threshold)),
+            PolicySpec::Bayes(cost) => Some(TeacherSpec::Bayes(cost)),
+            _ => None,
+        }
+    }
+
     /// The policy, ready to run on `scenario` (whose detection curves the policies that
     /// weigh evidence use, and whose worlds `rollout` samples), for every spec that needs no
     /// trained model and no true map (with `default` as its controller where the name gave
@@ -67,10 +76,8 @@ impl PolicySpec {
         let detection = &scenario.detection;
         let policy: Box<dyn Policy + Send> = match *self {
             PolicySpec::Greedy => Box::new(Greedy::new()),
-            PolicySpec::Weighted(theta) => Box::new(Weighted::new(theta)),
-            PolicySpec::Belief(threshold) => Box::new(Belief::with_detection(threshold, detection.clone())),
-            PolicySpec::Bayes(cost) => {
-                Box::new(Belief::with_detection(BAYES_THRESHOLD, detection.clone()).weighed(cost))
+            PolicySpec::Weighted(_) | PolicySpec::Belief(_) | PolicySpec::Bayes(_) => {
+                self.teacher().expect("a teacher's name").build(detection)
             }
             PolicySpec::Rollout(worlds) => {
                 let config = crate::rollout::RolloutConfig {
@@ -90,6 +97,17 @@ impl PolicySpec {
             PolicySpec::Oracle | PolicySpec::Nn(_) => return Ok(None),
         };
         Ok(Some(policy))
+    }
+}
+
+impl From<TeacherSpec> for PolicySpec {
+    /// The teacher as a policy of its own ([`PolicySpec::teacher`] reads it back).
+    fn from(teacher: TeacherSpec) -> Self {
+        match teacher {
+            TeacherSpec::Weighted(theta) => PolicySpec::Weighted(theta),
+            TeacherSpec::Belief(threshold) => PolicySpec::Belief(threshold),
+            TeacherSpec::Bayes(cost) => PolicySpec::Bayes(cost),
+        }
     }
 }
 
@@ -168,12 +186,10 @@ impl std::str::FromStr for PolicySpec {
             .iter()
             .any(|p| base.starts_with(p))
         {
-            return match base.parse::<TeacherSpec>() {
-                Ok(TeacherSpec::Weighted(theta)) => Ok(PolicySpec::Weighted(theta)),
-                Ok(TeacherSpec::Belief(threshold)) => Ok(PolicySpec::Belief(threshold)),
-                Ok(TeacherSpec::Bayes(cost)) => Ok(PolicySpec::Bayes(cost)),
-                Err(e) => Err(format!("policy {e}")),
-            };
+            return base
+                .parse::<TeacherSpec>()
+                .map(PolicySpec::from)
+                .map_err(|e| format!("policy {e}"));
         }
         if let Some(worlds) = base.strip_prefix("rollout:") {
             return worlds

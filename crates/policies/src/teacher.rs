@@ -41,6 +41,23 @@ impl TeacherSpec {
         }
     }
 
+    /// The teacher if its number is in range, else the range it must be in: what the parser
+    /// checks, for a teacher built in code too.
+    pub fn check(self) -> Result<Self, &'static str> {
+        let (ok, range) = match self {
+            TeacherSpec::Weighted(theta) => (theta.is_finite(), "theta must be a finite number"),
+            TeacherSpec::Belief(t) => (
+                (0.0..=1.0).contains(&t),
+                "the threshold must be a number in [0, 1]",
+            ),
+            TeacherSpec::Bayes(cost) => (
+                cost.is_finite() && cost > 0.0,
+                "the cost must be a positive number",
+            ),
+        };
+        if ok { Ok(self) } else { Err(range) }
+    }
+
     /// Whether its labels depend on the misses, which the paper's six input layers do not
     /// hold (`belief`, `bayes`): a student of it needs the evidence layer or a filtered input.
     pub fn weighs_evidence(&self) -> bool {
@@ -65,24 +82,21 @@ impl std::str::FromStr for TeacherSpec {
     /// `weighted:THETA` (a finite number), `belief:THRESHOLD` (in [0, 1]) or `bayes:COST`
     /// (positive).
     fn from_str(name: &str) -> Result<Self, String> {
-        let number = |v: &str| v.parse::<f32>().ok().filter(|x| x.is_finite());
         let (kind, value) = name.split_once(':').unwrap_or((name, ""));
-        match kind {
-            "weighted" => number(value)
-                .map(TeacherSpec::Weighted)
-                .ok_or_else(|| format!("`{name}`: theta must be a finite number")),
-            "belief" => number(value)
-                .filter(|t| (0.0..=1.0).contains(t))
-                .map(TeacherSpec::Belief)
-                .ok_or_else(|| format!("`{name}`: the threshold must be a number in [0, 1]")),
-            "bayes" => number(value)
-                .filter(|c| *c > 0.0)
-                .map(TeacherSpec::Bayes)
-                .ok_or_else(|| format!("`{name}`: the cost must be a positive number")),
-            _ => Err(format!(
-                "`{name}` is none of weighted:THETA, belief:THRESHOLD, bayes:COST"
-            )),
-        }
+        let teacher: fn(f32) -> TeacherSpec = match kind {
+            "weighted" => TeacherSpec::Weighted,
+            "belief" => TeacherSpec::Belief,
+            "bayes" => TeacherSpec::Bayes,
+            _ => {
+                return Err(format!(
+                    "`{name}` is none of weighted:THETA, belief:THRESHOLD, bayes:COST"
+                ));
+            }
+        };
+        // An unreadable number is out of every range (NaN is), so it gets the range's words.
+        teacher(value.parse().unwrap_or(f32::NAN))
+            .check()
+            .map_err(|range| format!("`{name}`: {range}"))
     }
 }
 

@@ -657,25 +657,8 @@ fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
         let plain = PolicySpec::NnPerfect(Some(controller));
         let fed = PolicySpec::NnPerfectOf(TeacherSpec::Weighted(1.0), Some(controller));
         for seed in [2, 5, 11] {
-            let a = runner
-                .run(
-                    plain
-                        .build(controller, &Scenario::detection())
-                        .unwrap()
-                        .unwrap()
-                        .as_mut(),
-                    seed,
-                )
-                .unwrap();
-            let b = runner
-                .run(
-                    fed.build(controller, &Scenario::detection())
-                        .unwrap()
-                        .unwrap()
-                        .as_mut(),
-                    seed,
-                )
-                .unwrap();
+            let a = common::run_spec(&mut runner, plain, controller, seed);
+            let b = common::run_spec(&mut runner, fed, controller, seed);
             assert_eq!(a.path, b.path, "{controller} seed {seed}");
         }
     }
@@ -692,14 +675,6 @@ fn ties_broken_by_the_prediction_end_the_two_cell_loop() {
     let controller: ValueMapConfig = "paper/walk=128/ties=prediction".parse().unwrap();
     let spec: PolicySpec = "nn-perfect:bayes:3".parse().unwrap();
     let mut runner = Runner::new(Scenario::detection()).unwrap();
-    let record = runner
-        .run(
-            spec.build(controller, &Scenario::detection())
-                .unwrap()
-                .unwrap()
-                .as_mut(),
-            30001,
-        )
-        .unwrap();
+    let record = common::run_spec(&mut runner, spec, controller, 30001);
     assert!(record.terminated && record.steps < 500, "{} steps", record.steps);
 }

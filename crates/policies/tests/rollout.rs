@@ -1,6 +1,8 @@
 //! The rollout teacher: its sampled worlds agree with what the agent knows, it is its base
 //! policy when it has no option to weigh, and its episodes are reproducible.
 
+mod common;
+
 use gridnav_env::{Cell, Env, EpisodeRng, Scenario, Stream, episode_rng};
 use gridnav_policies::belief::Belief;
 use gridnav_policies::evidence::BAYES_THRESHOLD;
@@ -116,24 +118,8 @@ fn rollout_episodes_are_reproducible() {
     assert!("rollout:x".parse::<PolicySpec>().is_err());
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let default = gridnav_policies::ValueMapConfig::default();
-    let first = runner
-        .run(
-            spec.build(default, &Scenario::detection())
-                .unwrap()
-                .unwrap()
-                .as_mut(),
-            4,
-        )
-        .unwrap();
-    let second = runner
-        .run(
-            spec.build(default, &Scenario::detection())
-                .unwrap()
-                .unwrap()
-                .as_mut(),
-            4,
-        )
-        .unwrap();
+    let first = common::run_spec(&mut runner, spec, default, 4);
+    let second = common::run_spec(&mut runner, spec, default, 4);
     assert!(first.terminated, "the true target was not found");
     assert_eq!(first.path, second.path);
 }

@@ -190,13 +190,7 @@ pub fn references(
 ) -> Result<(Summary, Summary), gridnav_policies::JobsError> {
     let specs = [PolicySpec::Weighted(1.0), PolicySpec::NnPerfect(Some(controller))];
     let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
-    // run_jobs has made an environment of the scenario before it asks for a driver.
-    let driver = |c: usize| {
-        let policy = specs[c]
-            .build(controller, scenario)
-            .expect("run_jobs checked the scenario");
-        Driver::Policy(policy.expect("no model needed"))
-    };
+    let driver = |c: usize| Driver::of(specs[c], controller, scenario).expect("no model needed");
     let runs = gridnav_policies::run_jobs(scenario, &names, seeds, driver, on_episode)?;
     Ok((Summary::of(&runs[0]), Summary::of(&runs[1])))
 }

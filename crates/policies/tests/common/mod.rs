@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use gridnav_env::{Cell, Env, Grid, Pos, Scenario, Target, World};
+use gridnav_policies::{EpisodeRecord, PolicySpec, Runner, ValueMapConfig};
 
 /// A 16x16 world from a drawing of up to 16 rows (padded with walls): `#` wall, `.` free,
 /// `m` meadow, `f` forest, `A` the agent, `x` a target, `T` the true target.
@@ -51,4 +52,19 @@ pub fn env_on(drawing: &[&str]) -> Env {
     let mut env = Env::new(sweep16()).unwrap();
     env.reset_world(world(drawing), 0).unwrap();
     env
+}
+
+/// One episode on seed `seed` of the policy `spec` names (any that needs no trained model and
+/// no true map), built for the runner's scenario, `controller` where the name gives none.
+pub fn run_spec(
+    runner: &mut Runner,
+    spec: PolicySpec,
+    controller: ValueMapConfig,
+    seed: u64,
+) -> EpisodeRecord {
+    let mut policy = spec
+        .build(controller, runner.scenario())
+        .unwrap()
+        .expect("a policy without a model");
+    runner.run(policy.as_mut(), seed).unwrap()
 }

@@ -69,7 +69,7 @@ impl Line {
 /// A shaded band between two curves (a spread around a mean).
 #[derive(Clone, Debug)]
 pub struct Band {
-    /// Its legend entry (none when empty).
+    /// Its legend entry.
     pub label: String,
     /// `(x, low, high)`, in x order.
     pub points: Vec<(f64, f64, f64)>,
@@ -192,14 +192,11 @@ impl LineChart {
                 .map(|&(x, _, hi)| (x, hi))
                 .chain(band.points.iter().rev().map(|&(x, lo, _)| (x, lo)))
                 .collect();
-            let drawn = chart
+            chart
                 .draw_series(std::iter::once(Polygon::new(outline, shade)))
-                .map_err(de)?;
-            if !band.label.is_empty() {
-                drawn
-                    .label(&band.label)
-                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], shade.filled()));
-            }
+                .map_err(de)?
+                .label(&band.label)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], shade.filled()));
         }
         for line in &self.lines {
             let style = line.colour.stroke_width(line.width);
