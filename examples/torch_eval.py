@@ -41,7 +41,9 @@ def load_model(checkpoint: str) -> tuple[torch.nn.Module, dict]:
     model = smp.Unet("resnet34", encoder_weights=None, in_channels=6, classes=1, activation="sigmoid")
     model.load_state_dict(state, strict=True)
     with open(os.path.join(checkpoint, "manifest.json")) as f:
-        scaling = json.load(f)["input_scaling"]
+        manifest = json.load(f)
+    # The typed input block of newer manifests, or the older manifests' scaling alone.
+    scaling = manifest["input"]["scaling"] if "input" in manifest else manifest["input_scaling"]
     return model.eval(), scaling
 
 

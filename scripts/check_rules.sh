@@ -7,6 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 python3 scripts/module_cycles.py
+python3 scripts/layering.py
 python3 scripts/unused_deps.py
 # Sizes: the command line stays thin (xtask/src under 1,500 lines: its logic lives in the
 # libraries), no library source file over 750 lines, no function over 130 lines.

@@ -44,13 +44,13 @@ pub fn bar(label: &str, episodes: usize) -> ProgressBar {
     bar
 }
 
-/// Writes `episodes.csv` ([`gridnav_policies::evaluation::episodes_csv`]) to `path`.
+/// Writes `episodes.csv` ([`gridnav_policies::episodes_csv`]) to `path`.
 pub fn write_episodes_csv(
     path: &Path,
     column: &str,
     labels: &[String],
     records: &[Vec<EpisodeRecord>],
 ) -> Result<()> {
-    let csv = gridnav_policies::evaluation::episodes_csv(column, labels, records);
+    let csv = gridnav_policies::episodes_csv(column, labels, records);
     util::write_atomic(path, csv.as_bytes())
 }

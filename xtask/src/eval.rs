@@ -4,10 +4,10 @@
 use crate::episodes;
 use crate::util;
 use anyhow::{Context, Result};
-use gridnav_policies::evaluation::{self, DEFAULT_POLICIES, EvalError, EvalPlan, EvalSummary};
+use gridnav_policies::{DEFAULT_POLICIES, EvalError, EvalPlan, EvalSummary, merge_records, run_hand_written};
 use gridnav_policies::{EpisodeRecord, ValueMapConfig};
 use gridnav_render::charts;
-use gridnav_trainer::nn_eval::{SHIPPED_CHECKPOINT, default_checkpoint, other_models_note};
+use gridnav_trainer::{SHIPPED_CHECKPOINT, default_checkpoint, other_models_note};
 use gridnav_unet::burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -24,9 +24,7 @@ pub struct Args {
     checkpoint: Option<PathBuf>,
     /// Comma-separated policies: nn, nn-perfect (the value-map controller fed the teacher's
     /// own destination map: a flawless model), nn-perfect:TEACHER (the same fed another
-    /// teacher's map), weighted:THETA, belief:THRESHOLD, bayes:COST, rollout:WORLDS (bayes:3
-    /// improved by simulating it in that many sampled worlds per decision; slow), greedy,
-    /// oracle. `nn` and
+    /// teacher's map), weighted:THETA, belief:THRESHOLD, bayes:COST, greedy, oracle. `nn` and
     /// `nn-perfect` take a controller after `@` (e.g. `nn-perfect@paper/gamma=0.5`,
     /// `nn-perfect:bayes:3@paper/walk=128`); without one they use --controller.
     #[arg(long, default_value = DEFAULT_POLICIES)]
@@ -47,12 +45,9 @@ pub struct Args {
     #[arg(long)]
     reference: Option<String>,
     /// The value-map controller of `nn` and `nn-perfect` (Algorithm 1): `paper` (SPEC 9)
-    /// followed by `/key=value` overrides of gamma, mu, tolerance, reduction
-    /// (recency|off), sampling (proportional|nearest), waypoint (THRESHOLD|off), reset
-    /// (on|off: forget V when the destination changes), steering
-    /// (value|prediction), revisits (K|off), walk (STEPS|off: head for the first unobserved
-    /// cell or known target on the teacher's walk over the prediction), hold (on|off: keep
-    /// the walk's destination until it is reached or observed), belief (THRESHOLD|off: the
+    /// followed by `/key=value` overrides of gamma, mu, tolerance, walk (STEPS|off: head
+    /// for the first unobserved cell or known target on the teacher's walk over the
+    /// prediction), belief (THRESHOLD|off: the
     /// network and the controller see only the detections whose posterior of being the
     /// true target is at least THRESHOLD), symmetries (1|2|4|8: the prediction averaged over
     /// that many turns and mirror images of the map, one forward pass each), ties
@@ -103,8 +98,7 @@ pub fn run(args: Args) -> Result<()> {
     let controllers = plan.nn_controllers(args.controller);
     let hand_written = {
         let bar = episodes::bar("eval", (plan.names.len() - controllers.len()) * seeds.len());
-        let records =
-            evaluation::run_hand_written(&plan, &suite.scenario, &seeds, args.controller, || bar.inc(1))?;
+        let records = run_hand_written(&plan, &suite.scenario, &seeds, args.controller, || bar.inc(1))?;
         bar.finish_and_clear();
         records
     };
@@ -115,7 +109,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         _ => Vec::new(),
     };
-    let records = evaluation::merge(&plan, hand_written, nn);
+    let records = merge_records(&plan, hand_written, nn);
     let wall = start.elapsed().as_secs_f64();
     let summary = EvalSummary::new(&suite.name, &plan, &records);
     std::fs::create_dir_all(&args.out_dir)

@@ -1,14 +1,11 @@
 //! `cargo xtask predict`: what the U-Net makes of one moment of an episode (Figs. 10-11) —
-//! the input layers, the teacher's destination map `D'` and the prediction side by side. A
-//! model of the paper's six layers is shown on a moment of weighted theta = 1's episode; a
-//! model of the seven evidence layers on a moment of its own teacher's, `bayes:COST`.
+//! the input layers, the teacher's destination map `D'` and the prediction side by side, on
+//! a moment of the episode of the teacher whose labels the model learned.
 
 use crate::util;
 use anyhow::Result;
-use gridnav_policies::input::EVIDENCE_LAYER;
-use gridnav_policies::{INPUT_LAYERS, InputLayers};
 use gridnav_render::prediction::{PredictionView, prediction_picture};
-use gridnav_trainer::moment::{MomentError, moment};
+use gridnav_trainer::{MomentError, moment};
 use gridnav_unet::burn::prelude::*;
 use std::path::PathBuf;
 
@@ -44,11 +41,11 @@ pub fn run(args: Args) -> Result<()> {
     let (rows, cols) = m.grid;
     let n = rows * cols;
     let input = &m.sample.input;
-    let inputs: Vec<(&str, &[f32])> = INPUT_LAYERS
+    let names = m.input.layer_names();
+    let inputs: Vec<(&str, &[f32])> = names
         .iter()
-        .chain((m.layers == InputLayers::Evidence).then_some(&EVIDENCE_LAYER))
         .enumerate()
-        .map(|(k, name)| (*name, &input[k * n..(k + 1) * n]))
+        .map(|(k, name)| (name.as_str(), &input[k * n..(k + 1) * n]))
         .collect();
     let title = format!(
         "seed {} step {} · checkpoint {} ({} training steps) · masked RMSE {:.4}",

@@ -6,8 +6,8 @@ use anyhow::{Result, bail};
 use gridnav_env::Env;
 use gridnav_policies::{EpisodeRecord, NnPolicy, Policy, PolicySpec, Runner, ValueMapConfig};
 use gridnav_render::episode::{self, FrameSchedule, PathView};
+use gridnav_trainer::SHIPPED_CHECKPOINT;
 use gridnav_trainer::UnetPredictor;
-use gridnav_trainer::nn_eval::SHIPPED_CHECKPOINT;
 use gridnav_unet::burn::prelude::Device;
 use std::path::{Path, PathBuf};
 
@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 pub struct Args {
     /// The policy, named as in `eval --policies`: greedy, weighted:THETA (> 0 exploitation,
-    /// < 0 exploration), belief:THRESHOLD, bayes:COST, rollout:WORLDS, oracle, nn (a trained U-Net:
+    /// < 0 exploration), belief:THRESHOLD, bayes:COST, oracle, nn (a trained U-Net:
     /// the shipped model unless `--checkpoint` names another), nn-perfect (fed the teacher's own destination map), nn-perfect:TEACHER
     /// (fed that teacher's map); `nn` and `nn-perfect` take a controller after `@`. The older spelling `--policy weighted --theta THETA` still works.
     #[arg(long, default_value = "weighted:1")]
@@ -61,8 +61,7 @@ pub fn run(args: Args) -> Result<()> {
     let spec = PolicySpec::with_theta(&args.policy, args.theta).map_err(anyhow::Error::msg)?;
     let spec = match spec {
         PolicySpec::Nn(c) => PolicySpec::Nn(Some(c.unwrap_or(args.controller))),
-        PolicySpec::NnPerfect(c) => PolicySpec::NnPerfect(Some(c.unwrap_or(args.controller))),
-        PolicySpec::NnPerfectOf(t, c) => PolicySpec::NnPerfectOf(t, Some(c.unwrap_or(args.controller))),
+        PolicySpec::NnPerfect(t, c) => PolicySpec::NnPerfect(t, Some(c.unwrap_or(args.controller))),
         other => other,
     };
     let controller = spec.controller(args.controller).unwrap_or(args.controller);
@@ -73,8 +72,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut runner = Runner::new(scenario)?;
     let name = match spec {
         PolicySpec::Nn(_) => "nn".to_string(),
-        PolicySpec::NnPerfect(_) => "nn-perfect".to_string(),
-        PolicySpec::NnPerfectOf(t, _) => format!("nn-perfect:{t}"),
+        PolicySpec::NnPerfect(t, _) => PolicySpec::NnPerfect(t, None).to_string(),
         _ => spec.to_string(),
     };
     let no_model = || anyhow::anyhow!("--policy nn: no model in {SHIPPED_CHECKPOINT}; pass --checkpoint DIR");
@@ -90,11 +88,7 @@ pub fn run(args: Args) -> Result<()> {
     let make = |scenario: &gridnav_env::Scenario| -> Result<Box<dyn Policy>> {
         if let Some(dir) = &checkpoint {
             let (predictor, _) = UnetPredictor::load(dir, &Device::flex())?;
-            return Ok(Box::new(NnPolicy::with_config(
-                predictor,
-                controller,
-                &scenario.detection,
-            )));
+            return Ok(Box::new(NnPolicy::for_scenario(predictor, controller, scenario)?));
         }
         Ok(spec
             .build(controller, scenario)?

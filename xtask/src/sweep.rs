@@ -4,7 +4,7 @@
 use crate::episodes;
 use crate::util;
 use anyhow::{Context, Result};
-use gridnav_policies::sweep::{SweepSummary, run_sweep, theta_grid};
+use gridnav_policies::{SweepSummary, run_sweep, theta_grid};
 use gridnav_render::charts;
 use std::path::PathBuf;
 

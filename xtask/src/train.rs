@@ -3,7 +3,7 @@
 use crate::util;
 use anyhow::{Context, Result, bail};
 use gridnav_render::charts::{self, LossRow};
-use gridnav_trainer::config::Overrides;
+use gridnav_trainer::Overrides;
 use gridnav_trainer::files;
 use gridnav_trainer::{RunRequest, metrics, prepare_run, train_on};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -78,7 +78,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             seed: args.seed,
             init: args.init.clone(),
         },
-        made_by: gridnav_trainer::config::MadeBy::here(&util::project_root()),
+        made_by: gridnav_trainer::MadeBy::here(&util::project_root()),
     };
     let (config, dir, resume) = prepare_run(&request)?;
     let devices = args.backend.devices()?;
@@ -157,7 +157,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         seed: args.seed,
         ..generator
     };
-    let rate = gridnav_trainer::samples_file::write_samples(&config, args.samples, &args.out)?;
+    let rate = gridnav_trainer::write_samples(&config, args.samples, &args.out)?;
     println!(
         "wrote {} ({} samples, {rate:.0} samples/s)",
         args.out.display(),

@@ -3,8 +3,7 @@
 //! The training data of the paper's Section IV-A, produced live: the weighted policy with
 //! `theta = 1` runs continuously on fresh `detection` episodes, and every step yields a
 //! [`Sample`] — the six network-input layers, the destination map `D'` of Eq. 7 and the loss
-//! mask (`M_O != 0`). A finished episode is replaced by a new one. [`Labels::Oracle`]
-//! labels the same states with the oracle's destination map instead (privileged labels).
+//! mask (`M_O != 0`). A finished episode is replaced by a new one.
 //!
 //! [`Generator`] runs [`LabelSource`]s in worker threads, each feeding its own bounded queue
 //! (back-pressure); the consumer takes samples from the workers in a fixed round-robin order
@@ -12,10 +11,11 @@
 //! seed and worker count however fast it is consumed. Dropping the generator stops the
 //! workers.
 
-use gridnav_env::{Env, EnvError, Goal, Pos, Scenario, Stream, episode_rng};
-use gridnav_policies::evidence::BeliefFilter;
-use gridnav_policies::oracle::oracle_destination_map;
-use gridnav_policies::{InputLayers, InputScaling, InputWriter, MentalMap, Symmetries, Teacher, TeacherSpec};
+use gridnav_env::{Env, EnvError, Scenario, Stream, episode_rng};
+use gridnav_policies::BeliefFilter;
+use gridnav_policies::{
+    InputLayers, InputScaling, InputSpec, InputWriter, MentalMap, Symmetries, Teacher, TeacherSpec,
+};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -71,21 +71,23 @@ pub struct GeneratorConfig {
     pub teacher: TeacherSpec,
     /// The layers of the samples' input: `paper` (the six, the default, omitted from
     /// manifests) or `evidence` (the six and `C_T`, each detected cell's standing among the
-    /// candidates for the true target, `gridnav_policies::input`).
+    /// candidates for the true target, `gridnav_policies::InputWriter`).
     #[serde(skip_serializing_if = "is_paper")]
     pub input_layers: InputLayers,
+    /// A residual student's extra input layer, the last: the destination map `D'` this
+    /// teacher computes on the mental map (`input_teacher = "weighted:1"` with `teacher =
+    /// "bayes:3"`: the student starts from the paper teacher's map and learns the Bayesian
+    /// teacher's correction). Absent (the default): no such layer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_teacher: Option<TeacherSpec>,
     /// With the teacher `belief:THRESHOLD`: the samples' input is the belief-filtered mental
     /// map (its `M_T` keeps only the detected cells the teacher keeps,
-    /// `gridnav_policies::evidence::BeliefFilter`), the map the NN policy sees with the controller setting `belief=THRESHOLD`. The label is
+    /// `gridnav_policies::BeliefFilter`), the map the NN policy sees with the controller setting `belief=THRESHOLD`. The label is
     /// then the paper teacher's `D'` of the input itself, which the network can learn from the
     /// six layers; without it the input holds every detection and the label depends on
     /// evidence the input lacks.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub belief_filter: bool,
-    /// What each state is labelled with: the teacher's `D'` (the paper) or the oracle's
-    /// (privileged labels). The states are the teacher's either way.
-    #[serde(skip_serializing_if = "Labels::is_teacher")]
-    pub labels: Labels,
     /// Seed of the stream: episode seeds and the shuffle derive from it.
     pub seed: u64,
     /// Worker threads.
@@ -118,6 +120,87 @@ impl GeneratorConfig {
     pub fn teacher(&self) -> Box<dyn Teacher + Send> {
         self.teacher.build(&self.scenario.detection)
     }
+
+    /// Checks every value, in the one place that does: [`Generator::start`] and a training
+    /// config's validation both call it. The error names the field.
+    pub fn validate(&self) -> Result<(), GeneratorError> {
+        if self.workers == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "workers",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if self.queue == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "queue",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if self.shuffle_buffer == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "shuffle_buffer",
+                reason: "must be at least 1 (1: no shuffling)".into(),
+            });
+        }
+        if self.max_episode_steps == 0 {
+            return Err(GeneratorError::Invalid {
+                field: "max_episode_steps",
+                reason: "must be at least 1".into(),
+            });
+        }
+        // Teachers built in code, not parsed: the parser's ranges.
+        for (field, teacher) in [
+            ("teacher", Some(self.teacher)),
+            ("input_teacher", self.input_teacher),
+        ] {
+            if let Some(Err(range)) = teacher.map(TeacherSpec::check) {
+                return Err(GeneratorError::Invalid {
+                    field,
+                    reason: format!("`{}`: {range}", teacher.expect("checked")),
+                });
+            }
+        }
+        if !self.symmetries.fit(self.scenario.rows, self.scenario.cols) {
+            return Err(GeneratorError::Invalid {
+                field: "symmetries",
+                reason: format!(
+                    "{} symmetries need a square grid, not {} x {}",
+                    self.symmetries.count(),
+                    self.scenario.rows,
+                    self.scenario.cols
+                ),
+            });
+        }
+        if self.belief_filter && !matches!(self.teacher, TeacherSpec::Belief(_)) {
+            return Err(GeneratorError::Invalid {
+                field: "belief_filter",
+                reason: "filters by the belief teacher's evidence: set `teacher = \"belief:THRESHOLD\"` too"
+                    .into(),
+            });
+        }
+        for (field, v) in [
+            ("input_scaling.path", self.input_scaling.path),
+            ("input_scaling.targets", self.input_scaling.targets),
+        ] {
+            if !v.is_finite() {
+                return Err(GeneratorError::Invalid {
+                    field,
+                    reason: format!("{v} is not finite"),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The input of the samples, as the model trained on them records it: the layers, the
+    /// scaling, the scenario's detection curves and `bayes:COST`'s `p_min` for `C_T`.
+    pub fn input_spec(&self) -> InputSpec {
+        InputSpec {
+            teacher: self.input_teacher,
+            detection: self.scenario.detection.clone(),
+            ..InputSpec::new(self.input_layers, self.input_scaling)
+        }
+    }
 }
 
 /// A [`GeneratorConfig`] as written in a config or manifest: every field, each with its
@@ -133,8 +216,11 @@ pub struct GeneratorConfigFile {
     belief: Option<f32>,
     bayes: Option<f32>,
     input_layers: InputLayers,
+    input_teacher: Option<TeacherSpec>,
     belief_filter: bool,
-    labels: Labels,
+    /// Removed: `"teacher"` (the only labels) is accepted, `"oracle"` refused with the
+    /// commit that revives it.
+    labels: Option<String>,
     seed: u64,
     workers: usize,
     shuffle_buffer: usize,
@@ -154,8 +240,9 @@ impl Default for GeneratorConfigFile {
             belief: None,
             bayes: None,
             input_layers: c.input_layers,
+            input_teacher: c.input_teacher,
             belief_filter: c.belief_filter,
-            labels: c.labels,
+            labels: None,
             seed: c.seed,
             workers: c.workers,
             shuffle_buffer: c.shuffle_buffer,
@@ -171,6 +258,17 @@ impl TryFrom<GeneratorConfigFile> for GeneratorConfig {
     type Error = String;
 
     fn try_from(f: GeneratorConfigFile) -> Result<Self, String> {
+        match f.labels.as_deref() {
+            None | Some("teacher") => {}
+            Some("oracle") => {
+                return Err(
+                    "`labels = \"oracle\"` (privileged labels) measured no gain and was removed; \
+                     commit 4e2fa64 has it (docs/experiments.md, \"Privileged labels\")"
+                        .into(),
+                );
+            }
+            Some(other) => return Err(format!("`labels = \"{other}\"`: the labels are the teacher's")),
+        }
         let older = match (f.theta, f.belief, f.bayes) {
             (None, None, None) => None,
             (None | Some(1.0), Some(t), None) => Some(format!("belief:{t}")),
@@ -196,8 +294,8 @@ impl TryFrom<GeneratorConfigFile> for GeneratorConfig {
             scenario: f.scenario,
             teacher,
             input_layers: f.input_layers,
+            input_teacher: f.input_teacher,
             belief_filter: f.belief_filter,
-            labels: f.labels,
             seed: f.seed,
             workers: f.workers,
             shuffle_buffer: f.shuffle_buffer,
@@ -215,8 +313,8 @@ impl Default for GeneratorConfig {
             scenario: Scenario::detection(),
             teacher: TeacherSpec::default(),
             input_layers: InputLayers::Paper,
+            input_teacher: None,
             belief_filter: false,
-            labels: Labels::Teacher,
             seed: 0,
             workers: 2,
             shuffle_buffer: 2048,
@@ -230,29 +328,6 @@ impl Default for GeneratorConfig {
 
 fn is_paper(layers: &InputLayers) -> bool {
     *layers == InputLayers::Paper
-}
-
-/// What a state is labelled with.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Labels {
-    /// The teacher's destination map `D'` of the mental map (Eq. 7): the paper's label.
-    #[default]
-    Teacher,
-    /// The oracle's destination map (`gridnav_policies::oracle::oracle_destination_map`):
-    /// `D'` of the BFS distance over the true map to the true target (`find-true-target`) or
-    /// to the nearest target not cleared yet (`clear-all`). Privileged labels (Choudhury et
-    /// al. 2018): the masked RMSE then learns the expectation of that map given what the
-    /// input shows, i.e. where the true target probably is, which no teacher working from
-    /// the mental map can label.
-    Oracle,
-}
-
-impl Labels {
-    /// Whether these are the paper's labels (the manifests of such runs omit the field).
-    pub fn is_teacher(&self) -> bool {
-        *self == Labels::Teacher
-    }
 }
 
 /// Errors of the generator.
@@ -301,8 +376,6 @@ pub struct LabelSource {
     teacher: Box<dyn Teacher + Send>,
     /// The belief filter of the samples' input (`belief_filter`), if on.
     filter: Option<BeliefFilter>,
-    /// With [`Labels::Oracle`]: the oracle's destination map of the episode's goals.
-    oracle: Option<OracleLabel>,
     /// The writer of the input's evidence layer (`input_layers`).
     writer: InputWriter,
     config: GeneratorConfig,
@@ -345,8 +418,7 @@ impl LabelSource {
                 }
                 _ => None,
             },
-            oracle: (config.labels == Labels::Oracle).then(|| OracleLabel::new(s.rows * s.cols)),
-            writer: InputWriter::with_detection(config.input_layers, s.detection.clone()),
+            writer: InputWriter::of(&config.input_spec()),
             config: config.clone(),
             worker,
             episode: 0,
@@ -367,10 +439,7 @@ impl LabelSource {
         if let Some(f) = &mut self.filter {
             f.reset();
         }
-        self.writer.reset();
-        if let Some(o) = &mut self.oracle {
-            o.update(&self.env, true);
-        }
+        self.writer.reset(seed);
         self.episode += 1;
         Ok(())
     }
@@ -389,11 +458,8 @@ impl LabelSource {
             Some(filter) => filter.filter(&self.map),
             None => &self.map,
         };
-        let mut sample = match &self.oracle {
-            Some(oracle) => label_with(input, &self.map, &oracle.map, scaling),
-            None => label_input(input, &self.map, self.teacher.as_mut(), scaling),
-        };
-        write_layers(&self.writer, input, &mut sample, scaling);
+        let mut sample = label_input(input, &self.map, self.teacher.as_mut(), scaling);
+        write_layers(&mut self.writer, input, &mut sample);
         let action = self.teacher.act(&self.map);
         // This step is the episode's `steps() + 1`-th: the last one labelled under the cap.
         let at_cap = self.env.steps() + 1 >= self.config.max_episode_steps;
@@ -402,59 +468,18 @@ impl LabelSource {
         self.map.update(step.observation);
         if done {
             self.start_episode()?;
-        } else if let Some(o) = &mut self.oracle {
-            o.update(&self.env, false);
         }
         Ok(sample)
     }
 }
 
-/// The oracle's destination map of an episode, recomputed only when its goals change (once
-/// per episode for `find-true-target`, at each cleared target for `clear-all`).
-struct OracleLabel {
-    map: Vec<f32>,
-    goals: Vec<Pos>,
-    scratch: Vec<Pos>,
-}
-
-impl OracleLabel {
-    fn new(cells: usize) -> Self {
-        Self {
-            map: vec![0.0; cells],
-            goals: Vec::new(),
-            scratch: Vec::new(),
-        }
-    }
-
-    /// Brings the map up to date with `env`'s goals (`force`: a new episode).
-    fn update(&mut self, env: &Env, force: bool) {
-        let goal = env.scenario().goal;
-        self.scratch.clear();
-        self.scratch.extend(
-            env.targets()
-                .iter()
-                .filter(|t| match goal {
-                    Goal::FindTrueTarget => t.is_true,
-                    Goal::ClearAll => !t.cleared,
-                })
-                .map(|t| t.pos),
-        );
-        if force || self.scratch != self.goals {
-            std::mem::swap(&mut self.goals, &mut self.scratch);
-            if let Some(grid) = env.grid() {
-                oracle_destination_map(grid, &self.goals, &mut self.map);
-            }
-        }
-    }
-}
-
 /// Widens `sample`'s input from the paper's six layers to `writer`'s and writes them from
-/// `input` (`C_T` from the evidence the writer has observed this episode); for the paper's
-/// layers it leaves the sample as it is.
-pub fn write_layers(writer: &InputWriter, input: &MentalMap, sample: &mut Sample, scaling: InputScaling) {
-    if writer.layers() != InputLayers::Paper {
-        sample.input.resize(writer.layers().channels() * input.len(), 0.0);
-        writer.write(input, &mut sample.input, scaling);
+/// `input` (`C_T` from the evidence the writer has observed this episode, a teacher layer
+/// computed on `input`); for the paper's six layers it leaves the sample as it is.
+pub fn write_layers(writer: &mut InputWriter, input: &MentalMap, sample: &mut Sample) {
+    if writer.channels() != gridnav_policies::INPUT_CHANNELS {
+        sample.input.resize(writer.channels() * input.len(), 0.0);
+        writer.write(input, &mut sample.input);
     }
 }
 
@@ -476,12 +501,6 @@ pub fn label_input(
         teacher.compute(map);
         teacher.destination_map(map, target);
     })
-}
-
-/// A sample with a given label: the input layers of `input`, `target` (`rows * cols`) as the
-/// label and the mask of `map` (`M_O != 0`).
-pub fn label_with(input: &MentalMap, map: &MentalMap, target: &[f32], scaling: InputScaling) -> Sample {
-    sample_of(input, map, scaling, |out| out.copy_from_slice(target))
 }
 
 /// The input layers of `input`, the label `fill` writes and the mask of `map`.
@@ -526,60 +545,7 @@ pub struct Generator {
 impl Generator {
     /// Starts the workers.
     pub fn start(config: &GeneratorConfig) -> Result<Self, GeneratorError> {
-        if config.workers == 0 {
-            return Err(GeneratorError::Invalid {
-                field: "workers",
-                reason: "must be at least 1".into(),
-            });
-        }
-        if config.queue == 0 {
-            return Err(GeneratorError::Invalid {
-                field: "queue",
-                reason: "must be at least 1".into(),
-            });
-        }
-        if config.max_episode_steps == 0 {
-            return Err(GeneratorError::Invalid {
-                field: "max_episode_steps",
-                reason: "must be at least 1".into(),
-            });
-        }
-        // A teacher built in code, not parsed: the parser's ranges.
-        if let Err(range) = config.teacher.check() {
-            return Err(GeneratorError::Invalid {
-                field: "teacher",
-                reason: format!("`{}`: {range}", config.teacher),
-            });
-        }
-        if !config.symmetries.fit(config.scenario.rows, config.scenario.cols) {
-            return Err(GeneratorError::Invalid {
-                field: "symmetries",
-                reason: format!(
-                    "{} symmetries need a square grid, not {} x {}",
-                    config.symmetries.count(),
-                    config.scenario.rows,
-                    config.scenario.cols
-                ),
-            });
-        }
-        if config.belief_filter && !matches!(config.teacher, TeacherSpec::Belief(_)) {
-            return Err(GeneratorError::Invalid {
-                field: "belief_filter",
-                reason: "filters by the belief teacher's evidence: set `teacher = \"belief:THRESHOLD\"` too"
-                    .into(),
-            });
-        }
-        for (field, v) in [
-            ("input_scaling.path", config.input_scaling.path),
-            ("input_scaling.targets", config.input_scaling.targets),
-        ] {
-            if !v.is_finite() {
-                return Err(GeneratorError::Invalid {
-                    field,
-                    reason: format!("{v} is not finite"),
-                });
-            }
-        }
+        config.validate()?;
         let mut receivers = Vec::new();
         let mut handles = Vec::new();
         for worker in 0..config.workers {
@@ -600,7 +566,7 @@ impl Generator {
             receivers,
             handles,
             buffer: Vec::with_capacity(config.shuffle_buffer),
-            capacity: config.shuffle_buffer.max(1),
+            capacity: config.shuffle_buffer,
             rng: episode_rng(config.seed, Stream::Policy),
             symmetries: config.symmetries,
             augment_rng: episode_rng(config.seed, Stream::Augmentation),

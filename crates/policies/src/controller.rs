@@ -1,10 +1,11 @@
 //! The settings of Algorithm 1 (SPEC 9): the paper's, and the knobs it left fixed, each with
-//! a text form (`paper/gamma=0.9/waypoint=0.01`) for the command line and for tables.
+//! a text form (`paper/walk=128/belief=0.1`) for the command line and for tables.
 //! [`crate::value_map::ValueMap`] carries them out.
 
 use crate::symmetry::Symmetries;
 
-/// What Eq. 10's `lambda` does to the values of the cells the agent saw recently.
+/// What Eq. 10's `lambda` does to the values of the cells the agent saw recently: the
+/// paper's step uses [`Reduction::Recency`], walk mode's shortest path [`Reduction::Off`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Reduction {
     /// The paper's: `lambda = 1` where `M_T > 0`, else `1 - M_R`.
@@ -13,29 +14,8 @@ pub enum Reduction {
     Off,
 }
 
-/// How the destination `c_d` is drawn from the candidates (Algorithm 1, line 5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Sampling {
-    /// The paper's Eqs. 8-9: `p(c)` proportional to `P(c) / (d(c) + 1)`.
-    Proportional,
-    /// The candidate nearest to the agent (BFS distance; ties to the first in row-major
-    /// order).
-    Nearest,
-}
-
-/// How the move is chosen (Algorithm 1, line 11).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Steering {
-    /// The paper's: to the traversable neighbour with the largest value `V`.
-    Value,
-    /// To the traversable neighbour with the largest prediction `P` (the value map is still
-    /// kept, for [`ValueMapConfig::revisits`]): the teacher's own rule (it descends `D`, and
-    /// `D' = 1 / (D + 1)`), so with a perfect predictor this is the teacher.
-    Prediction,
-}
-
 /// Which of the traversable neighbours with the same value the move goes to (Algorithm 1,
-/// line 11, with [`Steering::Value`]).
+/// line 11).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Ties {
     /// The first in action order (up, down, left, right).
@@ -47,8 +27,12 @@ pub enum Ties {
     Prediction,
 }
 
-/// Parameters of Algorithm 1: the paper's (SPEC 9) with [`ValueMapConfig::paper`], and the
-/// knobs the paper left fixed, for ablations.
+/// Parameters of Algorithm 1: the paper's (SPEC 9) with [`ValueMapConfig::paper`], walk mode
+/// (the default's one change), and the settings the documented policies use (the belief
+/// filter, test-time symmetries, ties). The ablations measured in docs/experiments.md
+/// ("The controller": waypoints, resets, nearest sampling, steering by the prediction,
+/// revisits, holding the walk's destination, Eq. 10 off) left the library; commit 4e2fa64 has
+/// them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValueMapConfig {
     /// `gamma` of Eq. 11: the per-step discount of the persistent values (0: no memory of
@@ -58,23 +42,6 @@ pub struct ValueMapConfig {
     pub mu: f32,
     /// Cells within this of the prediction's maximum are candidate destinations.
     pub tolerance: f32,
-    /// Eq. 10.
-    pub reduction: Reduction,
-    /// Drawing the destination among the candidates.
-    pub sampling: Sampling,
-    /// Waypoint mode: keep the last destination, while it is not reached and still
-    /// traversable, until the prediction's maximum exceeds its prediction by more than this.
-    /// `None`: a new destination every step (the paper).
-    pub waypoint: Option<f32>,
-    /// Forget the persistent values (`V = 0`) whenever the destination changes: Eq. 11's
-    /// memory of earlier destinations, switched off at each new one (an ablation).
-    pub reset: bool,
-    /// Choosing the move.
-    pub steering: Steering,
-    /// With [`Steering::Prediction`]: steer by the value map instead on a cell the agent has
-    /// entered at least this many times (`M_P`), where following the prediction goes round in
-    /// circles. `None`: never.
-    pub revisits: Option<u32>,
     /// Walk mode: the destination is the first goal (an unobserved cell or a known target)
     /// that the teacher's own walk on the prediction enters within this many steps
     /// ([`crate::value_map::teacher_walk`]), and that step's value map is the destination's
@@ -83,10 +50,6 @@ pub struct ValueMapConfig {
     /// teacher's own path on the current map, so the tie among the unobserved cells (all
     /// `D' = 1`) is broken the teacher's way instead of by Eqs. 8-9. `None`: off (the paper).
     pub walk: Option<u32>,
-    /// With [`ValueMapConfig::walk`]: keep the walk's destination until the agent enters it
-    /// or it stops being a goal (observed, or its target cleared), instead of walking again
-    /// every step.
-    pub hold: bool,
     /// The belief filter ([`crate::evidence::BeliefFilter`]): the network sees, and the
     /// controller acts on, a mental map whose `M_T` keeps only the detected cells whose
     /// posterior of being the true target (Bayes over Eqs. 1-2, the detection scenario's
@@ -109,14 +72,7 @@ impl ValueMapConfig {
             gamma: 0.99,
             mu: 0.95,
             tolerance: 1e-6,
-            reduction: Reduction::Recency,
-            sampling: Sampling::Proportional,
-            waypoint: None,
-            reset: false,
-            steering: Steering::Value,
-            revisits: None,
             walk: None,
-            hold: false,
             belief: None,
             symmetries: Symmetries::NONE,
             ties: Ties::Order,
@@ -159,29 +115,8 @@ impl std::fmt::Display for ValueMapConfig {
         if self.tolerance != p.tolerance {
             write!(f, "/tolerance={}", self.tolerance)?;
         }
-        if self.reduction != p.reduction {
-            write!(f, "/reduction=off")?;
-        }
-        if self.sampling != p.sampling {
-            write!(f, "/sampling=nearest")?;
-        }
-        if let Some(w) = self.waypoint {
-            write!(f, "/waypoint={w}")?;
-        }
-        if self.reset {
-            write!(f, "/reset=on")?;
-        }
-        if self.steering != p.steering {
-            write!(f, "/steering=prediction")?;
-        }
-        if let Some(k) = self.revisits {
-            write!(f, "/revisits={k}")?;
-        }
         if let Some(k) = self.walk {
             write!(f, "/walk={k}")?;
-        }
-        if self.hold {
-            write!(f, "/hold=on")?;
         }
         if let Some(t) = self.belief {
             write!(f, "/belief={t}")?;
@@ -200,10 +135,8 @@ impl std::str::FromStr for ValueMapConfig {
     type Err = String;
 
     /// `paper`, optionally followed by `/key=value` overrides: `gamma`, `mu`, `tolerance`
-    /// (numbers), `reduction=recency|off`, `sampling=proportional|nearest`,
-    /// `waypoint=THRESHOLD|off`, `reset=on|off`, `steering=value|prediction`,
-    /// `revisits=K|off`, `walk=STEPS|off`, `hold=on|off`, `belief=THRESHOLD|off` (a
-    /// posterior in `[0, 1]`), `symmetries=1|2|4|8`, `ties=order|prediction`.
+    /// (numbers), `walk=STEPS|off`, `belief=THRESHOLD|off` (a posterior in `[0, 1]`),
+    /// `symmetries=1|2|4|8`, `ties=order|prediction`.
     fn from_str(text: &str) -> Result<Self, String> {
         let mut parts = text.split('/');
         let mut c = match parts.next().map(str::trim) {
@@ -230,25 +163,6 @@ impl std::str::FromStr for ValueMapConfig {
                 "gamma" => c.gamma = number("gamma")?,
                 "mu" => c.mu = number("mu")?,
                 "tolerance" => c.tolerance = number("tolerance")?,
-                "reduction" => {
-                    c.reduction = choice(
-                        "reduction",
-                        value,
-                        &[("recency", Reduction::Recency), ("off", Reduction::Off)],
-                    )?;
-                }
-                "sampling" => {
-                    c.sampling = choice(
-                        "sampling",
-                        value,
-                        &[
-                            ("proportional", Sampling::Proportional),
-                            ("nearest", Sampling::Nearest),
-                        ],
-                    )?;
-                }
-                "reset" => c.reset = choice("reset", value, &[("on", true), ("off", false)])?,
-                "revisits" => c.revisits = count_or_off("revisits", value)?,
                 "walk" => {
                     c.walk = count_or_off("walk", value)?;
                     if c.walk.is_some_and(|k| k > MAX_WALK) {
@@ -257,7 +171,6 @@ impl std::str::FromStr for ValueMapConfig {
                         ));
                     }
                 }
-                "hold" => c.hold = choice("hold", value, &[("on", true), ("off", false)])?,
                 "belief" => {
                     c.belief =
                         if value == "off" {
@@ -267,13 +180,6 @@ impl std::str::FromStr for ValueMapConfig {
                             format!("controller `belief` = `{value}`: expected a posterior in [0, 1] or off")
                         })?
                         }
-                }
-                "waypoint" => {
-                    c.waypoint = if value == "off" {
-                        None
-                    } else {
-                        Some(number("waypoint")?)
-                    }
                 }
                 "symmetries" => {
                     c.symmetries =
@@ -292,17 +198,11 @@ impl std::str::FromStr for ValueMapConfig {
                         &[("order", Ties::Order), ("prediction", Ties::Prediction)],
                     )?;
                 }
-                "steering" => {
-                    c.steering = choice(
-                        "steering",
-                        value,
-                        &[("value", Steering::Value), ("prediction", Steering::Prediction)],
-                    )?;
-                }
                 other => {
                     return Err(format!(
-                        "unknown controller setting `{other}`: expected gamma, mu, tolerance, reduction, \
-                         sampling, waypoint, reset, steering, revisits, walk, hold, belief, symmetries or ties"
+                        "unknown controller setting `{other}`: expected gamma, mu, tolerance, walk, belief, \
+                         symmetries or ties (the ablations waypoint, reset, sampling, steering, revisits, \
+                         hold and reduction left the library: commit 4e2fa64 has them)"
                     ));
                 }
             }

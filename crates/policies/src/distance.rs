@@ -64,7 +64,7 @@ pub struct DistanceMap {
     queue: Vec<u32>,
     sources: usize,
     /// The mental-map versions this map was computed for, to skip identical recomputation
-    /// (set by [`crate::map_distances`], cleared by every other computation).
+    /// (set by the mental map's distance computations, cleared by every other computation).
     pub(crate) key: Option<(u64, u64, u64)>,
 }
 

@@ -157,7 +157,7 @@ pub fn run_hand_written(
 
 /// The records of every policy of `plan`, in its order, from those of [`run_hand_written`]
 /// and the `nn` runs (one per `nn` entry, in order).
-pub fn merge(
+pub fn merge_records(
     plan: &EvalPlan,
     hand_written: Vec<Vec<EpisodeRecord>>,
     nn: Vec<Vec<EpisodeRecord>>,
@@ -368,7 +368,7 @@ mod tests {
             oracle_steps: 1,
         };
         let plan = EvalPlan::parse("greedy,nn,oracle,nn@paper", None).unwrap();
-        let merged = merge(
+        let merged = merge_records(
             &plan,
             vec![vec![record(1)], vec![record(3)]],
             vec![vec![record(2)], vec![record(4)]],

@@ -1,7 +1,8 @@
 //! The network's input layers: the paper's six ([`MentalMap::write_input`]), or the six and
 //! a seventh that carries the evidence Bayes' rule has gathered about each detection, for
 //! students of the teachers that tell targets apart (`bayes:COST`), whose labels depend on
-//! misses that no paper layer holds.
+//! misses that no paper layer holds; a residual student's input adds a teacher's own `D'`
+//! as its last layer. [`InputSpec`] says which, and is recorded with a model.
 //!
 //! The seventh layer `C_T` is each detected cell's standing among the candidates for the
 //! true target: with `p` its posterior among the detected cells (Eqs. 1-2, Bayes' rule,
@@ -16,7 +17,9 @@
 
 use crate::evidence::BAYES_THRESHOLD;
 use crate::evidence::Evidence;
-use crate::mental_map::{INPUT_CHANNELS, InputScaling, MentalMap};
+use crate::mental_map::{INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap};
+use crate::policy::Teacher;
+use crate::teacher::TeacherSpec;
 use gridnav_env::DetectionConfig;
 use serde::{Deserialize, Serialize};
 
@@ -72,40 +75,149 @@ impl std::fmt::Display for InputLayers {
     }
 }
 
-/// Writes one episode's network inputs, step by step: the mental map's six layers and, for
-/// [`InputLayers::Evidence`], `C_T` from the evidence it gathers. Call
-/// [`InputWriter::observe`] once per step (every step: the evidence counts each step's misses),
-/// then [`InputWriter::write`]. Reuses its buffers: after the first step it allocates nothing.
-#[derive(Clone, Debug)]
+/// A model's input, recorded in its checkpoint's manifest: which layers in which order, how
+/// `M_P` and `M_T` are scaled, and what the computed layers are computed with (the detection
+/// curves and `p_min` of `C_T`; the teacher of a residual student's layer). Whoever feeds the
+/// model builds its [`InputWriter`] from this, so a model is fed as it was trained.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputSpec {
+    /// The paper's six layers, or those and `C_T`.
+    pub layers: InputLayers,
+    /// A residual student's last layer: the destination map `D'` this teacher computes on the
+    /// mental map (the model adds its correction to it). `None`: no such layer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub teacher: Option<TeacherSpec>,
+    /// The scaling of `M_P` and `M_T`.
+    pub scaling: InputScaling,
+    /// The detection curves `C_T` weighs detections and misses by (Eqs. 1-2), and a teacher
+    /// layer that weighs evidence.
+    #[serde(default)]
+    pub detection: DetectionConfig,
+    /// `C_T`'s `p_min`: the posterior below which a detected cell is no candidate.
+    #[serde(default = "default_threshold")]
+    pub threshold: f32,
+}
+
+fn default_threshold() -> f32 {
+    BAYES_THRESHOLD
+}
+
+impl Default for InputSpec {
+    /// The paper's six layers, unscaled.
+    fn default() -> Self {
+        Self::new(InputLayers::Paper, InputScaling::RAW)
+    }
+}
+
+impl InputSpec {
+    /// `layers` scaled by `scaling`, `C_T` on the built-in detection curves at `p_min` 0.01,
+    /// no teacher layer.
+    pub fn new(layers: InputLayers, scaling: InputScaling) -> Self {
+        Self {
+            layers,
+            teacher: None,
+            scaling,
+            detection: DetectionConfig::default(),
+            threshold: BAYES_THRESHOLD,
+        }
+    }
+
+    /// The spec of a model saved before manifests recorded it: its layers follow from its
+    /// input channel count (6 the paper's, 7 with `C_T`), the rest from the defaults.
+    pub fn for_channels(channels: usize, scaling: InputScaling) -> Option<Self> {
+        InputLayers::for_channels(channels).map(|layers| Self::new(layers, scaling))
+    }
+
+    /// The number of input channels.
+    pub fn channels(&self) -> usize {
+        self.layers.channels() + usize::from(self.teacher.is_some())
+    }
+
+    /// The channel of the teacher layer, if there is one (the last).
+    pub fn teacher_channel(&self) -> Option<usize> {
+        self.teacher.map(|_| self.layers.channels())
+    }
+
+    /// The layers' names, in channel order (`M_O` ... `M_A`, `C_T`, `D'_weighted:1`).
+    pub fn layer_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = INPUT_LAYERS.iter().map(ToString::to_string).collect();
+        if self.layers == InputLayers::Evidence {
+            names.push(EVIDENCE_LAYER.into());
+        }
+        if let Some(t) = self.teacher {
+            names.push(format!("D'_{t}"));
+        }
+        names
+    }
+
+    /// A short text form for tables and errors: `paper`, `evidence`, `evidence+weighted:1`.
+    pub fn describe(&self) -> String {
+        match self.teacher {
+            Some(t) => format!("{}+{t}", self.layers),
+            None => self.layers.to_string(),
+        }
+    }
+}
+
+/// Writes one episode's network inputs, step by step, as an [`InputSpec`] says: the mental
+/// map's six layers and, where the spec has them, `C_T` from the evidence it gathers and a
+/// teacher's `D'`. Call [`InputWriter::observe`] once per step (every step: the evidence
+/// counts each step's misses), then [`InputWriter::write`]. Reuses its buffers: after the
+/// first step it allocates nothing.
 pub struct InputWriter {
-    layers: InputLayers,
+    spec: InputSpec,
     evidence: Option<Evidence>,
+    teacher: Option<Box<dyn Teacher + Send + Sync>>,
+}
+
+impl std::fmt::Debug for InputWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("InputWriter")
+            .field("spec", &self.spec)
+            .finish_non_exhaustive()
+    }
 }
 
 impl InputWriter {
-    /// A writer of `layers`, with the detection scenario's curves.
+    /// A writer of `layers` on the built-in detection curves, unscaled.
     pub fn new(layers: InputLayers) -> Self {
-        Self::with_detection(layers, DetectionConfig::default())
+        Self::of(&InputSpec::new(layers, InputScaling::RAW))
     }
 
-    /// A writer of `layers` for a scenario's detection curves.
-    pub fn with_detection(layers: InputLayers, detection: DetectionConfig) -> Self {
+    /// The writer of a model's input.
+    pub fn of(spec: &InputSpec) -> Self {
         Self {
-            layers,
             // The candidates as `bayes:COST` takes them.
-            evidence: (layers == InputLayers::Evidence).then(|| Evidence::new(BAYES_THRESHOLD, detection)),
+            evidence: (spec.layers == InputLayers::Evidence)
+                .then(|| Evidence::new(spec.threshold, spec.detection.clone())),
+            teacher: spec.teacher.map(|t| t.build(&spec.detection)),
+            spec: spec.clone(),
         }
+    }
+
+    /// The input written.
+    pub fn spec(&self) -> &InputSpec {
+        &self.spec
     }
 
     /// The layers written.
     pub fn layers(&self) -> InputLayers {
-        self.layers
+        self.spec.layers
     }
 
-    /// Forgets the episode.
-    pub fn reset(&mut self) {
+    /// The number of channels written.
+    pub fn channels(&self) -> usize {
+        self.spec.channels()
+    }
+
+    /// Forgets the episode (`seed`: the episode's, for a teacher layer that draws).
+    pub fn reset(&mut self, seed: u64) {
         if let Some(e) = &mut self.evidence {
             e.reset();
+        }
+        if let Some(t) = &mut self.teacher {
+            t.reset(seed);
         }
     }
 
@@ -117,17 +229,24 @@ impl InputWriter {
     }
 
     /// Writes the input of `map` into `out` (`[channels, rows, cols]`), `M_P` and `M_T`
-    /// scaled as `scaling` says; `C_T` from the evidence observed so far.
-    pub fn write(&self, map: &MentalMap, out: &mut [f32], scaling: InputScaling) {
+    /// scaled as the spec says; `C_T` from the evidence observed so far; a teacher layer
+    /// computed on `map`.
+    pub fn write(&mut self, map: &MentalMap, out: &mut [f32]) {
         let n = map.len();
         assert_eq!(
             out.len(),
-            self.layers.channels() * n,
+            self.spec.channels() * n,
             "input buffer must hold channels x rows x cols values"
         );
-        map.write_input(&mut out[..INPUT_CHANNELS * n], scaling);
+        map.write_input(&mut out[..INPUT_CHANNELS * n], self.spec.scaling);
+        let mut next = INPUT_CHANNELS * n;
         if let Some(e) = &self.evidence {
-            write_standing(e, map.detections(), &mut out[INPUT_CHANNELS * n..]);
+            write_standing(e, map.detections(), &mut out[next..next + n]);
+            next += n;
+        }
+        if let Some(t) = &mut self.teacher {
+            t.compute(map);
+            t.destination_map(map, &mut out[next..next + n]);
         }
     }
 }

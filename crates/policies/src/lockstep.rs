@@ -2,27 +2,19 @@
 //! the predictor sees one batch per step instead of one sample.
 
 use crate::controller::ValueMapConfig;
-use crate::evidence::BeliefFilter;
-use crate::input::InputWriter;
 use crate::mental_map::MentalMap;
-use crate::oracle::oracle_steps;
 use crate::predictor::Predictor;
-use crate::runner::{EpisodeRecord, RunError};
-use crate::symmetry::Symmetries;
-use crate::value_map::ValueMap;
-use gridnav_env::{Env, EpisodeRng, Scenario, Stream, episode_rng};
+use crate::runner::{EpisodeRecord, RunError, start_episode};
+use crate::session::ControllerSession;
+use gridnav_env::{Env, Scenario};
 
+/// One episode of the batch: its environment, mental map and controller session.
 struct Live {
     env: Env,
     map: MentalMap,
-    values: ValueMap,
-    rng: EpisodeRng,
+    session: ControllerSession,
     record: EpisodeRecord,
     done: bool,
-    /// The belief filter of the controller ([`ValueMapConfig::belief`]), if on.
-    filter: Option<BeliefFilter>,
-    /// The writer of the predictor's input layers.
-    writer: InputWriter,
 }
 
 /// Runs the NN policy (`predictor` + value map with `controller`) on every seed at once. The
@@ -79,54 +71,25 @@ fn lockstep(
 ) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
     let (rows, cols) = (scenario.rows, scenario.cols);
     let n = rows * cols;
-    if let Some(c) = controllers.iter().find(|c| !c.symmetries.fit(rows, cols)) {
-        return Err(RunError::Symmetries(crate::symmetry::UnfitSymmetries {
-            count: c.symmetries.count(),
-            rows,
-            cols,
-        }));
-    }
-    let layers = predictor.input_layers();
-    let channels = layers.channels();
+    let input = predictor.input_spec();
+    let channels = input.channels();
     let mut live = Vec::with_capacity(seeds.len() * controllers.len());
     for (&controller, &seed) in controllers.iter().flat_map(|c| seeds.iter().map(move |s| (c, s))) {
+        let mut session = ControllerSession::for_scenario(controller, &input, scenario)?;
+        session.reset(seed);
         let mut env = Env::new(scenario.clone())?;
         let mut map = MentalMap::new(rows, cols);
-        map.reset(env.reset(seed)?);
-        let oracle = oracle_steps(env.world().expect("reset succeeded"), scenario.goal)?;
-        let record = EpisodeRecord {
-            seed,
-            steps: 0,
-            total_reward: 0.0,
-            terminated: false,
-            truncated: false,
-            path: vec![env.agent()],
-            cleared: Vec::new(),
-            oracle_steps: oracle,
-        };
-        let mut values = ValueMap::new(controller);
-        values.reset(n);
-        let filter = controller
-            .belief
-            .map(|t| BeliefFilter::new(t, scenario.detection.clone()));
+        let record = start_episode(&mut env, &mut map, seed)?;
         live.push(Live {
-            filter,
-            writer: InputWriter::with_detection(layers, scenario.detection.clone()),
             env,
             map,
-            values,
-            rng: episode_rng(seed, Stream::Policy),
+            session,
             record,
             done: false,
         });
     }
-    let scaling = predictor.input_scaling();
     let mut inputs = Vec::new();
     let mut outputs = Vec::new();
-    // One episode's untransformed input and its averaged prediction, for controllers that
-    // average over symmetries.
-    let mut single = vec![0.0; channels * n];
-    let mut mean = vec![0.0; n];
     let mut active = Vec::with_capacity(live.len());
     loop {
         // Each live episode with the first sample of its block in the batch.
@@ -135,7 +98,7 @@ fn lockstep(
         for (k, e) in live.iter().enumerate() {
             if !e.done {
                 active.push((k, samples));
-                samples += e.values.config().symmetries.count();
+                samples += e.session.samples();
             }
         }
         if active.is_empty() {
@@ -145,21 +108,10 @@ fn lockstep(
         outputs.resize(samples * n, 0.0);
         for &(k, first) in &active {
             let e = &mut live[k];
-            let symmetries = e.values.config().symmetries;
-            // The evidence layer weighs every detection, filtered or not.
-            e.writer.observe(&e.map);
-            // The map the network sees and the controller acts on (filtered once per step).
-            let seen = match &mut e.filter {
-                Some(f) => f.filter(&e.map),
-                None => &e.map,
-            };
-            let block = &mut inputs[first * channels * n..(first + symmetries.count()) * channels * n];
-            if symmetries == Symmetries::NONE {
-                e.writer.write(seen, block, scaling);
-            } else {
-                e.writer.write(seen, &mut single, scaling);
-                symmetries.write_inputs(&single, rows, cols, block);
-            }
+            let count = e.session.samples();
+            e.session.observe(&e.map);
+            let block = &mut inputs[first * channels * n..(first + count) * channels * n];
+            e.session.write_input(&e.map, block);
         }
         predictor
             .predict(&inputs, samples, rows, cols, &mut outputs)
@@ -167,19 +119,8 @@ fn lockstep(
         for &(k, first) in &active {
             let e = &mut live[k];
             visit(k, &e.map);
-            let symmetries = e.values.config().symmetries;
-            let block = &outputs[first * n..(first + symmetries.count()) * n];
-            let prediction = if symmetries == Symmetries::NONE {
-                block
-            } else {
-                symmetries.average(block, rows, cols, &mut mean);
-                &mean
-            };
-            let seen = e
-                .filter
-                .as_ref()
-                .map_or(&e.map, |f| f.last().expect("filtered above"));
-            let action = e.values.update(seen, prediction, &mut e.rng);
+            let block = &outputs[first * n..(first + e.session.samples()) * n];
+            let action = e.session.decide(&e.map, block);
             let steps = e.env.steps() + 1;
             let step = e.env.step(action)?;
             e.done = e.record.absorb(&step, steps);

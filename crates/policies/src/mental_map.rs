@@ -46,7 +46,7 @@ pub struct MentalMap {
     occupancy_version: u64,
     /// Bumped whenever the set of cells with `M_T > 0` changes.
     target_set_version: u64,
-    /// Padded BFS template of `M_O > 0` (see [`crate::distance`]).
+    /// Padded BFS template of `M_O > 0` (see [`crate::Padded`]).
     template: Vec<u32>,
     padded: Padded,
     /// Whether a newly observed WALL may have cut a region off since the last fill.
@@ -344,7 +344,7 @@ impl MentalMap {
         (self.epoch, self.occupancy_version, self.target_set_version)
     }
 
-    /// The padded BFS template of `M_O > 0` (see [`crate::distance`]).
+    /// The padded BFS template of `M_O > 0` (see [`crate::Padded`]).
     pub fn bfs_template(&self) -> &[u32] {
         &self.template
     }

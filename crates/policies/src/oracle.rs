@@ -198,19 +198,3 @@ pub fn path_actions(path: &[Pos]) -> Vec<Action> {
         })
         .collect()
 }
-
-/// The oracle's destination map: `D' = 1 / (D + 1)` (Eq. 7) with `D` the BFS distance over
-/// the true map from each cell to the nearest of `goals`, 0 on walls and on cells no goal
-/// reaches. It is what the teacher's `D'` would be if the teacher knew the true map and
-/// which target is the true one: the privileged label of `[generator] labels = "oracle"`.
-/// `out` holds `grid.len()` values, row-major.
-pub fn oracle_destination_map(grid: &Grid, goals: &[Pos], out: &mut [f32]) {
-    assert_eq!(out.len(), grid.len(), "one value per cell");
-    for (v, &d) in out.iter_mut().zip(&true_distances_from(grid, goals)) {
-        *v = if d == u32::MAX {
-            0.0
-        } else {
-            1.0 / (d as f32 + 1.0)
-        };
-    }
-}

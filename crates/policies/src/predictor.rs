@@ -3,8 +3,7 @@
 //! burn: the U-Net implements [`Predictor`] in `gridnav-trainer`; the flawless stand-in is
 //! [`crate::teacher_predictor::TeacherPredictor`].
 
-use crate::input::InputLayers;
-use crate::mental_map::InputScaling;
+use crate::input::InputSpec;
 use crate::policy::PredictError;
 
 /// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
@@ -12,7 +11,8 @@ pub trait Predictor {
     /// A short name for tables.
     fn name(&self) -> String;
     /// Predicts a batch. `inputs` is `[batch, channels, rows, cols]` row-major, `channels`
-    /// those of [`Predictor::input_layers`] (the layout of [`crate::input::InputWriter`]); `out` receives `[batch, rows, cols]`, values in
+    /// those of [`Predictor::input_spec`] (the layout of [`crate::input::InputWriter`]); `out`
+    /// receives `[batch, rows, cols]`, values in
     /// `[0, 1]`, higher meaning "go there". An error leaves `out` unspecified.
     fn predict(
         &mut self,
@@ -22,12 +22,9 @@ pub trait Predictor {
         cols: usize,
         out: &mut [f32],
     ) -> Result<(), PredictError>;
-    /// The scaling of `M_P` and `M_T` the predictor expects in its inputs.
-    fn input_scaling(&self) -> InputScaling {
-        InputScaling::RAW
-    }
-    /// The layers the predictor expects: the paper's six unless it says otherwise.
-    fn input_layers(&self) -> InputLayers {
-        InputLayers::Paper
+    /// The input the predictor expects (its layers, their scaling, what the computed ones are
+    /// computed with): the paper's six layers, unscaled, unless it says otherwise.
+    fn input_spec(&self) -> InputSpec {
+        InputSpec::default()
     }
 }

@@ -129,6 +129,26 @@ impl EpisodeRecord {
     }
 }
 
+/// Starts the episode of `seed`: resets `env` and `map` to its first observation and returns
+/// its record before the first step, with the oracle's lower bound. Every driver of episodes
+/// (the runner, the lockstep run) starts one this way.
+pub fn start_episode(env: &mut Env, map: &mut MentalMap, seed: u64) -> Result<EpisodeRecord, RunError> {
+    let first = env.reset(seed)?;
+    map.reset(first);
+    let world = env.world().expect("reset succeeded");
+    let oracle = oracle_steps(world, env.scenario().goal)?;
+    Ok(EpisodeRecord {
+        seed,
+        steps: 0,
+        total_reward: 0.0,
+        terminated: false,
+        truncated: false,
+        path: vec![env.agent()],
+        cleared: Vec::new(),
+        oracle_steps: oracle,
+    })
+}
+
 /// An environment and a mental map, reused from episode to episode (one per thread).
 #[derive(Debug)]
 pub struct Runner {
@@ -164,21 +184,8 @@ impl Runner {
         seed: u64,
         mut observe: impl FnMut(&Env, &MentalMap, &dyn Policy),
     ) -> Result<EpisodeRecord, RunError> {
-        let first = self.env.reset(seed)?;
-        self.map.reset(first);
+        let mut record = start_episode(&mut self.env, &mut self.map, seed)?;
         policy.reset(seed);
-        let world = self.env.world().expect("reset succeeded");
-        let oracle = oracle_steps(world, self.env.scenario().goal)?;
-        let mut record = EpisodeRecord {
-            seed,
-            steps: 0,
-            total_reward: 0.0,
-            terminated: false,
-            truncated: false,
-            path: vec![self.env.agent()],
-            cleared: Vec::new(),
-            oracle_steps: oracle,
-        };
         observe(&self.env, &self.map, &*policy);
         loop {
             let action = policy.act(&self.map);

@@ -5,10 +5,11 @@
 use crate::controller::ValueMapConfig;
 use crate::nn::NnPolicy;
 use crate::policy::{Greedy, Policy};
+use crate::runner::RunError;
 use crate::teacher::TeacherSpec;
 use crate::teacher_fed::TeacherFed;
 use crate::teacher_predictor::TeacherPredictor;
-use gridnav_env::{EnvError, Scenario};
+use gridnav_env::Scenario;
 
 /// A policy as it is named on the command line and in tables.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,18 +27,14 @@ pub enum PolicySpec {
     /// `bayes:COST`: `belief:0.01` whose candidates are also weighed by their posterior, each
     /// `COST * ln(p_best / p)` steps farther than it is ([`crate::belief::Belief::with_cost`]).
     Bayes(f32),
-    /// `rollout:WORLDS`: rollout improvement of `bayes:3`, each decision simulated in that
-    /// many sampled worlds per option ([`crate::rollout::Rollout`], detection scenario).
-    Rollout(usize),
     /// `nn[@CONTROLLER]`: Algorithm 1 with a trained model, which the caller loads; `None`:
     /// the caller's default controller.
     Nn(Option<ValueMapConfig>),
-    /// `nn-perfect[@CONTROLLER]`: Algorithm 1 fed the teacher's own destination map.
-    NnPerfect(Option<ValueMapConfig>),
-    /// `nn-perfect:TEACHER[@CONTROLLER]`: Algorithm 1 fed the destination map of `TEACHER`
-    /// (`weighted:THETA`, `belief:THRESHOLD` or `bayes:COST`) computed on the mental map
-    /// ([`crate::teacher_fed::TeacherFed`]): what a flawless student of that teacher does.
-    NnPerfectOf(TeacherSpec, Option<ValueMapConfig>),
+    /// `nn-perfect[:TEACHER][@CONTROLLER]`: Algorithm 1 fed the destination map of
+    /// `TEACHER` (`weighted:THETA`, `belief:THRESHOLD` or `bayes:COST`; the paper's teacher
+    /// `weighted:1` when absent, and then named plain `nn-perfect`) computed on the mental
+    /// map: what a flawless student of that teacher does.
+    NnPerfect(TeacherSpec, Option<ValueMapConfig>),
 }
 
 impl PolicySpec {
@@ -45,9 +42,7 @@ impl PolicySpec {
     /// for the other policies.
     pub fn controller(&self, default: ValueMapConfig) -> Option<ValueMapConfig> {
         match self {
-            PolicySpec::Nn(c) | PolicySpec::NnPerfect(c) | PolicySpec::NnPerfectOf(_, c) => {
-                Some(c.unwrap_or(default))
-            }
+            PolicySpec::Nn(c) | PolicySpec::NnPerfect(_, c) => Some(c.unwrap_or(default)),
             _ => None,
         }
     }
@@ -64,35 +59,30 @@ impl PolicySpec {
     }
 
     /// The policy, ready to run on `scenario` (whose detection curves the policies that
-    /// weigh evidence use, and whose worlds `rollout` samples), for every spec that needs no
+    /// weigh evidence use), for every spec that needs no
     /// trained model and no true map (with `default` as its controller where the name gave
     /// none); `Ok(None)` for the oracle and `nn`. An error only for a scenario that cannot
-    /// make an environment.
+    /// make an environment, or a controller whose symmetries do not fit its grid.
     pub fn build(
         &self,
         default: ValueMapConfig,
         scenario: &Scenario,
-    ) -> Result<Option<Box<dyn Policy + Send>>, EnvError> {
+    ) -> Result<Option<Box<dyn Policy + Send>>, RunError> {
         let detection = &scenario.detection;
         let policy: Box<dyn Policy + Send> = match *self {
             PolicySpec::Greedy => Box::new(Greedy::new()),
             PolicySpec::Weighted(_) | PolicySpec::Belief(_) | PolicySpec::Bayes(_) => {
                 self.teacher().expect("a teacher's name").build(detection)
             }
-            PolicySpec::Rollout(worlds) => {
-                let config = crate::rollout::RolloutConfig {
-                    worlds,
-                    ..Default::default()
-                };
-                Box::new(crate::rollout::Rollout::new(config, scenario.clone())?)
-            }
-            PolicySpec::NnPerfect(c) => Box::new(NnPolicy::with_config(
-                TeacherPredictor::new(1.0),
+            // The weighted teachers' maps are a function of the paper's input layers: the NN
+            // policy itself on the flawless predictor (the others need the misses).
+            PolicySpec::NnPerfect(TeacherSpec::Weighted(theta), c) => Box::new(NnPolicy::for_scenario(
+                TeacherPredictor::new(theta),
                 c.unwrap_or(default),
-                detection,
-            )),
-            PolicySpec::NnPerfectOf(teacher, c) => {
-                Box::new(TeacherFed::new(teacher, c.unwrap_or(default), detection))
+                scenario,
+            )?),
+            PolicySpec::NnPerfect(teacher, c) => {
+                Box::new(TeacherFed::new(teacher, c.unwrap_or(default), scenario)?)
             }
             PolicySpec::Oracle | PolicySpec::Nn(_) => return Ok(None),
         };
@@ -120,13 +110,18 @@ impl std::fmt::Display for PolicySpec {
             PolicySpec::Belief(threshold) => write!(f, "belief:{threshold}"),
             PolicySpec::Bayes(cost) => write!(f, "bayes:{cost}"),
             PolicySpec::Oracle => write!(f, "oracle"),
-            PolicySpec::Rollout(worlds) => write!(f, "rollout:{worlds}"),
             PolicySpec::Nn(None) => write!(f, "nn"),
             PolicySpec::Nn(Some(c)) => write!(f, "nn@{c}"),
-            PolicySpec::NnPerfect(None) => write!(f, "nn-perfect"),
-            PolicySpec::NnPerfect(Some(c)) => write!(f, "nn-perfect@{c}"),
-            PolicySpec::NnPerfectOf(t, None) => write!(f, "nn-perfect:{t}"),
-            PolicySpec::NnPerfectOf(t, Some(c)) => write!(f, "nn-perfect:{t}@{c}"),
+            PolicySpec::NnPerfect(t, c) => {
+                write!(f, "nn-perfect")?;
+                if *t != TeacherSpec::default() {
+                    write!(f, ":{t}")?;
+                }
+                match c {
+                    Some(c) => write!(f, "@{c}"),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }
@@ -163,14 +158,14 @@ impl std::str::FromStr for PolicySpec {
         };
         match base {
             "nn" => return Ok(PolicySpec::Nn(controller)),
-            "nn-perfect" => return Ok(PolicySpec::NnPerfect(controller)),
+            "nn-perfect" => return Ok(PolicySpec::NnPerfect(TeacherSpec::default(), controller)),
             _ => {}
         }
         if let Some(teacher) = base.strip_prefix("nn-perfect:") {
             let teacher = teacher
                 .parse::<TeacherSpec>()
                 .map_err(|e| format!("policy `{name}`: nn-perfect's teacher {e}"))?;
-            return Ok(PolicySpec::NnPerfectOf(teacher, controller));
+            return Ok(PolicySpec::NnPerfect(teacher, controller));
         }
         match base {
             _ if controller.is_some() => {
@@ -191,16 +186,8 @@ impl std::str::FromStr for PolicySpec {
                 .map(PolicySpec::from)
                 .map_err(|e| format!("policy {e}"));
         }
-        if let Some(worlds) = base.strip_prefix("rollout:") {
-            return worlds
-                .parse::<usize>()
-                .ok()
-                .filter(|k| *k > 0)
-                .map(PolicySpec::Rollout)
-                .ok_or_else(|| format!("policy `{name}`: the number of worlds must be a positive integer"));
-        }
         Err(format!(
-            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, rollout:WORLDS, greedy or oracle"
+            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, greedy or oracle"
         ))
     }
 }

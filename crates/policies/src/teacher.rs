@@ -31,7 +31,7 @@ impl Default for TeacherSpec {
 
 impl TeacherSpec {
     /// The teacher, weighing evidence (`belief`, `bayes`) by a scenario's detection curves.
-    pub fn build(&self, detection: &DetectionConfig) -> Box<dyn Teacher + Send> {
+    pub fn build(&self, detection: &DetectionConfig) -> Box<dyn Teacher + Send + Sync> {
         match *self {
             TeacherSpec::Weighted(theta) => Box::new(Weighted::new(theta)),
             TeacherSpec::Belief(threshold) => Box::new(Belief::with_detection(threshold, detection.clone())),

@@ -6,40 +6,46 @@
 //! controller: the mark that training on the teacher's labels aims at.
 
 use crate::controller::ValueMapConfig;
-use crate::evidence::BeliefFilter;
+use crate::input::InputSpec;
 use crate::mental_map::MentalMap;
-use crate::nn::belief_filter;
 use crate::policy::{Policy, Teacher};
+use crate::session::ControllerSession;
+use crate::symmetry::UnfitSymmetries;
 pub use crate::teacher::TeacherSpec;
-use crate::value_map::ValueMap;
-use gridnav_env::{Action, DetectionConfig, EpisodeRng, Stream, episode_rng};
+use gridnav_env::{Action, Scenario};
 
 /// Algorithm 1 fed the destination map of a teacher computed on the mental map (or, with
-/// the controller's belief filter, on the filtered map, as the NN policy sees it). The
-/// controller's `symmetries` setting changes nothing here: every teacher's map turns with
-/// the grid (`tests/symmetry.rs`), so the average of its turned maps is the map itself.
+/// the controller's belief filter, on the filtered map, as the NN policy sees it): the NN
+/// policy's [`ControllerSession`] with the teacher in the network's place. The controller's
+/// `symmetries` setting changes nothing here: every teacher's map turns with the grid
+/// (`tests/symmetry.rs`), so the average of its turned maps is the map itself; the session
+/// is built without it.
 pub struct TeacherFed {
     spec: TeacherSpec,
     teacher: Box<dyn Teacher + Send>,
-    value_map: ValueMap,
-    rng: EpisodeRng,
+    session: ControllerSession,
     /// The teacher's `D'` of the last decision, `[rows, cols]`.
     prediction: Vec<f32>,
-    filter: Option<BeliefFilter>,
 }
 
 impl TeacherFed {
-    /// The controller `config` fed `spec`'s destination maps, the teacher and the belief
-    /// filter weighing evidence by the scenario's `detection` curves.
-    pub fn new(spec: TeacherSpec, config: ValueMapConfig, detection: &DetectionConfig) -> Self {
-        Self {
+    /// The controller `config` fed `spec`'s destination maps on `scenario`, the teacher and
+    /// the belief filter weighing evidence by the scenario's detection curves.
+    pub fn new(
+        spec: TeacherSpec,
+        config: ValueMapConfig,
+        scenario: &Scenario,
+    ) -> Result<Self, UnfitSymmetries> {
+        let config = ValueMapConfig {
+            symmetries: crate::symmetry::Symmetries::NONE,
+            ..config
+        };
+        Ok(Self {
             spec,
-            teacher: spec.build(detection),
-            value_map: ValueMap::new(config),
-            rng: episode_rng(0, Stream::Policy),
+            teacher: spec.build(&scenario.detection),
+            session: ControllerSession::for_scenario(config, &InputSpec::default(), scenario)?,
             prediction: Vec::new(),
-            filter: belief_filter(&config, detection),
-        }
+        })
     }
 }
 
@@ -49,31 +55,25 @@ impl Policy for TeacherFed {
     }
 
     fn reset(&mut self, episode_seed: u64) {
-        // The same policy stream as `NnPolicy`'s, so `nn-perfect:weighted:1` draws what
+        // The same session as `NnPolicy`'s, so `nn-perfect:weighted:1` draws what
         // `nn-perfect` draws.
-        self.rng = episode_rng(episode_seed, Stream::Policy);
-        self.value_map.reset(0);
+        self.session.reset(episode_seed);
         self.teacher.reset(episode_seed);
-        if let Some(f) = &mut self.filter {
-            f.reset();
-        }
     }
 
     fn inspect(&self) -> Vec<(&'static str, &[f32])> {
         vec![
             ("P teacher's D'", &self.prediction),
-            ("V value map", self.value_map.values()),
+            ("V value map", self.session.value_map().values()),
         ]
     }
 
     fn act(&mut self, map: &MentalMap) -> Action {
-        let map = match &mut self.filter {
-            Some(f) => f.filter(map),
-            None => map,
-        };
-        self.prediction.resize(map.len(), 0.0);
-        self.teacher.compute(map);
-        self.teacher.destination_map(map, &mut self.prediction);
-        self.value_map.update(map, &self.prediction, &mut self.rng)
+        self.session.observe(map);
+        let seen = self.session.seen(map);
+        self.prediction.resize(seen.len(), 0.0);
+        self.teacher.compute(seen);
+        self.teacher.destination_map(seen, &mut self.prediction);
+        self.session.decide(map, &self.prediction)
     }
 }

@@ -4,8 +4,8 @@
 //! proof that those layers carry everything its labels depend on.
 
 use crate::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
-use crate::input::InputLayers;
 use crate::input::standing_span;
+use crate::input::{InputLayers, InputSpec};
 use crate::mental_map::{INPUT_CHANNELS, UNOBSERVED};
 use crate::policy::PredictError;
 use crate::policy::{Weights, combine_terms, destination_value};
@@ -56,17 +56,20 @@ impl TeacherPredictor {
 impl Predictor for TeacherPredictor {
     fn name(&self) -> String {
         match self.bayes {
+            // The names of `PolicySpec::NnPerfect`.
             Some(cost) => format!("nn-perfect:bayes:{cost}"),
-            None => format!("nn-perfect:{}", self.theta),
+            None if self.theta == 1.0 => "nn-perfect".into(),
+            None => format!("nn-perfect:weighted:{}", self.theta),
         }
     }
 
-    fn input_layers(&self) -> InputLayers {
-        if self.bayes.is_some() {
+    fn input_spec(&self) -> InputSpec {
+        let layers = if self.bayes.is_some() {
             InputLayers::Evidence
         } else {
             InputLayers::Paper
-        }
+        };
+        InputSpec::new(layers, crate::mental_map::InputScaling::RAW)
     }
 
     fn predict(
@@ -79,7 +82,7 @@ impl Predictor for TeacherPredictor {
     ) -> Result<(), PredictError> {
         let n = rows * cols;
         let shape = Padded { rows, cols };
-        let channels = self.input_layers().channels();
+        let channels = self.input_spec().channels();
         for b in 0..batch {
             let layers = &inputs[b * channels * n..(b + 1) * channels * n];
             let (occupancy, path, targets) = (&layers[..n], &layers[n..2 * n], &layers[4 * n..5 * n]);

@@ -1,8 +1,7 @@
 //! Where an evaluation's time goes: a [`Predictor`] wrapper that counts and times its batches
 //! by size (`eval` prints its report on stderr).
 
-use crate::input::InputLayers;
-use crate::mental_map::InputScaling;
+use crate::input::InputSpec;
 use crate::policy::PredictError;
 use crate::predictor::Predictor;
 use std::time::Instant;
@@ -78,12 +77,8 @@ impl Predictor for TimedPredictor<'_> {
         result
     }
 
-    fn input_scaling(&self) -> InputScaling {
-        self.inner.input_scaling()
-    }
-
-    fn input_layers(&self) -> InputLayers {
-        self.inner.input_layers()
+    fn input_spec(&self) -> InputSpec {
+        self.inner.input_spec()
     }
 }
 

@@ -2,7 +2,7 @@
 //! map that turns a predicted destination map into a step (Eqs. 10-12), and the teacher's
 //! walk on a prediction. The policy that drives it is [`crate::nn::NnPolicy`].
 
-use crate::controller::{Reduction, Sampling, Steering, Ties, ValueMapConfig};
+use crate::controller::{Reduction, Ties, ValueMapConfig};
 use crate::distance::{DistanceMap, UNREACHABLE};
 use crate::mental_map::{MentalMap, UNOBSERVED};
 use crate::policy::best_neighbour;
@@ -20,7 +20,6 @@ pub struct ValueMap {
     candidates: Vec<(usize, f64)>,
     heap: BinaryHeap<(u32, u32)>,
     destination: Option<usize>,
-    walk_destination: Option<usize>,
     walk_visits: Vec<u32>,
     walk_trail: Vec<usize>,
 }
@@ -74,41 +73,20 @@ impl ValueMap {
             .map(|i| prediction[i])
             .fold(f32::NEG_INFINITY, f32::max);
         self.from_agent.from_cell(map, map.agent_index());
-        // Waypoint mode: the last destination stands while it is worth nearly the maximum.
-        let kept = config.waypoint.and_then(|threshold| {
-            self.destination.filter(|&d| {
-                d != map.agent_index()
-                    && map.traversable(d)
-                    && self.from_agent.get(d) != UNREACHABLE
-                    && max - prediction[d] <= threshold
-            })
-        });
         // Walk mode: the first goal on the teacher's walk over the prediction, if any.
-        let walked = match config.walk {
-            Some(steps) if kept.is_none() => {
-                let held = self
-                    .walk_destination
-                    .filter(|&d| config.hold && d != map.agent_index() && is_goal(map, d));
-                held.or_else(|| {
-                    teacher_walk(
-                        map,
-                        prediction,
-                        steps as usize,
-                        &mut self.walk_visits,
-                        &mut self.walk_trail,
-                    )
-                })
-            }
-            _ => None,
+        let walked = config.walk.and_then(|steps| {
+            teacher_walk(
+                map,
+                prediction,
+                steps as usize,
+                &mut self.walk_visits,
+                &mut self.walk_trail,
+            )
+        });
+        let destination = match walked {
+            Some(d) => d,
+            None => self.draw_destination(map, prediction, max, rng),
         };
-        self.walk_destination = walked;
-        let destination = match (kept, walked) {
-            (Some(d), _) | (None, Some(d)) => d,
-            (None, None) => self.draw_destination(map, prediction, max, rng),
-        };
-        if config.reset && self.destination != Some(destination) {
-            self.values.fill(0.0);
-        }
         self.destination = Some(destination);
         // Line 6: D_P, distances from the destination.
         self.from_destination.from_cell(map, destination);
@@ -116,31 +94,21 @@ impl ValueMap {
         let (gamma, reduction) = if walked.is_some() {
             (0.0, Reduction::Off)
         } else {
-            (config.gamma, config.reduction)
+            (config.gamma, Reduction::Recency)
         };
         temporary_values(map, &mut self.values, &self.from_destination, gamma, reduction);
         // Lines 9-10, Eq. 12 solved exactly.
         propagate(map, &mut self.values, config.mu, &mut self.heap);
         // Line 11.
-        let by_value = match config.steering {
-            Steering::Value => true,
-            Steering::Prediction => config
-                .revisits
-                .is_some_and(|k| map.path()[map.agent_index()] >= k as f32),
-        };
-        if by_value {
-            let v = &self.values;
-            match config.ties {
-                Ties::Order => best_neighbour(map, |i| -v[i]),
-                Ties::Prediction => best_neighbour(map, |i| (-v[i], -prediction[i])),
-            }
-        } else {
-            best_neighbour(map, |i| -prediction[i])
+        let v = &self.values;
+        match config.ties {
+            Ties::Order => best_neighbour(map, |i| -v[i]),
+            Ties::Prediction => best_neighbour(map, |i| (-v[i], -prediction[i])),
         }
     }
 
     /// Line 5: the destination among the candidates (traversable cells within the tolerance
-    /// of the maximum `max`, reachable from the agent), by the configured [`Sampling`]; the
+    /// of the maximum `max`, reachable from the agent), by Eqs. 8-9; the
     /// agent's own cell when there is none. Needs `from_agent` computed.
     fn draw_destination(
         &mut self,
@@ -166,15 +134,6 @@ impl ValueMap {
         }
         if self.candidates.is_empty() {
             return map.agent_index();
-        }
-        if self.config.sampling == Sampling::Nearest {
-            let from_agent = &self.from_agent;
-            return self
-                .candidates
-                .iter()
-                .min_by_key(|&&(i, _)| (from_agent.get(i), i))
-                .expect("not empty")
-                .0;
         }
         if total <= 0.0 {
             // A flat zero prediction: every candidate is equally likely.

@@ -364,3 +364,77 @@ fn input_vector_equals_the_written_input_at_every_step_and_scaling() {
         }
     }
 }
+
+/// A model's input spec reads back from its JSON (the manifest's `input` block), fills what
+/// an older block lacks with the defaults, and its writer writes the paper's six layers,
+/// `C_T` and a residual student's teacher layer, the last being the teacher's own `D'` of
+/// the map, exactly.
+#[test]
+fn an_input_spec_round_trips_and_writes_the_teacher_layer() {
+    use gridnav_env::{DetectionConfig, Env, Scenario};
+    use gridnav_policies::{
+        BAYES_THRESHOLD, INPUT_CHANNELS, InputLayers, InputScaling, InputSpec, InputWriter, MentalMap,
+        Policy, TeacherSpec, Weighted,
+    };
+    let spec = InputSpec {
+        teacher: Some(TeacherSpec::Weighted(1.0)),
+        ..InputSpec::new(
+            InputLayers::Evidence,
+            InputScaling {
+                path: 0.5,
+                targets: 1.0,
+            },
+        )
+    };
+    assert_eq!(spec.channels(), INPUT_CHANNELS + 2);
+    assert_eq!(spec.teacher_channel(), Some(INPUT_CHANNELS + 1));
+    assert_eq!(
+        spec.layer_names().last().map(String::as_str),
+        Some("D'_weighted:1")
+    );
+    let json = serde_json::to_string(&spec).unwrap();
+    assert_eq!(serde_json::from_str::<InputSpec>(&json).unwrap(), spec);
+    let older: InputSpec =
+        serde_json::from_str(r#"{"layers": "paper", "scaling": {"path": 1.0, "targets": 1.0}}"#).unwrap();
+    assert_eq!(older, InputSpec::default());
+    assert_eq!(
+        (older.detection, older.threshold),
+        (DetectionConfig::default(), BAYES_THRESHOLD)
+    );
+    assert!(
+        serde_json::from_str::<InputSpec>(
+            r#"{"layers": "paper", "scaling": {"path": 1, "targets": 1}, "colour": 1}"#
+        )
+        .is_err()
+    );
+
+    let scenario = Scenario::detection();
+    let mut env = Env::new(scenario.clone()).unwrap();
+    let mut map = MentalMap::new(scenario.rows, scenario.cols);
+    map.reset(env.reset(7).unwrap());
+    let mut writer = InputWriter::of(&spec);
+    writer.reset(7);
+    let mut walker = Weighted::new(1.0);
+    let n = map.len();
+    let mut out = vec![0.0; spec.channels() * n];
+    let mut want = vec![0.0; n];
+    for _ in 0..40 {
+        writer.observe(&map);
+        writer.write(&map, &mut out);
+        walker.compute(&map);
+        walker.destination_map(&map, &mut want);
+        assert_eq!(
+            &out[(INPUT_CHANNELS + 1) * n..],
+            &want[..],
+            "the teacher layer is its D'"
+        );
+        let mut six = vec![0.0; INPUT_CHANNELS * n];
+        map.write_input(&mut six, spec.scaling);
+        assert_eq!(&out[..INPUT_CHANNELS * n], &six[..], "the paper's six, scaled");
+        let step = env.step(walker.act(&map)).unwrap();
+        if step.terminated || step.truncated {
+            break;
+        }
+        map.update(step.observation);
+    }
+}

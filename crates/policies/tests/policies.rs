@@ -6,12 +6,12 @@ mod common;
 
 use common::{env_on, sweep16, world};
 use gridnav_env::{Action, Env, Grid, Pos, Scenario};
-use gridnav_policies::distance::Padded;
-use gridnav_policies::oracle::{held_karp, oracle_path, oracle_steps, shortest_path, true_distances};
+use gridnav_policies::Padded;
 use gridnav_policies::{
     DistanceMap, Greedy, MentalMap, Policy, Runner, UNREACHABLE, Weighted, Weights, best_neighbour,
     destination_value,
 };
+use gridnav_policies::{held_karp, oracle_path, oracle_steps, shortest_path, true_distances};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed, TestRunner};
 
@@ -436,7 +436,7 @@ fn policy_names_round_trip() {
         "nn-perfect",
         "nn@paper",
         "nn-perfect@paper/walk=128",
-        "nn@paper/gamma=0.5/waypoint=0.01",
+        "nn@paper/gamma=0.5/walk=64",
     ] {
         let spec: PolicySpec = name.parse().unwrap();
         assert_eq!(spec.to_string(), name, "{name}");
@@ -482,7 +482,7 @@ fn policy_names_round_trip() {
 /// paths on some maps, and it never drops the true target (every episode still ends on it).
 #[test]
 fn the_belief_teacher_is_the_teacher_at_threshold_zero_and_keeps_the_true_target() {
-    use gridnav_policies::belief::Belief;
+    use gridnav_policies::Belief;
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let mut differ = 0;
     for seed in 0..30 {
@@ -509,7 +509,7 @@ fn the_belief_teacher_is_the_teacher_at_threshold_zero_and_keeps_the_true_target
 /// summary has one row per theta, a table line for each, and the oracle's mean beside it.
 #[test]
 fn the_sweep_grid_and_summary() {
-    use gridnav_policies::sweep::{SweepSummary, ThetaGridError, run_sweep, theta_grid};
+    use gridnav_policies::{SweepSummary, ThetaGridError, run_sweep, theta_grid};
     let grid = theta_grid(-2.0, 2.0, 0.25).unwrap();
     assert_eq!(grid.len(), 17);
     assert_eq!((grid[0], grid[8], grid[16]), (-2.0, 0.0, 2.0));
@@ -558,7 +558,10 @@ fn policy_names_with_a_separate_theta() {
     assert_eq!(spec("weighted", Some(0.5)).unwrap(), PolicySpec::Weighted(0.5));
     assert_eq!(spec("weighted", None).unwrap(), PolicySpec::Weighted(1.0));
     assert_eq!(spec("belief:0.1", None).unwrap(), PolicySpec::Belief(0.1));
-    assert_eq!(spec("nn-perfect", None).unwrap(), PolicySpec::NnPerfect(None));
+    assert_eq!(
+        spec("nn-perfect", None).unwrap(),
+        PolicySpec::NnPerfect(gridnav_policies::TeacherSpec::Weighted(1.0), None)
+    );
     assert!(spec("weighted:1", Some(1.0)).is_err());
     assert!(spec("greedy", Some(1.0)).is_err());
     assert!(spec("weighted", Some(f32::NAN)).is_err());
@@ -612,7 +615,7 @@ fn offset_sources_give_the_least_offset_distance() {
 /// rounds to 0 walks `belief:0.01`'s episodes step for step; the name reads back.
 #[test]
 fn bayes_with_one_candidate_is_the_belief_teacher() {
-    use gridnav_policies::{PolicySpec, Runner, belief::Belief};
+    use gridnav_policies::{Belief, PolicySpec, Runner};
     assert_eq!("bayes:3".parse::<PolicySpec>().unwrap(), PolicySpec::Bayes(3.0));
     assert_eq!(PolicySpec::Bayes(3.0).to_string(), "bayes:3");
     assert!("bayes:0".parse::<PolicySpec>().is_err());
@@ -625,24 +628,29 @@ fn bayes_with_one_candidate_is_the_belief_teacher() {
     }
 }
 
-/// `nn-perfect:weighted:1` (the controller fed the teacher's map computed on the mental map)
+/// The controller fed the paper teacher's map computed on the mental map (`TeacherFed`)
 /// walks `nn-perfect`'s episodes step for step (fed the map reconstructed from the input
-/// layers), with the paper's controller and with walk mode; the names read back, and a
-/// teacher that is not one is refused.
+/// layers), with the paper's controller and with walk mode; the names read back, the paper
+/// teacher's flawless student has one name (`nn-perfect`), and a teacher that is not one is
+/// refused.
 #[test]
 fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
-    use gridnav_policies::{PolicySpec, Runner, TeacherSpec, ValueMapConfig};
+    use gridnav_policies::{PolicySpec, Runner, TeacherFed, TeacherSpec, ValueMapConfig};
     for name in [
         "nn-perfect:bayes:3",
         "nn-perfect:belief:0.1@paper/walk=128",
-        "nn-perfect:weighted:1",
+        "nn-perfect:weighted:0.5",
+        "nn-perfect@paper",
     ] {
         let spec: PolicySpec = name.parse().unwrap();
         assert_eq!(spec.to_string(), name);
     }
+    for alias in ["nn-perfect:weighted:1", "nn-perfect"] {
+        assert_eq!(alias.parse::<PolicySpec>().unwrap().to_string(), "nn-perfect");
+    }
     assert_eq!(
         "nn-perfect:bayes:3".parse::<PolicySpec>().unwrap(),
-        PolicySpec::NnPerfectOf(TeacherSpec::Bayes(3.0), None)
+        PolicySpec::NnPerfect(TeacherSpec::Bayes(3.0), None)
     );
     for bad in [
         "nn-perfect:greedy",
@@ -654,11 +662,11 @@ fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
     }
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     for controller in [ValueMapConfig::paper(), "paper/walk=128".parse().unwrap()] {
-        let plain = PolicySpec::NnPerfect(Some(controller));
-        let fed = PolicySpec::NnPerfectOf(TeacherSpec::Weighted(1.0), Some(controller));
+        let plain = PolicySpec::NnPerfect(TeacherSpec::Weighted(1.0), Some(controller));
+        let mut fed = TeacherFed::new(TeacherSpec::Weighted(1.0), controller, runner.scenario()).unwrap();
         for seed in [2, 5, 11] {
             let a = common::run_spec(&mut runner, plain, controller, seed);
-            let b = common::run_spec(&mut runner, fed, controller, seed);
+            let b = runner.run(&mut fed, seed).unwrap();
             assert_eq!(a.path, b.path, "{controller} seed {seed}");
         }
     }

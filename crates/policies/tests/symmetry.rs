@@ -3,7 +3,7 @@
 //! destination map, on the states the teacher itself visits.
 
 use gridnav_env::Scenario;
-use gridnav_policies::lockstep::run_lockstep_visiting;
+use gridnav_policies::run_lockstep_visiting;
 use gridnav_policies::{INPUT_CHANNELS, InputScaling, Predictor, Symmetry, TeacherPredictor, ValueMapConfig};
 
 /// `D'(T x) = T D'(x)` for all eight symmetries, exactly, on every 5th decision state of the

@@ -8,10 +8,10 @@ mod common;
 use common::env_on;
 use gridnav_env::{DetectionConfig, Scenario, Stream, episode_rng};
 use gridnav_policies::Reduction;
-use gridnav_policies::value_map::{propagate, temporary_values};
 use gridnav_policies::{
     DistanceMap, MentalMap, NnPolicy, Runner, TeacherPredictor, ValueMap, ValueMapConfig, Weighted,
 };
+use gridnav_policies::{propagate, temporary_values};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed, TestRunner};
 
@@ -224,16 +224,17 @@ fn run_and_lockstep_agree_on_a_scenario_with_other_detection_curves() {
     let controller: ValueMapConfig = "paper/walk=128/belief=0.1".parse().unwrap();
     let mut predictor = TeacherPredictor::new(1.0);
     let batched =
-        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
-            .unwrap();
+        gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
     let mut runner = Runner::new(scenario.clone()).unwrap();
     let mut differs = 0;
     for (rec, &seed) in batched.iter().zip(&seeds) {
-        let detection = &scenario.detection;
-        let mut policy = NnPolicy::with_config(TeacherPredictor::new(1.0), controller, detection);
+        let mut policy = NnPolicy::for_scenario(TeacherPredictor::new(1.0), controller, &scenario).unwrap();
         assert_eq!(*rec, runner.run(&mut policy, seed).unwrap(), "seed {seed}");
-        let default = DetectionConfig::default();
-        let mut wrong = NnPolicy::with_config(TeacherPredictor::new(1.0), controller, &default);
+        let default = Scenario {
+            detection: DetectionConfig::default(),
+            ..scenario.clone()
+        };
+        let mut wrong = NnPolicy::for_scenario(TeacherPredictor::new(1.0), controller, &default).unwrap();
         differs += usize::from(runner.run(&mut wrong, seed).unwrap().path != rec.path);
     }
     assert!(differs > 0, "the curves should matter on these seeds");
@@ -254,18 +255,18 @@ fn lockstep_equals_one_episode_at_a_time() {
     for controller in [ValueMapConfig::default(), filtered, averaged] {
         let mut predictor = TeacherPredictor::new(1.0);
         let batched =
-            gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
-                .unwrap();
+            gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
         assert_eq!(batched.len(), seeds.len(), "one record per seed");
         let mut runner = Runner::new(scenario.clone()).unwrap();
         for (rec, &seed) in batched.iter().zip(&seeds) {
             let single = runner
                 .run(
-                    &mut NnPolicy::with_config(
+                    &mut NnPolicy::for_scenario(
                         TeacherPredictor::new(1.0),
                         controller,
-                        &DetectionConfig::default(),
-                    ),
+                        &Scenario::detection(),
+                    )
+                    .unwrap(),
                     seed,
                 )
                 .unwrap();
@@ -289,7 +290,8 @@ fn the_belief_filter_changes_only_what_bayes_rules_out() {
         let mut run = |c| {
             runner
                 .run(
-                    &mut NnPolicy::with_config(TeacherPredictor::new(1.0), c, &DetectionConfig::default()),
+                    &mut NnPolicy::for_scenario(TeacherPredictor::new(1.0), c, &Scenario::detection())
+                        .unwrap(),
                     seed,
                 )
                 .unwrap()
@@ -343,7 +345,7 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
         std::error::Error::source(&err).unwrap().to_string(),
         "the device is gone"
     );
-    let err = gridnav_policies::lockstep::run_lockstep(
+    let err = gridnav_policies::run_lockstep(
         &Scenario::detection(),
         &[2001, 2002],
         &mut failing(),
@@ -358,7 +360,6 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
 /// the default.
 #[test]
 fn controller_specs_round_trip() {
-    use gridnav_policies::{Reduction, Sampling, Steering};
     assert_eq!(ValueMapConfig::default(), ValueMapConfig::tuned());
     assert_eq!(ValueMapConfig::paper().to_string(), "paper");
     assert_eq!(ValueMapConfig::tuned().to_string(), "paper/walk=128");
@@ -366,14 +367,7 @@ fn controller_specs_round_trip() {
         gamma: 0.5,
         mu: 0.9,
         tolerance: 0.01,
-        reduction: Reduction::Off,
-        sampling: Sampling::Nearest,
-        waypoint: Some(0.05),
-        reset: true,
-        steering: Steering::Prediction,
-        revisits: Some(4),
         walk: Some(64),
-        hold: true,
         belief: Some(0.1),
         symmetries: gridnav_policies::Symmetries::ALL,
         ties: gridnav_policies::Ties::Prediction,
@@ -386,11 +380,11 @@ fn controller_specs_round_trip() {
         "paper/gamma",
         "paper/gamma=x",
         "paper/mu=2",
-        "paper/revisits=0",
         "paper/walk=0",
         "paper/walk=4000000000",
         "paper/walk=-3",
-        "paper/hold=maybe",
+        "paper/waypoint=0.01",
+        "paper/steering=prediction",
         "paper/belief=1.5",
         "paper/belief=yes",
         "paper/symmetries=3",
@@ -403,77 +397,23 @@ fn controller_specs_round_trip() {
     }
 }
 
-/// Steering by the prediction with the teacher's own D' is the teacher: the same episode,
-/// step for step, as weighted theta = 1.
-#[test]
-fn steering_by_a_perfect_prediction_is_the_teacher() {
-    let controller: ValueMapConfig = "paper/steering=prediction".parse().unwrap();
-    let mut runner = Runner::new(Scenario::detection()).unwrap();
-    for seed in 2000..2010 {
-        let nn = runner
-            .run(
-                &mut NnPolicy::with_config(
-                    TeacherPredictor::new(1.0),
-                    controller,
-                    &DetectionConfig::default(),
-                ),
-                seed,
-            )
-            .unwrap();
-        let teacher = runner.run(&mut Weighted::new(1.0), seed).unwrap();
-        assert_eq!(nn.path, teacher.path, "seed {seed}");
-    }
-}
-
-/// The value-map fallback on revisited cells takes over only where the agent has been
-/// before: with a threshold of 1 (every cell the agent stands on has been entered once) the
-/// hybrid is the value-steered controller, the same episode as `steering=value`.
-#[test]
-fn a_revisit_threshold_of_one_always_steers_by_value() {
-    let hybrid: ValueMapConfig = "paper/steering=prediction/revisits=1".parse().unwrap();
-    let mut runner = Runner::new(Scenario::detection()).unwrap();
-    for seed in 2000..2005 {
-        let a = runner
-            .run(
-                &mut NnPolicy::with_config(TeacherPredictor::new(1.0), hybrid, &DetectionConfig::default()),
-                seed,
-            )
-            .unwrap();
-        let b = runner
-            .run(
-                &mut NnPolicy::with_config(
-                    TeacherPredictor::new(1.0),
-                    ValueMapConfig::paper(),
-                    &DetectionConfig::default(),
-                ),
-                seed,
-            )
-            .unwrap();
-        assert_eq!(a, b, "seed {seed}");
-    }
-}
-
 /// Lockstep evaluation passes its controller on: the same records as one episode at a time
 /// with that controller.
 #[test]
 fn lockstep_uses_its_controller() {
-    let controller: ValueMapConfig = "paper/waypoint=0.01/sampling=nearest".parse().unwrap();
+    let controller: ValueMapConfig = "paper/gamma=0.9/ties=prediction".parse().unwrap();
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2004).collect();
     let mut predictor = TeacherPredictor::new(1.0);
     let batched =
-        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
-            .unwrap();
+        gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
     assert_eq!(batched.len(), seeds.len(), "one record per seed");
     let mut runner = Runner::new(scenario).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner
             .run(
-                &mut NnPolicy::with_config(
-                    TeacherPredictor::new(1.0),
-                    controller,
-                    &DetectionConfig::default(),
-                ),
+                &mut NnPolicy::for_scenario(TeacherPredictor::new(1.0), controller, &Scenario::detection())
+                    .unwrap(),
                 seed,
             )
             .unwrap();
@@ -486,7 +426,7 @@ fn lockstep_uses_its_controller() {
 /// target): at every state of ten test-suite episodes.
 #[test]
 fn the_walk_on_a_perfect_prediction_starts_with_the_teachers_move() {
-    use gridnav_policies::value_map::teacher_walk;
+    use gridnav_policies::teacher_walk;
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let mut teacher = Weighted::new(1.0);
     let (mut prediction, mut visits, mut trail) = (Vec::new(), Vec::new(), Vec::new());
@@ -548,7 +488,7 @@ fn walk_mode_finishes_the_map_where_the_teacher_is_stuck() {
     assert!(teacher.truncated, "the teacher is stuck on seed 2070");
     let nn = runner
         .run(
-            &mut NnPolicy::with_config(TeacherPredictor::new(1.0), walk, &DetectionConfig::default()),
+            &mut NnPolicy::for_scenario(TeacherPredictor::new(1.0), walk, &Scenario::detection()).unwrap(),
             2070,
         )
         .unwrap();
@@ -563,7 +503,7 @@ fn walk_mode_finishes_the_map_where_the_teacher_is_stuck() {
 /// alone.
 #[test]
 fn lockstep_with_several_controllers_equals_one_run_each() {
-    use gridnav_policies::lockstep::{run_lockstep, run_lockstep_controllers};
+    use gridnav_policies::{run_lockstep, run_lockstep_controllers};
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2004).collect();
     // Controllers with one, four and two samples per episode in each batch.
@@ -590,7 +530,7 @@ fn lockstep_with_several_controllers_equals_one_run_each() {
 /// lockstep's.
 #[test]
 fn lockstep_visiting_shows_every_decision_state_once() {
-    use gridnav_policies::lockstep::{run_lockstep, run_lockstep_visiting};
+    use gridnav_policies::{run_lockstep, run_lockstep_visiting};
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2003).collect();
     let mut predictor = TeacherPredictor::new(1.0);
@@ -629,28 +569,24 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
     let controller: ValueMapConfig = "paper/walk=128/ties=prediction".parse().unwrap();
     let mut predictor = TeacherPredictor::bayes(3.0);
     let batched =
-        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {})
-            .unwrap();
+        gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
     // As `eval` runs it: through the timing wrapper, which passes the layers on.
-    let mut timed = gridnav_policies::timed::TimedPredictor::new(&mut predictor);
+    let mut timed = gridnav_policies::TimedPredictor::new(&mut predictor);
     let timed_run =
-        gridnav_policies::lockstep::run_lockstep(&scenario, &seeds, &mut timed, controller, |_| {}).unwrap();
+        gridnav_policies::run_lockstep(&scenario, &seeds, &mut timed, controller, |_| {}).unwrap();
     assert_eq!(timed_run, batched);
     let mut runner = Runner::new(scenario.clone()).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
         let single = runner
             .run(
-                &mut NnPolicy::with_config(
-                    TeacherPredictor::bayes(3.0),
-                    controller,
-                    &DetectionConfig::default(),
-                ),
+                &mut NnPolicy::for_scenario(TeacherPredictor::bayes(3.0), controller, &Scenario::detection())
+                    .unwrap(),
                 seed,
             )
             .unwrap();
         let fed = runner
             .run(
-                &mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &DetectionConfig::default()),
+                &mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &Scenario::detection()).unwrap(),
                 seed,
             )
             .unwrap();
@@ -661,7 +597,7 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
         );
     }
     assert_eq!(
-        PolicySpec::NnPerfectOf(TeacherSpec::Bayes(3.0), None).to_string(),
+        PolicySpec::NnPerfect(TeacherSpec::Bayes(3.0), None).to_string(),
         "nn-perfect:bayes:3"
     );
 }

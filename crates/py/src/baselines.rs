@@ -69,7 +69,7 @@ impl Baseline {
                         .ok_or_else(|| PyRuntimeError::new_err("no episode"))?;
                     let path = oracle_path(world, core.env.scenario().goal)
                         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-                    *route = gridnav_policies::oracle::path_actions(&path);
+                    *route = gridnav_policies::path_actions(&path);
                     self.planned_for = Some(key);
                 }
                 // Past the route's end (only after stepping off it by hand) it waits upwards,

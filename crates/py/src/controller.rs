@@ -2,23 +2,20 @@
 //! say), acting on a [`Core`] exactly as the NN policy of `cargo xtask eval` acts.
 
 use crate::env::{Core, LAYERS};
-use gridnav_env::{EpisodeRng, Stream, episode_rng};
-use gridnav_policies::evidence::BeliefFilter;
-use gridnav_policies::{InputScaling, MentalMap, Predictor, TeacherPredictor, ValueMap, ValueMapConfig};
+use gridnav_policies::{
+    ControllerSession, InputScaling, InputSpec, Predictor, TeacherPredictor, ValueMapConfig,
+};
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-/// What the controller keeps of one episode.
+/// What the controller keeps of one episode: the NN policy's own controller session.
 struct Episode {
     /// `(core address, episode)` it belongs to.
     key: (usize, u64),
-    /// The environment's step the belief filter last took in (it takes in each step's
-    /// observation once).
-    filtered_at: Option<usize>,
-    values: ValueMap,
-    rng: EpisodeRng,
-    filter: Option<BeliefFilter>,
+    /// The environment's step the session last took in (it observes each step once).
+    observed_at: Option<usize>,
+    session: ControllerSession,
 }
 
 /// The controller of `--controller SPEC` (`paper/walk=128` is `eval`'s default): the value
@@ -33,34 +30,30 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// This episode's state, new at the first call of an episode, with its belief filter
-    /// (if any) brought up to the environment's current step.
+    /// This episode's session, new at the first call of an episode, brought up to the
+    /// environment's current step.
     fn episode(&mut self, core: &Bound<'_, Core>) -> PyResult<&mut Episode> {
         let key = (core.as_ptr() as usize, core.borrow().episode);
         let core = core.borrow();
         let seed = core.started()?;
         if self.episode.as_ref().is_none_or(|e| e.key != key) {
-            let mut values = ValueMap::new(self.config);
-            values.reset(core.map.len());
-            let filter = self
-                .config
-                .belief
-                .map(|t| BeliefFilter::new(t, core.env.scenario().detection.clone()));
+            // The six layers a model outside gets (`network_input`); the scenario's curves
+            // for the belief filter.
+            let mut session =
+                ControllerSession::for_scenario(self.config, &InputSpec::default(), core.env.scenario())
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            session.reset(seed);
             self.episode = Some(Episode {
                 key,
-                filtered_at: None,
-                values,
-                rng: episode_rng(seed, Stream::Policy),
-                filter,
+                observed_at: None,
+                session,
             });
         }
         let episode = self.episode.as_mut().expect("set above");
         let step = core.env.steps();
-        if let Some(f) = &mut episode.filter
-            && episode.filtered_at != Some(step)
-        {
-            f.filter(&core.map);
-            episode.filtered_at = Some(step);
+        if episode.observed_at != Some(step) {
+            episode.session.observe(&core.map);
+            episode.observed_at = Some(step);
         }
         Ok(episode)
     }
@@ -70,10 +63,7 @@ impl Controller {
     fn input(&mut self, core: &Bound<'_, Core>, scaling: InputScaling) -> PyResult<Vec<f32>> {
         let episode = self.episode(core)?;
         let core = core.borrow();
-        Ok(match &episode.filter {
-            Some(f) => f.last().expect("filtered in episode()").input(scaling),
-            None => core.map.input(scaling),
-        })
+        Ok(episode.session.seen(&core.map).input(scaling))
     }
 }
 
@@ -156,11 +146,7 @@ impl Controller {
         let prediction = prediction.as_slice()?;
         let episode = self.episode(core)?;
         let core = core.borrow();
-        let seen: &MentalMap = match &episode.filter {
-            Some(f) => f.last().expect("filtered in episode()"),
-            None => &core.map,
-        };
-        Ok(episode.values.update(seen, prediction, &mut episode.rng).index())
+        Ok(episode.session.decide(&core.map, prediction).index())
     }
 }
 

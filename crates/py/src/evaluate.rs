@@ -1,7 +1,7 @@
 //! `gridnav.evaluate`: the evaluation of `cargo xtask eval` for the policies that need no
-//! trained model, from the same library code ([`gridnav_policies::evaluation`]).
+//! trained model, from the same library code ([`gridnav_policies::EvalPlan`], [`gridnav_policies::EvalSummary`]).
 
-use gridnav_policies::evaluation::{self, EvalPlan, EvalSummary};
+use gridnav_policies::{EvalPlan, EvalSummary};
 use gridnav_policies::{Suite, ValueMapConfig};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -39,8 +39,8 @@ pub fn evaluate(
         None => suite.seeds.clone(),
     };
     let records = py
-        .detach(|| evaluation::run_hand_written(&plan, &suite.scenario, &seeds, controller, || {}))
+        .detach(|| gridnav_policies::run_hand_written(&plan, &suite.scenario, &seeds, controller, || {}))
         .map_err(|e| PyValueError::new_err(crate::chain(&e)))?;
-    let records = evaluation::merge(&plan, records, Vec::new());
+    let records = gridnav_policies::merge_records(&plan, records, Vec::new());
     Ok(EvalSummary::new(&suite.name, &plan, &records).to_json())
 }

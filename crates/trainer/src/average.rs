@@ -24,8 +24,8 @@ pub struct WeightAverage {
     decay: f64,
     updates: u64,
     values: Vec<Vec<f32>>,
-    /// The model's input channels (its architecture's only free choice here).
-    in_channels: usize,
+    /// The model's architecture (input channels, residual channel).
+    architecture: UnetConfig,
 }
 
 /// The f32 values of one tensor.
@@ -109,7 +109,9 @@ impl WeightAverage {
             decay,
             updates,
             values: collect.0,
-            in_channels: average.in_channels(),
+            architecture: UnetConfig::new()
+                .with_in_channels(average.in_channels())
+                .with_residual(average.residual()),
         }
     }
 
@@ -137,7 +139,7 @@ impl WeightAverage {
         self.updates += 1;
     }
 
-    /// The averaged model on `device`: a fresh network of the default architecture holding the
+    /// The averaged model on `device`: a fresh network of the model's architecture holding the
     /// average (its own tensors: nothing is shared with the trained model).
     pub fn model(&self, device: &Device) -> Unet {
         let mut write = Write {
@@ -150,7 +152,7 @@ impl WeightAverage {
             let _guard = crate::init::INIT_LOCK
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
-            UnetConfig::new().with_in_channels(self.in_channels).init(device)
+            self.architecture.init(device)
         };
         let model = fresh.map(&mut write);
         assert_eq!(write.next, self.values.len(), "the averaged model changed shape");

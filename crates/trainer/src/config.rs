@@ -76,7 +76,7 @@ pub struct TrainConfig {
     /// folder that made it is gone.
     pub init: Option<PathBuf>,
     /// Decay of the exponential moving average of the weights kept beside the trained ones
-    /// (see [`crate::average`]): each step keeps this fraction of the average, so it spans
+    /// (see [`crate::WeightAverage`]): each step keeps this fraction of the average, so it spans
     /// about `1 / (1 - ema_decay)` steps. 0 makes the average the last weights.
     pub ema_decay: f64,
     /// The loss minimised and reported by validation: SPEC 8's masked RMSE (the default) or
@@ -233,16 +233,13 @@ impl TrainConfig {
         {
             return Err(format!("`grad_clip` = {c} must be a positive number"));
         }
-        for (field, v) in [
-            ("generator.workers", self.generator.workers),
-            ("generator.queue", self.generator.queue),
-            ("generator.shuffle_buffer", self.generator.shuffle_buffer),
-            ("generator.max_episode_steps", self.generator.max_episode_steps),
-        ] {
-            if v == 0 {
-                return Err(format!("`{field}` must be at least 1"));
+        // The generator's own checks, the one place they are written.
+        self.generator.validate().map_err(|e| match e {
+            gridnav_generator::GeneratorError::Invalid { field, reason } => {
+                format!("`generator.{field}` {reason}")
             }
-        }
+            other => other.to_string(),
+        })?;
         self.on_policy.validate(self.checkpoint_every)?;
         if self.on_policy.enabled() && self.generator.teacher.weighs_evidence() {
             return Err(format!(
@@ -251,17 +248,13 @@ impl TrainConfig {
                 self.generator.teacher
             ));
         }
-        if self.on_policy.enabled() && self.generator.input_layers != gridnav_policies::InputLayers::Paper {
+        if self.on_policy.enabled()
+            && (self.generator.input_layers != gridnav_policies::InputLayers::Paper
+                || self.generator.input_teacher.is_some())
+        {
             return Err(
                 "`on_policy` labels the NN's states with the paper's six input layers; with \
-                 `generator.input_layers` = \"evidence\" its samples would lack the seventh"
-                    .into(),
-            );
-        }
-        if self.on_policy.enabled() && !self.generator.labels.is_teacher() {
-            return Err(
-                "`on_policy` relabels the NN's states with the run's teacher; with `generator.labels` = \
-                 \"oracle\" it would mix two labels: use one or the other"
+                 `generator.input_layers` = \"evidence\" or an `input_teacher` its samples would lack the others"
                     .into(),
             );
         }

@@ -188,7 +188,10 @@ pub fn references(
     controller: ValueMapConfig,
     on_episode: impl Fn() + Sync,
 ) -> Result<(Summary, Summary), gridnav_policies::JobsError> {
-    let specs = [PolicySpec::Weighted(1.0), PolicySpec::NnPerfect(Some(controller))];
+    let specs = [
+        PolicySpec::Weighted(1.0),
+        PolicySpec::NnPerfect(Default::default(), Some(controller)),
+    ];
     let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
     let driver = |c: usize| Driver::of(specs[c], controller, scenario).expect("no model needed");
     let runs = gridnav_policies::run_jobs(scenario, &names, seeds, driver, on_episode)?;

@@ -2,42 +2,50 @@
 //!
 //! Where the grid-world and the model meet: training the U-Net on the teacher's label stream
 //! (SPEC 8: masked RMSE, Adam, a step budget) with metrics, validation and resumable
-//! checkpoints ([`TrainingRun`], [`mod@train`]), and the trained model as the NN policy's predictor
-//! ([`UnetPredictor`]).
+//! checkpoints ([`TrainingRun`], [`train()`]), and the trained model as the NN policy's predictor
+//! ([`UnetPredictor`]). Its modules are private but for four namespaces of functions that
+//! `cargo xtask` calls by their module's name (`curve`, `metrics`, `model_files`, `speed`);
+//! everything else has one path, the crate's root.
 
-pub mod adam;
-pub mod average;
-pub mod batch;
-pub mod config;
+mod adam;
+mod average;
+mod batch;
+mod config;
 pub mod curve;
-pub mod error;
-pub mod init;
-pub mod loss;
+mod error;
+mod init;
+mod loss;
 pub mod metrics;
 pub mod model_files;
-pub mod moment;
-pub mod nn_eval;
-pub mod on_policy;
-pub mod parallel;
-pub mod predictor;
-pub mod run_folder;
-pub mod samples_file;
+mod moment;
+mod nn_eval;
+mod on_policy;
+mod parallel;
+mod predictor;
+mod run_folder;
+mod samples_file;
 pub mod speed;
-pub mod state;
-pub mod train;
-pub mod validation;
+mod state;
+mod train;
+mod validation;
 
+// Training: the run, its configuration and folder, its parts.
 pub use adam::FusedAdam;
 pub use average::WeightAverage;
-pub use config::{LrSchedule, TrainConfig};
+pub use batch::Batch;
+pub use config::{LrSchedule, MadeBy, Overrides, TrainConfig};
 pub use error::TrainError;
 pub use init::{seeded_init, seeded_init_of};
-pub use loss::TrainLoss;
-pub use metrics::Progress;
-pub use nn_eval::{NnEvalError, NnRuns, run_nn};
+pub use loss::{TrainLoss, sample_rmse};
 pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, OnPolicyRollout};
-pub use predictor::UnetPredictor;
+pub use parallel::{StepGradients, TrainOptimizer, forward_backward, shard_bounds};
 pub use run_folder::{RunRequest, checkpoint_samples, files, prepare_run, read_config, recover_checkpoint};
+pub use samples_file::write_samples;
 pub use state::{Outcome, TrainState};
 pub use train::{StepEnd, TrainingRun, train, train_on};
 pub use validation::{validation_loss, validation_set};
+
+// The trained model as the NN policy's predictor, its evaluation and one moment of it.
+pub use moment::{Moment, MomentError, moment};
+pub use nn_eval::{NnEvalError, NnRuns, SHIPPED_CHECKPOINT, default_checkpoint, other_models_note, run_nn};
+pub use predictor::{UnetPredictor, input_spec};

@@ -2,7 +2,7 @@
 //! a checkpoint in another precision, and running a checkpoint on a file of inputs (`cargo
 //! xtask import | export | convert | infer`). Every file is written whole or not at all.
 
-use gridnav_policies::InputScaling;
+use gridnav_policies::InputSpec;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
 use gridnav_unet::checkpoint::{self, Manifest, Precision, Provenance};
@@ -32,7 +32,7 @@ pub fn import_smp(smp: &Path, out: &Path) -> Result<(Manifest, usize), UnetError
         details: serde_json::Value::Null,
         batches_tracked,
     };
-    let manifest = checkpoint::save(&model, &config, &InputScaling::RAW, provenance, out)?;
+    let manifest = checkpoint::save(&model, &config, &InputSpec::default(), provenance, out)?;
     Ok((manifest, model.parameter_count()))
 }
 
@@ -41,6 +41,15 @@ pub fn import_smp(smp: &Path, out: &Path) -> Result<(Manifest, usize), UnetError
 /// BatchNorm batch counts.
 pub fn export_smp(dir: &Path, out: &Path) -> Result<(), UnetError> {
     let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
+    if let Some(channel) = model.residual() {
+        return Err(UnetError::Format {
+            path: dir.display().to_string(),
+            reason: format!(
+                "a residual model (its output corrects input channel {channel}) has no smp equivalent: \
+                 smp.Unet adds no input to its output"
+            ),
+        });
+    }
     let meta = BTreeMap::from([
         ("model".to_string(), smp_model(model.in_channels())),
         ("source".to_string(), manifest.provenance.source.clone()),
@@ -65,10 +74,15 @@ pub fn convert(dir: &Path, precision: Precision, out: &Path) -> Result<(Manifest
         });
     }
     let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
+    // An older manifest's input is written as the typed block it implies.
+    let input = crate::predictor::input_spec(&manifest).map_err(|reason| UnetError::Format {
+        path: dir.join(checkpoint::MANIFEST_FILE).display().to_string(),
+        reason,
+    })?;
     let written = checkpoint::save_as(
         &model,
         &manifest.architecture,
-        &manifest.input_scaling,
+        &input,
         manifest.provenance,
         precision,
         out,

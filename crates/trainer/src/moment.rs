@@ -1,15 +1,15 @@
 //! One moment of a teacher's episode as a trained model sees it (paper Figs. 10-11): the
 //! input layers, the teacher's destination map `D'` and the model's prediction, made as the
-//! label stream makes its samples. A model of the paper's six layers is shown a moment of
-//! weighted theta = 1's episode; a model of the seven evidence layers a moment of its own
-//! teacher's, `bayes:COST` with the cost its manifest records.
+//! label stream makes its samples: a moment of the episode of the teacher whose labels the
+//! model learned (its manifest's `generator.teacher`; weighted theta = 1 where none is
+//! recorded), with the input the model reads (its manifest's input spec).
 
 use crate::loss::sample_rmse;
 use crate::predictor::UnetPredictor;
 use gridnav_env::{Pos, Scenario};
 use gridnav_generator::{GeneratorConfig, Sample};
 use gridnav_policies::{
-    InputLayers, InputWriter, MentalMap, Policy, Predictor, RunError, Runner, Teacher, TeacherSpec, Weighted,
+    InputSpec, InputWriter, MentalMap, Policy, Predictor, RunError, Runner, Teacher, TeacherSpec,
 };
 use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::checkpoint::Manifest;
@@ -41,8 +41,8 @@ pub enum MomentError {
 pub struct Moment {
     /// The grid's rows and columns.
     pub grid: (usize, usize),
-    /// The model's input layers.
-    pub layers: InputLayers,
+    /// The model's input.
+    pub input: InputSpec,
     /// The training sample of this moment: input `[C, rows, cols]`, `D'` and the loss mask,
     /// each `[rows, cols]`.
     pub sample: Sample,
@@ -69,25 +69,17 @@ pub fn moment(
 ) -> Result<Moment, MomentError> {
     let grid = (scenario.rows, scenario.cols);
     let (mut predictor, manifest) = UnetPredictor::load(checkpoint, device)?;
-    let layers = predictor.input_layers();
-    let teacher = match layers {
-        InputLayers::Paper => Box::new(Weighted::new(1.0)) as Box<dyn Teacher + Send>,
-        // The label stream's own teacher, from the configuration its manifest records (an
-        // evidence model's labels are `bayes:COST`'s; 3 where no cost is recorded).
-        InputLayers::Evidence => {
-            let generator: GeneratorConfig =
-                serde_json::from_value(manifest.provenance.details["config"]["generator"].clone())
-                    .unwrap_or_default();
-            match generator.teacher {
-                TeacherSpec::Weighted(_) => TeacherSpec::Bayes(3.0),
-                teacher => teacher,
-            }
-            .build(&scenario.detection)
-        }
-    };
+    let input = predictor.input_spec();
+    // The teacher of the model's labels, as the configuration its manifest records names it
+    // (the paper's where none is recorded).
+    let generator: Option<GeneratorConfig> =
+        serde_json::from_value(manifest.provenance.details["config"]["generator"].clone()).ok();
+    let teacher = generator
+        .map_or_else(TeacherSpec::default, |g| g.teacher)
+        .build(&scenario.detection);
     let mut observed = Observed {
         teacher,
-        writer: InputWriter::with_detection(layers, scenario.detection.clone()),
+        writer: InputWriter::of(&input),
     };
     let mut runner = Runner::new(scenario).map_err(|e| MomentError::Run(e.into()))?;
     match runner.run_to(&mut observed, seed, step) {
@@ -97,9 +89,8 @@ pub fn moment(
     let map = runner.map();
     // This moment's training sample (SPEC 8), made as the label stream makes it.
     observed.writer.observe(map);
-    let scaling = predictor.input_scaling();
-    let mut sample = gridnav_generator::label(map, observed.teacher.as_mut(), scaling);
-    gridnav_generator::write_layers(&observed.writer, map, &mut sample, scaling);
+    let mut sample = gridnav_generator::label(map, observed.teacher.as_mut(), input.scaling);
+    gridnav_generator::write_layers(&mut observed.writer, map, &mut sample);
     let mut prediction = vec![0.0; grid.0 * grid.1];
     predictor
         .predict(&sample.input, 1, grid.0, grid.1, &mut prediction)
@@ -110,7 +101,7 @@ pub fn moment(
         .collect();
     Ok(Moment {
         grid,
-        layers,
+        input,
         agent: map.agent(),
         sample,
         prediction,
@@ -134,7 +125,7 @@ impl Policy for Observed {
 
     fn reset(&mut self, episode_seed: u64) {
         self.teacher.reset(episode_seed);
-        self.writer.reset();
+        self.writer.reset(episode_seed);
     }
 
     fn act(&mut self, map: &MentalMap) -> gridnav_env::Action {

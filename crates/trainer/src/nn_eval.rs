@@ -1,11 +1,11 @@
 //! The NN policy's part of an evaluation: a trained checkpoint driving every episode of one or
 //! more controllers in one lockstep run (one U-Net batch per step), timed by batch size. The
-//! rest of an evaluation is `gridnav_policies::evaluation`, which needs no model.
+//! rest of an evaluation is `gridnav_policies::EvalPlan`, which needs no model.
 
 use crate::predictor::UnetPredictor;
 use gridnav_env::Scenario;
-use gridnav_policies::lockstep::run_lockstep_controllers;
-use gridnav_policies::timed::TimedPredictor;
+use gridnav_policies::TimedPredictor;
+use gridnav_policies::run_lockstep_controllers;
 use gridnav_policies::{EpisodeRecord, RunError, ValueMapConfig};
 use gridnav_unet::UnetError;
 use gridnav_unet::burn::prelude::Device;

@@ -13,7 +13,7 @@
 
 use crate::predictor::UnetPredictor;
 use gridnav_generator::{Sample, episode_seed, label};
-use gridnav_policies::{MentalMap, Summary, Symmetries, ValueMapConfig, lockstep::run_lockstep_visiting};
+use gridnav_policies::{MentalMap, Summary, Symmetries, ValueMapConfig, run_lockstep_visiting};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -180,9 +180,8 @@ impl OnPolicyBuffer {
         let seeds: Vec<u64> = (0..config.episodes as u64)
             .map(|j| episode_seed(stream, index as usize, j))
             .collect();
-        let scaling = generator.input_scaling;
         // The config refuses on-policy rollouts for any but the paper's six layers.
-        let mut predictor = UnetPredictor::from_model(policy.clone(), scaling, device)
+        let mut predictor = UnetPredictor::from_model(policy.clone(), generator.input_spec(), device)
             .map_err(|e| gridnav_policies::RunError::Predictor(e.into()))?;
         let mut teacher = generator.teacher();
         let mut rng = ChaCha8Rng::seed_from_u64(stream);
@@ -200,7 +199,7 @@ impl OnPolicyBuffer {
             };
             visited += 1;
             if let Some(slot) = slot {
-                let s = label(map, teacher.as_mut(), scaling);
+                let s = label(map, teacher.as_mut(), generator.input_scaling);
                 if slot == samples.len() {
                     samples.push(s);
                 } else {

@@ -91,9 +91,13 @@ pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::Path
     Ok((config, dir, resume))
 }
 
-/// The U-Net of a run: the SPEC's, with one input channel per layer of its samples.
+/// The U-Net of a run: the SPEC's, with one input channel per layer of its samples; a
+/// residual student's corrects its teacher layer.
 pub(crate) fn architecture(config: &TrainConfig) -> UnetConfig {
-    UnetConfig::new().with_in_channels(config.generator.input_layers.channels())
+    let input = config.generator.input_spec();
+    UnetConfig::new()
+        .with_in_channels(input.channels())
+        .with_residual(input.teacher_channel())
 }
 
 pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
@@ -163,7 +167,7 @@ pub(crate) fn keep_average(
     checkpoint::save(
         average,
         &architecture(config),
-        &config.generator.input_scaling,
+        &config.generator.input_spec(),
         provenance(
             dir,
             config,
@@ -197,18 +201,18 @@ pub(crate) fn save_checkpoint(
     let fresh = dir.join(format!("{}.new", files::CHECKPOINT));
     let _ = std::fs::remove_dir_all(&fresh);
     let provenance = |what: &str, val_loss: Option<f64>| provenance(dir, config, state, what, val_loss);
-    let scaling = &config.generator.input_scaling;
+    let input = &config.generator.input_spec();
     checkpoint::save(
         model,
         &architecture(config),
-        scaling,
+        input,
         provenance("", state.val_loss),
         &fresh,
     )?;
     checkpoint::save(
         average,
         &architecture(config),
-        scaling,
+        input,
         provenance(
             &format!(" (weight average, decay {})", config.ema_decay),
             state.val_loss_average,
@@ -219,7 +223,7 @@ pub(crate) fn save_checkpoint(
         checkpoint::save(
             rollout,
             &architecture(config),
-            scaling,
+            input,
             provenance(
                 &format!(
                     " (weights of the on-policy rollout at step {})",

@@ -48,7 +48,7 @@ pub fn train(
 
 /// [`train`] on the given plain devices of one backend: the model, validation and rollouts
 /// on the first; every batch split over all of them where there are several
-/// ([`crate::parallel`]: data parallel, burn's multi-device gradients). A run may resume on
+/// ([`crate::forward_backward`]: data parallel, burn's multi-device gradients). A run may resume on
 /// other devices than it started on.
 pub fn train_on(
     config: &TrainConfig,
@@ -225,16 +225,19 @@ impl<'a> TrainingRun<'a> {
         let device = plain.clone().autodiff();
         let (model, init_samples, init_batches_tracked, init_weights_sha256) = match &config.init {
             Some(path) => {
-                // Widened to the run's input layers (new ones through zero weights).
+                // Widened to the run's input layers (new ones through zero weights); a
+                // residual student's starts as its teacher layer (its head set to 0).
                 let (model, manifest) = checkpoint::load(path, &device)?;
-                let (have, channels) = (model.in_channels(), config.generator.input_layers.channels());
+                let input = config.generator.input_spec();
+                let (have, channels) = (model.in_channels(), input.channels());
                 let model = model.widen_input(channels).ok_or_else(|| {
                     TrainError::Request(format!(
-                        "--init {} reads {have} input layers; this run's `generator.input_layers` ({}) has {channels}",
+                        "--init {} reads {have} input layers; this run's input ({}) has {channels}",
                         path.display(),
-                        config.generator.input_layers
+                        input.describe()
                     ))
                 })?;
+                let model = residual_of(model, input.teacher_channel())?;
                 let names = gridnav_unet::weights::batch_count_names(&model);
                 let counts = manifest
                     .provenance
@@ -243,11 +246,14 @@ impl<'a> TrainingRun<'a> {
                 (model, samples, counts, Some(manifest.weights_sha256))
             }
             None => (
-                seeded_init_of(
-                    &crate::run_folder::architecture(config),
-                    &device,
-                    config.init_seed,
-                ),
+                residual_of(
+                    seeded_init_of(
+                        &crate::run_folder::architecture(config),
+                        &device,
+                        config.init_seed,
+                    ),
+                    config.generator.input_spec().teacher_channel(),
+                )?,
                 0,
                 Default::default(),
                 None,
@@ -526,5 +532,21 @@ impl OnPolicyRun {
         self.log.write_line(&rollout.csv_line())?;
         (self.buffer, self.policy, self.pending) = (buffer, Some(policy), Some(rollout));
         Ok(())
+    }
+}
+
+/// `model` as the residual model of input channel `channel` (a residual student's), starting
+/// as that layer ([`Unet::into_residual`]) unless it already is one; unchanged for `None`.
+/// A model that corrects another channel is refused.
+fn residual_of(model: Unet, channel: Option<usize>) -> Result<Unet, TrainError> {
+    match (channel, model.residual()) {
+        (None, None) => Ok(model),
+        (Some(c), Some(have)) if c == have => Ok(model),
+        (Some(c), None) => model
+            .into_residual(c)
+            .ok_or_else(|| TrainError::Request(format!("the model has no input channel {c}"))),
+        (want, have) => Err(TrainError::Request(format!(
+            "the starting model corrects input channel {have:?}; this run's corrects {want:?}"
+        ))),
     }
 }

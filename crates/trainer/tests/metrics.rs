@@ -1,6 +1,6 @@
 //! `metrics.csv`: what the training loop writes, the reader reads back.
 
-use gridnav_trainer::Progress;
+use gridnav_trainer::metrics::Progress;
 use gridnav_trainer::metrics::{self, HEADER, MetricsError};
 
 fn progress(step: u64, val: Option<f64>) -> Progress {

@@ -2,9 +2,9 @@
 //! code path of several GPUs, the same sums.
 
 use gridnav_generator::{GeneratorConfig, LabelSource, Sample};
-use gridnav_trainer::parallel::{TrainOptimizer, forward_backward};
 use gridnav_trainer::{LrSchedule, TrainConfig, metrics, train_on};
 use gridnav_trainer::{TrainLoss, files, seeded_init};
+use gridnav_trainer::{TrainOptimizer, forward_backward};
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::weights::state_dict;
 use std::sync::atomic::AtomicBool;
@@ -56,12 +56,12 @@ fn two_replicas_compute_the_one_device_loss_and_gradient() {
     );
     // The gradients, scaled to the loss's.
     let head = match &model.segmentation_head[0] {
-        gridnav_unet::layers::SeqLayer::Conv(c) => c.weight.clone(),
-        gridnav_unet::layers::SeqLayer::Norm(_) => unreachable!("the head is a convolution"),
+        gridnav_unet::SeqLayer::Conv(c) => c.weight.clone(),
+        gridnav_unet::SeqLayer::Norm(_) => unreachable!("the head is a convolution"),
     };
-    let conv_of = |l: &gridnav_unet::layers::SeqLayer| match l {
-        gridnav_unet::layers::SeqLayer::Conv(c) => c.weight.clone(),
-        gridnav_unet::layers::SeqLayer::Norm(_) => unreachable!("a convolution"),
+    let conv_of = |l: &gridnav_unet::SeqLayer| match l {
+        gridnav_unet::SeqLayer::Conv(c) => c.weight.clone(),
+        gridnav_unet::SeqLayer::Norm(_) => unreachable!("a convolution"),
     };
     let last_block = conv_of(&model.decoder.blocks[4].conv2[0]);
     // Deeper layers differ by more (measured: decoder block 3 1.7e-4, the stem 3%): at random
@@ -100,8 +100,8 @@ fn two_replicas_compute_the_one_device_loss_and_gradient() {
 /// The segmentation head's convolution weights.
 fn head_weight(model: &gridnav_unet::Unet) -> Tensor<4> {
     match &model.segmentation_head[0] {
-        gridnav_unet::layers::SeqLayer::Conv(c) => c.weight.val(),
-        gridnav_unet::layers::SeqLayer::Norm(_) => unreachable!("the head is a convolution"),
+        gridnav_unet::SeqLayer::Conv(c) => c.weight.val(),
+        gridnav_unet::SeqLayer::Norm(_) => unreachable!("the head is a convolution"),
     }
 }
 

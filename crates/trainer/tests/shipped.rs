@@ -3,7 +3,7 @@
 
 use gridnav_env::Scenario;
 use gridnav_policies::ValueMapConfig;
-use gridnav_policies::lockstep::run_lockstep;
+use gridnav_policies::run_lockstep;
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
 use gridnav_unet::checkpoint;
@@ -36,6 +36,32 @@ fn the_shipped_model_matches_its_manifest() {
         "the manifest records what trained it"
     );
     checkpoint::load(&dir, &Device::flex()).expect("the shipped model loads");
+}
+
+/// The shipped manifest predates the typed `input` block: its six input channels and
+/// `input_scaling` read as the paper's six layers, unscaled; a manifest whose `input` block
+/// disagrees with its channel count is refused, and one with a block reads it.
+#[test]
+fn an_older_manifest_reads_as_the_input_spec_it_implies() {
+    use gridnav_policies::{InputLayers, InputScaling, InputSpec, TeacherSpec};
+    let mut manifest = checkpoint::read_manifest(&shipped()).unwrap();
+    assert!(
+        manifest.input.is_null(),
+        "the shipped manifest has no `input` block"
+    );
+    assert_eq!(
+        gridnav_trainer::input_spec(&manifest).unwrap(),
+        InputSpec::default()
+    );
+    let eight = InputSpec {
+        teacher: Some(TeacherSpec::Weighted(1.0)),
+        ..InputSpec::new(InputLayers::Evidence, InputScaling::RAW)
+    };
+    manifest.input = serde_json::to_value(&eight).unwrap();
+    let e = gridnav_trainer::input_spec(&manifest).unwrap_err();
+    assert!(e.contains("8 layers") && e.contains("6 input channels"), "{e}");
+    manifest.architecture.in_channels = 8;
+    assert_eq!(gridnav_trainer::input_spec(&manifest).unwrap(), eight);
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Training: a small batch is learned, and a resumed run equals one that never stopped.
 
 use gridnav_generator::{GeneratorConfig, LabelSource};
-use gridnav_trainer::batch::Batch;
+use gridnav_trainer::Batch;
 use gridnav_trainer::{LrSchedule, TrainConfig, train};
 use gridnav_trainer::{TrainLoss, files, seeded_init, validation_loss};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
@@ -304,6 +304,22 @@ fn bad_training_configs_name_the_field() {
     assert!(e.contains("lr"), "{e}");
     let e = TrainConfig::from_toml("[generator]\nworkers = 0\n").unwrap_err();
     assert!(e.contains("generator.workers"), "{e}");
+    // The generator's checks are written once: a training config and the stream itself
+    // refuse the same value with the same words.
+    let e = TrainConfig::from_toml("[generator]\nshuffle_buffer = 0\n").unwrap_err();
+    assert!(
+        e.contains("generator.shuffle_buffer") && e.contains("at least 1"),
+        "{e}"
+    );
+    let zero = GeneratorConfig {
+        shuffle_buffer: 0,
+        ..Default::default()
+    };
+    let e = gridnav_generator::Generator::start(&zero)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("shuffle_buffer") && e.contains("at least 1"), "{e}");
     let e = TrainConfig::from_toml("stepz = 3").unwrap_err();
     assert!(e.contains("stepz"), "{e}");
     let c = TrainConfig::from_toml("steps = 10\n[generator]\nworkers = 1\n").unwrap();
@@ -724,19 +740,17 @@ fn bad_on_policy_settings_name_the_field() {
             "checkpoint_every = 50\n[on_policy]\nfraction = 0.25\nevery = 120\n",
             "on_policy.every",
         ),
-        (
-            "[generator]\nlabels = \"oracle\"\n[on_policy]\nfraction = 0.25\n",
-            "generator.labels",
-        ),
     ] {
         let e = TrainConfig::from_toml(text).unwrap_err();
         assert!(e.contains(field), "{text}: {e}");
     }
     let c = TrainConfig::from_toml("[on_policy]\nfraction = 0.25\n").unwrap();
     assert_eq!(c.on_policy.per_batch(c.batch), 8);
-    let oracle = TrainConfig::from_toml("[generator]\nlabels = \"oracle\"\n").unwrap();
-    assert_eq!(oracle.generator.labels, gridnav_generator::Labels::Oracle);
-    assert!(TrainConfig::from_toml("[generator]\nlabels = \"teachers\"\n").is_err());
+    // Oracle labels were removed: an old config naming them is refused with the commit that
+    // has them; the teacher's labels, the only ones, may still be named.
+    let e = TrainConfig::from_toml("[generator]\nlabels = \"oracle\"\n").unwrap_err();
+    assert!(e.contains("4e2fa64"), "{e}");
+    assert!(TrainConfig::from_toml("[generator]\nlabels = \"teacher\"\n").is_ok());
     assert_eq!(c.on_policy.rollout_step(450), 400);
 }
 

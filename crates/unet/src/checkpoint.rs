@@ -103,9 +103,16 @@ pub struct Manifest {
     pub format: String,
     /// The architecture (rebuilds the model before loading weights).
     pub architecture: UnetConfig,
-    /// How the model's inputs were prepared in training, for whoever feeds it: in gridnav,
-    /// the scaling of `M_P` and `M_T` (`gridnav_policies::InputScaling`, `{"path",
-    /// "targets"}`). The model knows nothing of grids and does not read it.
+    /// The model's input as whoever feeds it records it (in gridnav the typed
+    /// `gridnav_policies::InputSpec`: layers, scaling of `M_P` and `M_T`, what the computed
+    /// layers are computed with). The model knows nothing of grids and does not read it.
+    /// Absent in manifests written before it was recorded (then `input_scaling` is there).
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
+    pub input: serde_json::Value,
+    /// The older manifests' record of the input: the scaling of `M_P` and `M_T` alone
+    /// (`{"path", "targets"}`); the layers then follow from `in_channels`. Not written any
+    /// more.
+    #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub input_scaling: serde_json::Value,
     /// Where the weights came from.
     pub provenance: Provenance,
@@ -147,18 +154,11 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 pub fn save(
     model: &Unet,
     architecture: &UnetConfig,
-    input_scaling: &impl Serialize,
+    input: &impl Serialize,
     provenance: Provenance,
     dir: &Path,
 ) -> Result<Manifest, UnetError> {
-    save_as(
-        model,
-        architecture,
-        input_scaling,
-        provenance,
-        Precision::F32,
-        dir,
-    )
+    save_as(model, architecture, input, provenance, Precision::F32, dir)
 }
 
 /// Saves `model` into the folder `dir` (created if needed) with the weights stored in
@@ -166,7 +166,7 @@ pub fn save(
 pub fn save_as(
     model: &Unet,
     architecture: &UnetConfig,
-    input_scaling: &impl Serialize,
+    input: &impl Serialize,
     provenance: Provenance,
     precision: Precision,
     dir: &Path,
@@ -176,11 +176,11 @@ pub fn save_as(
     }
     // Through text rather than `to_value`, which widens an `f32` to its exact `f64`
     // (0.1 -> 0.10000000149011612): the manifest keeps the shortest form.
-    let input_scaling = serde_json::to_string(input_scaling)
+    let input = serde_json::to_string(input)
         .and_then(|text| serde_json::from_str::<serde_json::Value>(&text))
         .map_err(|e| UnetError::Format {
             path: dir.display().to_string(),
-            reason: format!("cannot encode the input scaling: {e}"),
+            reason: format!("cannot encode the model's input: {e}"),
         })?;
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut store = BurnpackStore::from_bytes(None);
@@ -198,7 +198,8 @@ pub fn save_as(
     let manifest = Manifest {
         format: FORMAT.into(),
         architecture: architecture.clone(),
-        input_scaling,
+        input,
+        input_scaling: serde_json::Value::Null,
         provenance,
         weights_sha256: sha256_hex(&bytes),
         precision,
@@ -239,6 +240,12 @@ pub fn parse_manifest(text: &str, origin: &str) -> Result<Manifest, UnetError> {
                 "architecture.{field} = {value} is outside 1..={MAX_CHANNELS}"
             )));
         }
+    }
+    if let Some(c) = a.residual.filter(|&c| c >= a.in_channels) {
+        return Err(bad(format!(
+            "architecture.residual = {c} names no input channel (in_channels {})",
+            a.in_channels
+        )));
     }
     Ok(manifest)
 }

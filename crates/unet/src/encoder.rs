@@ -59,8 +59,8 @@ impl BasicBlock {
         conv_norm_relu(&self.conv2, &self.bn2, out, Some(identity))
     }
 
-    /// The block with every BatchNorm folded into its convolution (see
-    /// [`crate::layers::fold_batch_norm`]); the same eval-mode function, for inference only.
+    /// The block with every BatchNorm folded into its convolution (`W' = s W`, as
+    /// [`crate::Unet::fold_batch_norm`] says); the same eval-mode function, for inference only.
     pub fn fold_batch_norm(self) -> Self {
         Self {
             conv1: fold_optional(self.conv1, self.bn1),

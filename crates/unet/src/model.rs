@@ -26,6 +26,11 @@ pub struct UnetConfig {
     /// Output maps (1: the destination map).
     #[config(default = 1)]
     pub classes: usize,
+    /// A residual model: the input channel (a map in `[0, 1]`) that the network's own output
+    /// is added to, the sum clamped to `[0, 1]` in place of smp's sigmoid, so that the model
+    /// is that map plus a learned correction (`Unet::into_residual`). `None` (smp's model):
+    /// no such addition.
+    pub residual: Option<usize>,
 }
 
 impl UnetConfig {
@@ -42,6 +47,7 @@ impl UnetConfig {
             encoder: ResNet34Encoder::new(self.in_channels, device),
             decoder: UnetDecoder::new(device),
             segmentation_head: vec![SeqLayer::Conv(head)],
+            residual: self.residual,
             filters: None,
         }
     }
@@ -56,6 +62,9 @@ pub struct Unet {
     pub decoder: UnetDecoder,
     /// `[conv 3x3 16 -> classes]` (the sigmoid has no parameters).
     pub segmentation_head: Vec<SeqLayer>,
+    /// [`UnetConfig::residual`]: the input channel the output corrects.
+    #[module(skip)]
+    residual: Option<usize>,
     /// The transformed filters of a folded (inference-only) model, kept between forward
     /// passes and shared by its clones; `None` for a model that trains, whose weights change.
     #[module(skip)]
@@ -123,12 +132,49 @@ impl Unet {
         Some(self)
     }
 
-    /// Pre-sigmoid output: `[B, C, H, W]` to `[B, classes, H, W]`.
+    /// The input channel a residual model corrects ([`UnetConfig::residual`]).
+    pub fn residual(&self) -> Option<usize> {
+        self.residual
+    }
+
+    /// The same network as a residual model of input channel `channel` that starts as that
+    /// map: the segmentation head's weights and bias are set to 0, so the output is the map
+    /// itself until training changes them; the encoder and decoder keep their weights. `None`
+    /// if the model has no such input channel. (The correction is added to the map itself,
+    /// not to its logit: a destination map is 1 on every unobserved cell, where a sigmoid's
+    /// slope would leave the correction no gradient.)
+    pub fn into_residual(mut self, channel: usize) -> Option<Self> {
+        if channel >= self.in_channels() {
+            return None;
+        }
+        for layer in &mut self.segmentation_head {
+            if let SeqLayer::Conv(conv) = layer {
+                let weight = conv.weight.val();
+                let (dims, device) = (weight.dims(), weight.device());
+                conv.weight = Param::from_tensor(Tensor::zeros(dims, &device));
+                if let Some(bias) = &conv.bias {
+                    let dims = bias.val().dims();
+                    conv.bias = Some(Param::from_tensor(Tensor::zeros(dims, &device)));
+                }
+            }
+        }
+        self.residual = Some(channel);
+        Some(self)
+    }
+
+    /// The output before the final activation: `[B, C, H, W]` to `[B, classes, H, W]`; the
+    /// head's logits (smp's model), or for a residual model the input map plus the head's
+    /// correction, not yet clamped.
     pub fn forward_logits(&self, x: Tensor<4>) -> Tensor<4> {
         let run = || {
+            let base = self.residual.map(|c| x.clone().narrow(1, c, 1));
             let features = self.encoder.forward(x);
             let logits = forward_seq(&self.segmentation_head, self.decoder.forward(features));
-            with_plain_strides(logits)
+            let logits = with_plain_strides(logits);
+            match base {
+                Some(base) => logits + base,
+                None => logits,
+            }
         };
         match &self.filters {
             Some(cache) => cache.scope(run),
@@ -136,10 +182,15 @@ impl Unet {
         }
     }
 
-    /// The prediction in `[0, 1]`: `[B, C, H, W]` to `[B, classes, H, W]`. Panics on a wrong
-    /// shape; use [`Unet::try_forward`] for input that may be wrong.
+    /// The prediction in `[0, 1]`: `[B, C, H, W]` to `[B, classes, H, W]`, the sigmoid of the
+    /// logits (a residual model: its sum clamped). Panics on a wrong shape; use
+    /// [`Unet::try_forward`] for input that may be wrong.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        sigmoid(self.forward_logits(x))
+        let out = self.forward_logits(x);
+        match self.residual {
+            Some(_) => out.clamp(0.0, 1.0),
+            None => sigmoid(out),
+        }
     }
 
     /// The same eval-mode network with every BatchNorm folded into the convolution before it
@@ -153,6 +204,7 @@ impl Unet {
             encoder: self.encoder.fold_batch_norm(),
             decoder: self.decoder.fold_batch_norm(),
             segmentation_head: self.segmentation_head,
+            residual: self.residual,
             filters: Some(FilterCache::new()),
         }
     }

@@ -1,6 +1,7 @@
 //! Native checkpoints: a bit-exact round trip, and clear errors for damaged folders.
 
 use burn::prelude::*;
+use burn::tensor::TensorData;
 use gridnav_unet::UnetConfig;
 use gridnav_unet::checkpoint::{self, MANIFEST_FILE, Provenance, WEIGHTS_FILE};
 use gridnav_unet::weights::state_dict;
@@ -32,7 +33,7 @@ fn save_then_load_gives_the_same_model() {
     let written = checkpoint::save(&model, &config, &scaling, provenance, &dir).unwrap();
     let (again, manifest) = checkpoint::load(&dir, &device).unwrap();
     assert_eq!(manifest, written);
-    assert_eq!(manifest.input_scaling, scaling);
+    assert_eq!(manifest.input, scaling);
     assert_eq!(manifest.provenance.steps, 7);
     assert_eq!(state_dict(&model).unwrap(), state_dict(&again).unwrap());
     let names: Vec<String> = std::fs::read_dir(&dir)
@@ -40,6 +41,43 @@ fn save_then_load_gives_the_same_model() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(names.len(), 2, "only the two files, no temporaries: {names:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A residual model starts as its input map (the head set to 0: the output is that channel,
+/// exactly), stays within `[0, 1]` whatever its correction, keeps its residual channel
+/// through a checkpoint, and a manifest naming a channel the model lacks is refused.
+#[test]
+fn a_residual_model_starts_as_its_input_map_and_keeps_it_through_a_checkpoint() {
+    let device = Device::flex();
+    let model = UnetConfig::new().with_in_channels(3).init(&device);
+    assert!(model.clone().into_residual(3).is_none(), "no fourth channel");
+    let model = model.into_residual(2).unwrap();
+    assert_eq!(model.residual(), Some(2));
+    let (h, w) = (32, 32);
+    let values: Vec<f32> = (0..3 * h * w).map(|i| ((i * 37) % 101) as f32 / 100.0).collect();
+    let x = Tensor::<4>::from_data(TensorData::new(values.clone(), [1, 3, h, w]), &device);
+    let out = model.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
+    let worst = out
+        .iter()
+        .zip(&values[2 * h * w..])
+        .map(|(o, v)| (o - v).abs())
+        .fold(0.0f32, f32::max);
+    assert_eq!(worst, 0.0, "the output is the map itself");
+    // Any correction leaves the prediction in [0, 1].
+    let pushed = x.clone().mul_scalar(3.0).sub_scalar(1.0);
+    let out2 = model.forward(pushed).into_data().try_to_vec::<f32>().unwrap();
+    assert!(out2.iter().all(|v| (0.0..=1.0).contains(v)));
+    let dir = scratch("residual");
+    let config = UnetConfig::new().with_in_channels(3).with_residual(Some(2));
+    checkpoint::save(&model, &config, &raw_scaling(), Provenance::default(), &dir).unwrap();
+    let (again, manifest) = checkpoint::load(&dir, &device).unwrap();
+    assert_eq!(manifest.architecture.residual, Some(2));
+    assert_eq!(again.forward(x).into_data().try_to_vec::<f32>().unwrap(), out);
+    let text = std::fs::read_to_string(dir.join(MANIFEST_FILE)).unwrap();
+    let bad = text.replace("\"residual\": 2", "\"residual\": 3");
+    let e = checkpoint::parse_manifest(&bad, "m").unwrap_err().to_string();
+    assert!(e.contains("residual = 3"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

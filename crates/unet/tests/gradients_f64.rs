@@ -21,7 +21,7 @@
 use burn::module::{ModuleMapper, Param, ParamId};
 use burn::prelude::*;
 use burn::tensor::{DType, FloatDType, TensorData};
-use gridnav_unet::layers::SeqLayer;
+use gridnav_unet::SeqLayer;
 use gridnav_unet::weights::{load_smp, read_f32_tensors};
 use gridnav_unet::{Unet, UnetConfig, masked_rmse};
 use std::collections::BTreeMap;

@@ -5,7 +5,7 @@
 
 use burn::prelude::*;
 use burn::tensor::TensorData;
-use gridnav_unet::layers::SeqLayer;
+use gridnav_unet::SeqLayer;
 use gridnav_unet::weights::{load_smp, load_smp_counted, read_f32_tensors, smp_bytes};
 use gridnav_unet::{Unet, UnetConfig, masked_rmse};
 use std::collections::BTreeMap;

@@ -1,8 +1,8 @@
 //! The charts of the command line's results, built from plain numbers.
 
 use super::{Band, Legend, Line, LineChart, palette};
-use gridnav_policies::evaluation::EvalSummary;
-use gridnav_policies::sweep::SweepSummary;
+use gridnav_policies::EvalSummary;
+use gridnav_policies::SweepSummary;
 use plotters::style::BLACK;
 
 /// The evaluation's chart of `summary` ([`eval_panels`] with its policies and reference).

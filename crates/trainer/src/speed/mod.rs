@@ -20,12 +20,12 @@ pub fn cpu_model() -> String {
 
 use gridnav_env::{Action, Env, EnvError, Scenario, Stream, episode_rng};
 use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource};
-use gridnav_policies::stats::median;
+use gridnav_policies::median;
 use gridnav_policies::{INPUT_CHANNELS, MentalMap, Policy, Weighted};
 use gridnav_unet::UnetError;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
-use gridnav_unet::gemm_conv::{self, InferencePath, WinogradTiles};
+use gridnav_unet::{InferencePath, WinogradTiles, set_inference_path, set_winograd_tiles, simd_level};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -305,7 +305,7 @@ pub struct UnetSpeed {
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub infer_small_tiles: BTreeMap<usize, f64>,
     /// The megabytes of transformed filters the folded model held after its inference runs
-    /// at each batch size ([`gridnav_unet::gemm_conv::FilterCache`]).
+    /// at each batch size ([`gridnav_unet::FilterCache`]).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub filter_cache_mb: BTreeMap<usize, f64>,
 }
@@ -341,7 +341,7 @@ pub fn unet_speed(
         backend,
         threads: std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
         cpu,
-        simd: gemm_conv::simd_level().into(),
+        simd: simd_level().into(),
         ..UnetSpeed::default()
     };
     let tiles: &[WinogradTiles] = if config.compare_tiles {
@@ -400,8 +400,8 @@ pub fn unet_speed(
         let mut times = vec![Vec::new(); paths.len()];
         for k in 0..=steps {
             for (&(path, tiles), times) in paths.iter().zip(&mut times) {
-                gemm_conv::set_inference_path(path);
-                gemm_conv::set_winograd_tiles(tiles);
+                set_inference_path(path);
+                set_winograd_tiles(tiles);
                 let start = Instant::now();
                 let _ = model.forward(x.clone()).into_data();
                 if k > 0 {
@@ -409,8 +409,8 @@ pub fn unet_speed(
                 }
             }
         }
-        gemm_conv::set_inference_path(InferencePath::Fast);
-        gemm_conv::set_winograd_tiles(WinogradTiles::Large);
+        set_inference_path(InferencePath::Fast);
+        set_winograd_tiles(WinogradTiles::Large);
         if let Some(cache) = model.filter_cache() {
             speed.filter_cache_mb.insert(b, cache.floats() as f64 * 4.0 / 1e6);
         }
@@ -448,7 +448,7 @@ fn time_training(
     let mut times = vec![Vec::new(); tiles.len()];
     for k in 0..=steps {
         for (&tile, times) in tiles.iter().zip(&mut times) {
-            gemm_conv::set_winograd_tiles(tile);
+            set_winograd_tiles(tile);
             let start = Instant::now();
             let loss = gridnav_unet::masked_rmse(model.forward(x.clone()), t.clone(), m.clone());
             let grads = GradientsParams::from_grads(loss.backward(), &model);
@@ -460,6 +460,6 @@ fn time_training(
             }
         }
     }
-    gemm_conv::set_winograd_tiles(WinogradTiles::Large);
+    set_winograd_tiles(WinogradTiles::Large);
     times.iter().map(|t| median(t)).collect()
 }

@@ -25,11 +25,6 @@ impl Planes {
     pub fn len(&self) -> usize {
         self.batch * self.channels * self.plane()
     }
-
-    /// Whether it holds no values.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
 }
 
 /// The side of [`max_pool_3x3_s2`]'s output for an input side `n`: `(n - 1) / 2 + 1`, as

@@ -1,0 +1,169 @@
+//! The NN policy's decision step, written once (SPEC 9, paper Algorithm 1): a per-episode
+//! [`ControllerSession`] owns what one episode's decisions need (the model's input writer,
+//! the belief filter, the value map, the policy stream and the symmetry scratch) and splits a
+//! decision into the two halves around a forward pass, so that one episode at a time
+//! ([`crate::NnPolicy`]), every episode of a suite in one batch ([`crate::lockstep`]), a model
+//! outside Rust (the Python `Controller`) and the teacher's own map
+//! ([`crate::TeacherFed`]) all decide the same way.
+//!
+//! Per step: [`ControllerSession::observe`] once (the evidence and the belief filter take
+//! in the step's observation), [`ControllerSession::write_input`] (the network's input for
+//! the map the controller acts on, turned by the controller's symmetries), the prediction,
+//! then [`ControllerSession::decide`].
+
+use crate::controller::ValueMapConfig;
+use crate::evidence::BeliefFilter;
+use crate::input::{InputSpec, InputWriter};
+use crate::mental_map::MentalMap;
+use crate::symmetry::{Symmetries, UnfitSymmetries};
+use crate::value_map::ValueMap;
+use gridnav_env::{Action, DetectionConfig, EpisodeRng, Scenario, Stream, episode_rng};
+
+/// One episode's decisions of Algorithm 1 on a model's predictions (the module's
+/// documentation). Reuses its buffers: after the first step it allocates nothing.
+#[derive(Debug)]
+pub struct ControllerSession {
+    writer: InputWriter,
+    filter: Option<BeliefFilter>,
+    values: ValueMap,
+    rng: EpisodeRng,
+    symmetries: Symmetries,
+    /// The untransformed input, where the controller averages over symmetries.
+    single: Vec<f32>,
+    /// The prediction the last decision acted on (averaged over the symmetries), `[rows,
+    /// cols]`.
+    prediction: Vec<f32>,
+}
+
+impl ControllerSession {
+    /// A session of `controller` feeding a model whose input is `input`, on a scenario whose
+    /// grid is `rows x cols` and whose detection curves are `detection` (the belief filter's):
+    /// refused where the controller averages over symmetries that do not map the grid onto
+    /// itself. Call [`ControllerSession::reset`] before the first step.
+    pub fn new(
+        controller: ValueMapConfig,
+        input: &InputSpec,
+        rows: usize,
+        cols: usize,
+        detection: &DetectionConfig,
+    ) -> Result<Self, UnfitSymmetries> {
+        let symmetries = controller.symmetries;
+        if !symmetries.fit(rows, cols) {
+            return Err(UnfitSymmetries {
+                count: symmetries.count(),
+                rows,
+                cols,
+            });
+        }
+        Ok(Self {
+            writer: InputWriter::of(input),
+            filter: controller.belief.map(|t| BeliefFilter::new(t, detection.clone())),
+            values: ValueMap::new(controller),
+            rng: episode_rng(0, Stream::Policy),
+            symmetries,
+            single: Vec::new(),
+            prediction: Vec::new(),
+        })
+    }
+
+    /// [`ControllerSession::new`] on a scenario's grid and detection curves.
+    pub fn for_scenario(
+        controller: ValueMapConfig,
+        input: &InputSpec,
+        scenario: &Scenario,
+    ) -> Result<Self, UnfitSymmetries> {
+        Self::new(
+            controller,
+            input,
+            scenario.rows,
+            scenario.cols,
+            &scenario.detection,
+        )
+    }
+
+    /// Starts the episode of `seed`: the policy stream is the episode's (so every driver
+    /// draws the same destinations), the value map, evidence and filter empty.
+    pub fn reset(&mut self, seed: u64) {
+        self.rng = episode_rng(seed, Stream::Policy);
+        self.values.reset(0);
+        self.writer.reset(seed);
+        if let Some(f) = &mut self.filter {
+            f.reset();
+        }
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &ValueMapConfig {
+        self.values.config()
+    }
+
+    /// The model's input.
+    pub fn input_spec(&self) -> &InputSpec {
+        self.writer.spec()
+    }
+
+    /// Forward-pass samples per decision: the controller's symmetries (1 without).
+    pub fn samples(&self) -> usize {
+        self.symmetries.count()
+    }
+
+    /// Takes in the step's observation, once per step: the evidence of the input's `C_T`
+    /// (every detection, filtered or not) and the belief filter.
+    pub fn observe(&mut self, map: &MentalMap) {
+        self.writer.observe(map);
+        if let Some(f) = &mut self.filter {
+            f.filter(map);
+        }
+    }
+
+    /// The map the network sees and the controller acts on this step: `map`, or with the
+    /// belief filter its filtered copy (as of the last [`ControllerSession::observe`]).
+    pub fn seen<'a>(&'a self, map: &'a MentalMap) -> &'a MentalMap {
+        self.filter.as_ref().and_then(BeliefFilter::last).unwrap_or(map)
+    }
+
+    /// Writes this step's network input into `block`: [`ControllerSession::samples`] inputs
+    /// `[channels, rows, cols]` one after another (the identity first, then the turned ones).
+    pub fn write_input(&mut self, map: &MentalMap, block: &mut [f32]) {
+        let seen = match &self.filter {
+            Some(f) => f.last().unwrap_or(map),
+            None => map,
+        };
+        if self.symmetries == Symmetries::NONE {
+            self.writer.write(seen, block);
+        } else {
+            self.single.resize(self.writer.channels() * seen.len(), 0.0);
+            self.writer.write(seen, &mut self.single);
+            self.symmetries
+                .write_inputs(&self.single, seen.rows(), seen.cols(), block);
+        }
+    }
+
+    /// The move for this step, given the predictions of [`ControllerSession::write_input`]'s
+    /// inputs (`[samples, rows, cols]`): averaged over the symmetries (turned back), then
+    /// Algorithm 1's value map on the map the controller acts on.
+    pub fn decide(&mut self, map: &MentalMap, predictions: &[f32]) -> Action {
+        let seen = match &self.filter {
+            Some(f) => f.last().unwrap_or(map),
+            None => map,
+        };
+        self.prediction.resize(seen.len(), 0.0);
+        if self.symmetries == Symmetries::NONE {
+            self.prediction.copy_from_slice(predictions);
+        } else {
+            self.symmetries
+                .average(predictions, seen.rows(), seen.cols(), &mut self.prediction);
+        }
+        self.values.update(seen, &self.prediction, &mut self.rng)
+    }
+
+    /// The prediction the last decision acted on, row-major.
+    pub fn prediction(&self) -> &[f32] {
+        &self.prediction
+    }
+
+    /// The value map.
+    pub fn value_map(&self) -> &ValueMap {
+        &self.values
+    }
+}
