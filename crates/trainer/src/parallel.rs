@@ -46,7 +46,7 @@ pub fn forward_backward(
 ) -> StepGradients {
     if devices.len() == 1 {
         let batch = Batch::from_samples(samples, rows, cols, &devices[0]);
-        let value = loss.of(model.forward(batch.input), batch.target, batch.mask);
+        let value = loss.of(model.forward_train(batch.input), batch.target, batch.mask);
         let loss_value = scalar(value.clone());
         let grads = GradientsParams::from_grads(value.backward(), model);
         return StepGradients {
@@ -69,7 +69,8 @@ pub fn forward_backward(
                 scope.spawn(move || {
                     let replica = model.clone().fork(device);
                     let batch = Batch::from_samples(shard, rows, cols, device);
-                    let diff = loss.compared(replica.forward(batch.input)) - loss.compared(batch.target);
+                    let diff =
+                        loss.compared(replica.forward_train(batch.input)) - loss.compared(batch.target);
                     let squared = (diff.clone() * diff * batch.mask).sum();
                     let squared_value = scalar(squared.clone());
                     let share = squared / count.max(f64::MIN_POSITIVE);

@@ -1,6 +1,6 @@
 //! A fixed set of labelled samples as one safetensors file (`cargo xtask generate`), for
-//! inspecting the label stream or training elsewhere: `input [N, C, H, W]` (`C` = 6, or 7
-//! with `input_layers = "evidence"`), `target
+//! inspecting the label stream or training elsewhere: `input [N, C, H, W]` (`C` = 6, 7
+//! with `input_layers = "evidence"`, one more with an `input_teacher`), `target
 //! [N, 1, H, W]` (`D'`, Eq. 7) and `mask [N, 1, H, W]`, all f32.
 
 use crate::TrainError;
@@ -26,7 +26,7 @@ pub fn write_samples(config: &GeneratorConfig, n: usize, out: &Path) -> Result<f
         mask.extend(s.mask);
     }
     let mut tensors = F32Tensors::new();
-    let channels = config.input_layers.channels();
+    let channels = config.input_spec().channels();
     tensors.insert("input".into(), (vec![n, channels, rows, cols], input));
     tensors.insert("target".into(), (vec![n, 1, rows, cols], target));
     tensors.insert("mask".into(), (vec![n, 1, rows, cols], mask));

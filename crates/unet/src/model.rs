@@ -193,6 +193,17 @@ impl Unet {
         }
     }
 
+    /// What a training loss compares with the label: [`Unet::forward`]'s prediction, but for a
+    /// residual model the sum before its clamp. A cell of the input map at 1 (every unobserved
+    /// cell of a destination map) sits on the clamp's edge: a correction that drifted above 0
+    /// there would be cut off by the clamp, whose slope is 0, and never learn to come down.
+    pub fn forward_train(&self, x: Tensor<4>) -> Tensor<4> {
+        match self.residual {
+            Some(_) => self.forward_logits(x),
+            None => self.forward(x),
+        }
+    }
+
     /// The same eval-mode network with every BatchNorm folded into the convolution before it
     /// (`W' = s W`, `b' = s (b - mean) + beta`, `s = gamma / sqrt(var + eps)`): one pass
     /// fewer over the activations per BatchNorm. For inference only: a folded model has no

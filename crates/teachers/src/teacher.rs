@@ -4,8 +4,8 @@
 //! `eval`'s policies of the same names and `predict` all build their teacher from it.
 
 use crate::belief::Belief;
-use crate::evidence::BAYES_THRESHOLD;
 use crate::policy::{Teacher, Weighted};
+use gridnav_agent::BAYES_THRESHOLD;
 use gridnav_env::DetectionConfig;
 
 /// A hand-written teacher whose destination map `D'` (Eq. 7) labels states.

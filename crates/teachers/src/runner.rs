@@ -1,8 +1,8 @@
 //! The episode runner: a policy on `(scenario, seed)` from reset to the end.
 
-use crate::mental_map::MentalMap;
 use crate::oracle::{OracleError, oracle_path, oracle_steps, path_actions};
 use crate::policy::Policy;
+use gridnav_agent::MentalMap;
 use gridnav_env::{Env, EnvError, Pos, Scenario, Step};
 use serde::{Deserialize, Serialize};
 
@@ -21,7 +21,7 @@ pub enum RunError {
     /// A controller averages over symmetries that do not map the scenario's grid onto
     /// itself.
     #[error(transparent)]
-    Symmetries(#[from] crate::symmetry::UnfitSymmetries),
+    Symmetries(#[from] gridnav_agent::UnfitSymmetries),
     /// [`Runner::run_to`] was asked for a step the episode does not reach.
     #[error("the episode of seed {seed} ends after {steps} steps")]
     Ended {

@@ -3,10 +3,10 @@
 //! sweep`). The chart is `gridnav_render::charts::sweep_chart`.
 
 use crate::jobs::{Driver, JobsError, run_jobs};
-use crate::policy::Weighted;
-use crate::runner::EpisodeRecord;
 use crate::stats::Summary;
 use gridnav_env::Scenario;
+use gridnav_teachers::EpisodeRecord;
+use gridnav_teachers::Weighted;
 use serde::Serialize;
 
 /// Why a theta grid cannot be made.

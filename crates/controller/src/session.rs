@@ -12,11 +12,11 @@
 //! then [`ControllerSession::decide`].
 
 use crate::controller::ValueMapConfig;
-use crate::evidence::BeliefFilter;
 use crate::input::{InputSpec, InputWriter};
-use crate::mental_map::MentalMap;
-use crate::symmetry::{Symmetries, UnfitSymmetries};
 use crate::value_map::ValueMap;
+use gridnav_agent::BeliefFilter;
+use gridnav_agent::MentalMap;
+use gridnav_agent::{Symmetries, UnfitSymmetries};
 use gridnav_env::{Action, DetectionConfig, EpisodeRng, Scenario, Stream, episode_rng};
 
 /// One episode's decisions of Algorithm 1 on a model's predictions (the module's

@@ -1,6 +1,6 @@
 //! A teacher that tells targets apart: weighted theta = 1 (Eq. 3) whose known targets are only
 //! the detected cells that may still be the true one, by Bayes' rule over Eqs. 1-2
-//! ([`crate::evidence`]): those whose posterior is below `threshold` are left out of `D_T`'s
+//! ([`gridnav_agent`]): those whose posterior is below `threshold` are left out of `D_T`'s
 //! sources (so a cell ruled out is, and a lone detected cell that is not ruled out is kept).
 //! Far away, and in FOREST, a false alarm is the likelier to be detected, so a detection
 //! there counts against the cell. Evidence gathered before a cell's first detection counts as
@@ -8,10 +8,10 @@
 //! the denominator, each at odds 1, drops a lone early detection and was worse on
 //! `detection-val`: docs/experiments.md.)
 
-use crate::distance::DistanceMap;
-use crate::evidence::Evidence;
-use crate::mental_map::MentalMap;
 use crate::policy::{Policy, Teacher, Weights, best_neighbour, combine_terms, destination_value};
+use gridnav_agent::DistanceMap;
+use gridnav_agent::Evidence;
+use gridnav_agent::MentalMap;
 use gridnav_env::{Action, DetectionConfig};
 
 /// Weighted theta = 1 with the targets that Bayes' rule has not ruled out.

@@ -2,11 +2,11 @@
 //! the predictor sees one batch per step instead of one sample.
 
 use crate::controller::ValueMapConfig;
-use crate::mental_map::MentalMap;
 use crate::predictor::Predictor;
-use crate::runner::{EpisodeRecord, RunError, start_episode};
 use crate::session::ControllerSession;
+use gridnav_agent::MentalMap;
 use gridnav_env::{Env, Scenario};
+use gridnav_teachers::{EpisodeRecord, RunError, start_episode};
 
 /// One episode of the batch: its environment, mental map and controller session.
 struct Live {
@@ -18,7 +18,7 @@ struct Live {
 }
 
 /// Runs the NN policy (`predictor` + value map with `controller`) on every seed at once. The
-/// records equal those of [`crate::Runner::run`] with [`crate::NnPolicy`] on the same
+/// records equal those of [`gridnav_teachers::Runner::run`] with [`crate::NnPolicy`] on the same
 /// predictor and controller, episode by episode; `on_step(live)` is called after every batched
 /// step with the number of episodes still running after it.
 pub fn run_lockstep(

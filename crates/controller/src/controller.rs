@@ -2,7 +2,7 @@
 //! a text form (`paper/walk=128/belief=0.1`) for the command line and for tables.
 //! [`crate::value_map::ValueMap`] carries them out.
 
-use crate::symmetry::Symmetries;
+use gridnav_agent::Symmetries;
 
 /// What Eq. 10's `lambda` does to the values of the cells the agent saw recently: the
 /// paper's step uses [`Reduction::Recency`], walk mode's shortest path [`Reduction::Off`].
@@ -50,13 +50,13 @@ pub struct ValueMapConfig {
     /// teacher's own path on the current map, so the tie among the unobserved cells (all
     /// `D' = 1`) is broken the teacher's way instead of by Eqs. 8-9. `None`: off (the paper).
     pub walk: Option<u32>,
-    /// The belief filter ([`crate::evidence::BeliefFilter`]): the network sees, and the
+    /// The belief filter ([`gridnav_agent::BeliefFilter`]): the network sees, and the
     /// controller acts on, a mental map whose `M_T` keeps only the detected cells whose
     /// posterior of being the true target (Bayes over Eqs. 1-2, the detection scenario's
     /// curves) is at least this. `None`: off (the paper).
     pub belief: Option<f32>,
     /// The prediction averaged over this many of the grid's symmetries
-    /// ([`crate::symmetry::Symmetries`]: the network sees the turned and mirrored inputs in
+    /// ([`gridnav_agent::Symmetries`]: the network sees the turned and mirrored inputs in
     /// one batch, each prediction is turned back). [`Symmetries::NONE`]: the network's own
     /// prediction (the paper).
     pub symmetries: Symmetries,

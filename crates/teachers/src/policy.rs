@@ -1,12 +1,12 @@
 //! Hand-written policies (SPEC 7, paper Section III-C): greedy and weighted, and the
 //! destination map of Eq. 7 that the U-Net learns.
 
-use crate::distance::DistanceMap;
-use crate::mental_map::MentalMap;
+use gridnav_agent::DistanceMap;
+use gridnav_agent::MentalMap;
 use gridnav_env::Action;
 
 /// Why a policy's model could not answer ([`Policy::take_error`], a failed
-/// [`crate::Predictor`]): the error of its own library.
+/// `Predictor` (gridnav-controller)): the error of its own library.
 pub type PredictError = Box<dyn std::error::Error + Send + Sync>;
 
 /// Chooses a move from the mental map. Implementations are deterministic given the map and

@@ -3,10 +3,10 @@
 //! walk on a prediction. The policy that drives it is [`crate::nn::NnPolicy`].
 
 use crate::controller::{Reduction, Ties, ValueMapConfig};
-use crate::distance::{DistanceMap, UNREACHABLE};
-use crate::mental_map::{MentalMap, UNOBSERVED};
-use crate::policy::best_neighbour;
+use gridnav_agent::{DistanceMap, UNREACHABLE};
+use gridnav_agent::{MentalMap, UNOBSERVED};
 use gridnav_env::{Action, EpisodeRng};
+use gridnav_teachers::best_neighbour;
 use rand::Rng;
 use std::collections::BinaryHeap;
 

@@ -1,7 +1,7 @@
 //! Summary statistics of a set of episodes.
 
-use crate::runner::EpisodeRecord;
 use gridnav_env::EpisodeRng;
+use gridnav_teachers::EpisodeRecord;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 

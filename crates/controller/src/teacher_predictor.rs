@@ -3,13 +3,13 @@
 //! prediction is right. For the seven evidence layers, `bayes:COST`'s map from them: the
 //! proof that those layers carry everything its labels depend on.
 
-use crate::distance::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
 use crate::input::standing_span;
 use crate::input::{InputLayers, InputSpec};
-use crate::mental_map::{INPUT_CHANNELS, UNOBSERVED};
-use crate::policy::PredictError;
-use crate::policy::{Weights, combine_terms, destination_value};
 use crate::predictor::Predictor;
+use gridnav_agent::{BLOCKED, DistanceMap, Padded, UNREACHABLE};
+use gridnav_agent::{INPUT_CHANNELS, UNOBSERVED};
+use gridnav_teachers::PredictError;
+use gridnav_teachers::{Weights, combine_terms, destination_value};
 
 /// A flawless stand-in for the U-Net: the teacher's own destination map `D'` (the weighted
 /// policy's Eq. 3 and Eq. 7), computed from the input layers. With it, `NnPolicy` shows what
@@ -43,7 +43,7 @@ impl TeacherPredictor {
 
     /// `bayes:COST`'s map from the seven evidence layers ([`InputLayers::Evidence`]): the
     /// candidates are the cells with `C_T > 0`, each `COST * ln(1 / p_min) * (1 - C_T)`
-    /// steps farther in `D_T` (`COST * ln(p_best / p)`, as [`crate::belief::Belief::with_cost`]
+    /// steps farther in `D_T` (`COST * ln(p_best / p)`, as [`gridnav_teachers::Belief::with_cost`]
     /// computes it from its own evidence), theta = 1's weights.
     pub fn bayes(cost: f32) -> Self {
         Self {
@@ -69,7 +69,7 @@ impl Predictor for TeacherPredictor {
         } else {
             InputLayers::Paper
         };
-        InputSpec::new(layers, crate::mental_map::InputScaling::RAW)
+        InputSpec::new(layers, gridnav_agent::InputScaling::RAW)
     }
 
     fn predict(

@@ -7,12 +7,12 @@
 
 use crate::controller::ValueMapConfig;
 use crate::input::InputSpec;
-use crate::mental_map::MentalMap;
-use crate::policy::{Policy, Teacher};
 use crate::session::ControllerSession;
-use crate::symmetry::UnfitSymmetries;
-pub use crate::teacher::TeacherSpec;
+use gridnav_agent::MentalMap;
+use gridnav_agent::UnfitSymmetries;
 use gridnav_env::{Action, Scenario};
+pub use gridnav_teachers::TeacherSpec;
+use gridnav_teachers::{Policy, Teacher};
 
 /// Algorithm 1 fed the destination map of a teacher computed on the mental map (or, with
 /// the controller's belief filter, on the filtered map, as the NN policy sees it): the NN
@@ -37,7 +37,7 @@ impl TeacherFed {
         scenario: &Scenario,
     ) -> Result<Self, UnfitSymmetries> {
         let config = ValueMapConfig {
-            symmetries: crate::symmetry::Symmetries::NONE,
+            symmetries: gridnav_agent::Symmetries::NONE,
             ..config
         };
         Ok(Self {

@@ -1,12 +1,12 @@
 //! Many episodes on all cores: every `(column, seed)` job of a table of runs (policies or
-//! thetas by seeds), the engine behind `eval` and `sweep`. [`crate::lockstep`] is its
+//! thetas by seeds), the engine behind `eval` and `sweep`. [`gridnav_controller`] is its
 //! counterpart for the NN policy, which batches its predictions instead.
 
-use crate::controller::ValueMapConfig;
-use crate::policy::Policy;
-use crate::runner::{EpisodeRecord, RunError, Runner};
 use crate::spec::PolicySpec;
+use gridnav_controller::ValueMapConfig;
 use gridnav_env::{EnvError, Scenario};
+use gridnav_teachers::Policy;
+use gridnav_teachers::{EpisodeRecord, RunError, Runner};
 use rayon::prelude::*;
 
 /// What drives the agent in one column of a grid of runs.

@@ -2,8 +2,8 @@
 //! by size (`eval` prints its report on stderr).
 
 use crate::input::InputSpec;
-use crate::policy::PredictError;
 use crate::predictor::Predictor;
+use gridnav_teachers::PredictError;
 use std::time::Instant;
 
 /// The batch-size ranges of [`TimedPredictor::report`], by their upper bounds 1, 3, 7, 15,
@@ -94,7 +94,7 @@ mod tests {
         let (rows, cols) = (4, 4);
         let n = rows * cols;
         for batch in [1, 2, 3, 64, 100] {
-            let inputs = vec![0.5; batch * crate::mental_map::INPUT_CHANNELS * n];
+            let inputs = vec![0.5; batch * gridnav_agent::INPUT_CHANNELS * n];
             let mut out = vec![0.0; batch * n];
             timed.predict(&inputs, batch, rows, cols, &mut out).unwrap();
         }

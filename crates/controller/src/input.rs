@@ -15,12 +15,12 @@
 //! that turns every unobserved cell's label from near 0 to 1; a fine-tune stalled at a
 //! validation loss of 0.19 there: docs/experiments.md.)
 
-use crate::evidence::BAYES_THRESHOLD;
-use crate::evidence::Evidence;
-use crate::mental_map::{INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap};
-use crate::policy::Teacher;
-use crate::teacher::TeacherSpec;
+use gridnav_agent::BAYES_THRESHOLD;
+use gridnav_agent::Evidence;
+use gridnav_agent::{INPUT_CHANNELS, INPUT_LAYERS, InputScaling, MentalMap};
 use gridnav_env::DetectionConfig;
+use gridnav_teachers::Teacher;
+use gridnav_teachers::TeacherSpec;
 use serde::{Deserialize, Serialize};
 
 /// Which layers the network sees, recorded in a model's checkpoint.

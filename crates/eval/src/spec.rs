@@ -2,14 +2,14 @@
 //! `nn[@CONTROLLER]` and `nn-perfect[@CONTROLLER]`, for the command line, tables and the
 //! Python package.
 
-use crate::controller::ValueMapConfig;
-use crate::nn::NnPolicy;
-use crate::policy::{Greedy, Policy};
-use crate::runner::RunError;
-use crate::teacher::TeacherSpec;
-use crate::teacher_fed::TeacherFed;
-use crate::teacher_predictor::TeacherPredictor;
+use gridnav_controller::NnPolicy;
+use gridnav_controller::TeacherFed;
+use gridnav_controller::TeacherPredictor;
+use gridnav_controller::ValueMapConfig;
 use gridnav_env::Scenario;
+use gridnav_teachers::RunError;
+use gridnav_teachers::TeacherSpec;
+use gridnav_teachers::{Greedy, Policy};
 
 /// A policy as it is named on the command line and in tables.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,10 +22,10 @@ pub enum PolicySpec {
     Oracle,
     /// `belief:THRESHOLD`: weighted theta = 1 without the detected cells whose posterior of
     /// being the true target (Eqs. 1-2, Bayes' rule) is below the threshold
-    /// ([`crate::belief::Belief`]).
+    /// ([`gridnav_teachers::Belief`]).
     Belief(f32),
     /// `bayes:COST`: `belief:0.01` whose candidates are also weighed by their posterior, each
-    /// `COST * ln(p_best / p)` steps farther than it is ([`crate::belief::Belief::with_cost`]).
+    /// `COST * ln(p_best / p)` steps farther than it is ([`gridnav_teachers::Belief::with_cost`]).
     Bayes(f32),
     /// `nn[@CONTROLLER]`: Algorithm 1 with a trained model, which the caller loads; `None`:
     /// the caller's default controller.

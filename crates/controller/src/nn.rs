@@ -2,14 +2,14 @@
 //! [`ControllerSession`] that turns its predictions into steps, one episode at a time.
 
 use crate::controller::ValueMapConfig;
-use crate::mental_map::MentalMap;
-use crate::policy::Policy;
-use crate::policy::PredictError;
 use crate::predictor::Predictor;
 use crate::session::ControllerSession;
-use crate::symmetry::UnfitSymmetries;
 use crate::value_map::ValueMap;
+use gridnav_agent::MentalMap;
+use gridnav_agent::UnfitSymmetries;
 use gridnav_env::{Action, Scenario};
+use gridnav_teachers::Policy;
+use gridnav_teachers::PredictError;
 
 /// The neural-network policy `pi_NN`: a predictor plus the controller (Algorithm 1). Its
 /// destination sampling draws from the episode's policy stream, so runs are reproducible.

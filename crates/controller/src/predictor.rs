@@ -4,7 +4,7 @@
 //! [`crate::teacher_predictor::TeacherPredictor`].
 
 use crate::input::InputSpec;
-use crate::policy::PredictError;
+use gridnav_teachers::PredictError;
 
 /// Something that maps network inputs to destination maps: the U-Net, or a stand-in.
 pub trait Predictor {

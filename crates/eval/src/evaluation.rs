@@ -5,12 +5,12 @@
 //! back to [`merge`]. Nothing here knows burn, so the Python package evaluates the
 //! hand-written policies with this same code.
 
-use crate::controller::ValueMapConfig;
 use crate::jobs::{Driver, JobsError, run_jobs};
-use crate::runner::EpisodeRecord;
 use crate::spec::PolicySpec;
 use crate::stats::{Paired, Summary};
+use gridnav_controller::ValueMapConfig;
 use gridnav_env::Scenario;
+use gridnav_teachers::EpisodeRecord;
 use serde::Serialize;
 use std::fmt::Write as _;
 
