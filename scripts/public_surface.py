@@ -3,7 +3,8 @@
 names its root re-exports (`pub use`), and the public items (`pub fn|struct|enum|trait|const|
 static|type` at a module's top level, not `pub(crate)`) in the files a user can reach, i.e.
 the crate root and its public modules. Items re-exported at the root from a public module
-have two paths; the count of those is printed too. Comments are ignored.
+have two paths; the count of those is printed too. A front crate's `pub use gridnav_x::*`
+counts every name at that crate's root. Comments are ignored.
 Usage: scripts/public_surface.py [ROOT]"""
 import os, re, sys
 
@@ -40,6 +41,11 @@ for crate in sorted(os.listdir(os.path.join(root, "crates"))):
     code = strip_comments(open(lib).read())
     public = re.findall(r"^pub mod (\w+);", code, re.M)
     uses = reexports(code)
+    # A front crate's `pub use gridnav_x::*;`: every root name of that crate.
+    for glob in re.findall(r"^pub use (gridnav_\w+)::\*;", code, re.M):
+        other = os.path.join(root, "crates", glob[len("gridnav_"):], "src", "lib.rs")
+        if os.path.isfile(other):
+            uses += [(glob, name) for _, name in reexports(strip_comments(open(other).read()))]
     items = set()
     for m in ITEM.finditer(code):
         if not m.group(0).startswith("pub mod"):

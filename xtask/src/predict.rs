@@ -22,7 +22,7 @@ pub struct Args {
     #[arg(long, default_value_t = 2000)]
     seed: u64,
     /// The step of the teacher's episode to show (weighted theta = 1's; for a model of the
-    /// evidence layers, `bayes:COST`'s with the cost it was trained on).
+    /// standing layers, `bayes:COST`'s with the cost it was trained on).
     #[arg(long, default_value_t = 20)]
     step: usize,
     /// Output PNG.

@@ -134,7 +134,7 @@ pub struct GenerateArgs {
     /// layers and symmetries; `--seed` replaces its seed). Default: the paper's stream.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Output: `input [N,6,64,64]` (`[N,7,64,64]` with the evidence layer), `target
+    /// Output: `input [N,6,64,64]` (`[N,7,64,64]` with the standing layer `C_T`), `target
     /// [N,1,64,64]`, `mask [N,1,64,64]`.
     #[arg(long, default_value = "results/samples.safetensors")]
     out: PathBuf,

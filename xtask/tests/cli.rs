@@ -748,7 +748,7 @@ fn zero_counts_are_clean_errors() {
 }
 
 /// `predict` draws a moment of the teacher's episode for a model of the paper's six layers
-/// (weighted theta = 1's episode) and for a model of the seven evidence layers (`bayes:3`'s
+/// (weighted theta = 1's episode) and for a model of the seven layers with `C_T` (`bayes:3`'s
 /// episode, `C_T` among the inputs), and names the episode's end when the step is past it.
 #[test]
 fn predict_shows_six_and_seven_layer_models() {
@@ -761,7 +761,7 @@ fn predict_shows_six_and_seven_layer_models() {
         "steps = 1\nbatch = 2\nlr = 1e-3\nlog_every = 1\nvalidate_every = 1\ncheckpoint_every = 1\n\
          validation_samples = 2\nvalidation_stride = 5\nvalidation_seeds = [9000]\n\
          [schedule]\nkind = \"constant\"\n[generator]\nseed = 3\nshuffle_buffer = 8\nqueue = 4\n\
-         bayes = 3.0\ninput_layers = \"evidence\"\n",
+         bayes = 3.0\ninput_layers = \"standing\"\n",
     )
     .unwrap();
     let run = dir.join("seven");

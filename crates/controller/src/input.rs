@@ -32,12 +32,14 @@ pub enum InputLayers {
     Paper,
     /// The six and `C_T`: each detected cell's standing among the candidates for the true
     /// target (Bayes' rule over Eqs. 1-2; the module's documentation), 1 for the likeliest, 0
-    /// for a cell that is not a candidate.
-    Evidence,
+    /// for a cell that is not a candidate. Written `standing` (older configs and manifests:
+    /// `evidence`).
+    #[serde(alias = "evidence")]
+    Standing,
 }
 
 /// The seventh layer's name.
-pub const EVIDENCE_LAYER: &str = "C_T";
+pub const STANDING_LAYER: &str = "C_T";
 
 /// `ln(1 / p_min)`: the log odds over which a candidate's standing falls from 1 to 0.
 pub fn standing_span() -> f64 {
@@ -49,22 +51,22 @@ impl InputLayers {
     pub fn channels(self) -> usize {
         match self {
             InputLayers::Paper => INPUT_CHANNELS,
-            InputLayers::Evidence => INPUT_CHANNELS + 1,
+            InputLayers::Standing => INPUT_CHANNELS + 1,
         }
     }
 
-    /// The layers for a model of `channels` input channels: 6 the paper's, 7 with evidence.
+    /// The layers for a model of `channels` input channels: 6 the paper's, 7 with `C_T`.
     pub fn for_channels(channels: usize) -> Option<Self> {
-        [InputLayers::Paper, InputLayers::Evidence]
+        [InputLayers::Paper, InputLayers::Standing]
             .into_iter()
             .find(|l| l.channels() == channels)
     }
 
-    /// The name in configs and manifests (`paper`, `evidence`).
+    /// The name in configs and manifests (`paper`, `standing`).
     pub fn name(self) -> &'static str {
         match self {
             InputLayers::Paper => "paper",
-            InputLayers::Evidence => "evidence",
+            InputLayers::Standing => "standing",
         }
     }
 }
@@ -142,8 +144,8 @@ impl InputSpec {
     /// The layers' names, in channel order (`M_O` ... `M_A`, `C_T`, `D'_weighted:1`).
     pub fn layer_names(&self) -> Vec<String> {
         let mut names: Vec<String> = INPUT_LAYERS.iter().map(ToString::to_string).collect();
-        if self.layers == InputLayers::Evidence {
-            names.push(EVIDENCE_LAYER.into());
+        if self.layers == InputLayers::Standing {
+            names.push(STANDING_LAYER.into());
         }
         if let Some(t) = self.teacher {
             names.push(format!("D'_{t}"));
@@ -151,7 +153,7 @@ impl InputSpec {
         names
     }
 
-    /// A short text form for tables and errors: `paper`, `evidence`, `evidence+weighted:1`.
+    /// A short text form for tables and errors: `paper`, `standing`, `standing+belief:0.01`.
     pub fn describe(&self) -> String {
         match self.teacher {
             Some(t) => format!("{}+{t}", self.layers),
@@ -189,7 +191,7 @@ impl InputWriter {
     pub fn of(spec: &InputSpec) -> Self {
         Self {
             // The candidates as `bayes:COST` takes them.
-            evidence: (spec.layers == InputLayers::Evidence)
+            evidence: (spec.layers == InputLayers::Standing)
                 .then(|| Evidence::new(spec.threshold, spec.detection.clone())),
             teacher: spec.teacher.map(|t| t.build(&spec.detection)),
             spec: spec.clone(),

@@ -14,7 +14,7 @@ mod timed;
 mod value_map;
 
 pub use controller::{MAX_WALK, Reduction, Ties, ValueMapConfig};
-pub use input::{EVIDENCE_LAYER, InputLayers, InputSpec, InputWriter, standing_span};
+pub use input::{InputLayers, InputSpec, InputWriter, STANDING_LAYER, standing_span};
 pub use lockstep::{run_lockstep, run_lockstep_controllers, run_lockstep_visiting};
 pub use nn::NnPolicy;
 pub use predictor::Predictor;

@@ -1,6 +1,6 @@
 //! The flawless predictor (`nn-perfect`): the teacher's destination map computed from the
 //! network's own input layers, to show what the NN policy's controller does when every
-//! prediction is right. For the seven evidence layers, `bayes:COST`'s map from them: the
+//! prediction is right. For the seven layers with `C_T`, `bayes:COST`'s map from them: the
 //! proof that those layers carry everything its labels depend on.
 
 use crate::input::standing_span;
@@ -21,7 +21,7 @@ pub struct TeacherPredictor {
     targets: DistanceMap,
     unobserved: DistanceMap,
     template: Vec<u32>,
-    /// `bayes:COST`'s cost, reading the evidence layer `C_T`; `None`: the weighted teacher.
+    /// `bayes:COST`'s cost, reading the standing layer `C_T`; `None`: the weighted teacher.
     bayes: Option<f32>,
     /// The candidates of the last sample with their head starts, reused.
     sources: Vec<(u32, usize)>,
@@ -41,7 +41,7 @@ impl TeacherPredictor {
         }
     }
 
-    /// `bayes:COST`'s map from the seven evidence layers ([`InputLayers::Evidence`]): the
+    /// `bayes:COST`'s map from the seven layers with `C_T` ([`InputLayers::Standing`]): the
     /// candidates are the cells with `C_T > 0`, each `COST * ln(1 / p_min) * (1 - C_T)`
     /// steps farther in `D_T` (`COST * ln(p_best / p)`, as [`gridnav_teachers::Belief::with_cost`]
     /// computes it from its own evidence), theta = 1's weights.
@@ -65,7 +65,7 @@ impl Predictor for TeacherPredictor {
 
     fn input_spec(&self) -> InputSpec {
         let layers = if self.bayes.is_some() {
-            InputLayers::Evidence
+            InputLayers::Standing
         } else {
             InputLayers::Paper
         };

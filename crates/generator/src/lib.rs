@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Sample {
     /// `[channels, rows, cols]`: `M_O`, `M_P`, `M_t1`, `M_t2`, `M_T`, `M_A` (scaled as
-    /// configured), and `C_T` with `input_layers = "evidence"`.
+    /// configured), and `C_T` with `input_layers = "standing"`.
     pub input: Vec<f32>,
     /// `[rows, cols]`: the destination map `D'` (Eq. 7).
     pub target: Vec<f32>,
@@ -66,11 +66,11 @@ pub struct GeneratorConfig {
     pub scenario: Scenario,
     /// The teacher whose episodes give the states and whose `D'` labels them: `weighted:1`
     /// (the paper's), `belief:THRESHOLD` or `bayes:COST` (whose labels depend on misses that
-    /// the paper's six layers do not hold: train on them with `input_layers = "evidence"`, or
+    /// the paper's six layers do not hold: train on them with `input_layers = "standing"`, or
     /// `belief_filter`).
     pub teacher: TeacherSpec,
     /// The layers of the samples' input: `paper` (the six, the default, omitted from
-    /// manifests) or `evidence` (the six and `C_T`, each detected cell's standing among the
+    /// manifests) or `standing` (the six and `C_T`, each detected cell's standing among the
     /// candidates for the true target, `gridnav_policies::InputWriter`).
     #[serde(skip_serializing_if = "is_paper")]
     pub input_layers: InputLayers,
@@ -376,7 +376,7 @@ pub struct LabelSource {
     teacher: Box<dyn Teacher + Send>,
     /// The belief filter of the samples' input (`belief_filter`), if on.
     filter: Option<BeliefFilter>,
-    /// The writer of the input's evidence layer (`input_layers`).
+    /// The writer of the input's standing layer (`input_layers`).
     writer: InputWriter,
     config: GeneratorConfig,
     worker: usize,

@@ -382,7 +382,7 @@ fn augmented_samples_are_the_plain_ones_turned() {
 }
 
 /// `bayes:3`'s labels depend on the misses, which the six paper layers do not hold; with
-/// `input_layers = "evidence"` they are a function of the seven: `D'` rebuilt from `M_O`,
+/// `input_layers = "standing"` they are a function of the seven: `D'` rebuilt from `M_O`,
 /// `M_P`, `M_T` and `C_T` alone (`TeacherPredictor::bayes`: the candidates are the cells with
 /// `C_T > 0`, each `3 ln(100) (1 - C_T)` steps farther) is the label, sample for sample.
 /// `C_T` is a standing: 0 where nothing was detected, in [0, 1], exactly 1 for the likeliest
@@ -392,7 +392,7 @@ fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
     use gridnav_policies::{INPUT_CHANNELS, InputLayers, Predictor, TeacherPredictor};
     let c = GeneratorConfig {
         teacher: TeacherSpec::Bayes(3.0),
-        input_layers: InputLayers::Evidence,
+        input_layers: InputLayers::Standing,
         ..config()
     };
     let mut source = LabelSource::new(&c, 0).unwrap();

@@ -379,7 +379,7 @@ fn an_input_spec_round_trips_and_writes_the_teacher_layer() {
     let spec = InputSpec {
         teacher: Some(TeacherSpec::Weighted(1.0)),
         ..InputSpec::new(
-            InputLayers::Evidence,
+            InputLayers::Standing,
             InputScaling {
                 path: 0.5,
                 targets: 1.0,

@@ -59,7 +59,7 @@ impl TeacherSpec {
     }
 
     /// Whether its labels depend on the misses, which the paper's six input layers do not
-    /// hold (`belief`, `bayes`): a student of it needs the evidence layer or a filtered input.
+    /// hold (`belief`, `bayes`): a student of it needs the standing layer `C_T` or a filtered input.
     pub fn weighs_evidence(&self) -> bool {
         !matches!(self, TeacherSpec::Weighted(_))
     }

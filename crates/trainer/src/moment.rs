@@ -112,7 +112,7 @@ pub fn moment(
 }
 
 /// The teacher whose episode is shown, with the input writer taking in every step it sees
-/// (the evidence layer accumulates over the episode, as in the label stream).
+/// (the standing layer `C_T` accumulates over the episode, as in the label stream).
 struct Observed {
     teacher: Box<dyn Teacher + Send>,
     writer: InputWriter,

@@ -1,6 +1,6 @@
 //! A fixed set of labelled samples as one safetensors file (`cargo xtask generate`), for
 //! inspecting the label stream or training elsewhere: `input [N, C, H, W]` (`C` = 6, 7
-//! with `input_layers = "evidence"`, one more with an `input_teacher`), `target
+//! with `input_layers = "standing"`, one more with an `input_teacher`), `target
 //! [N, 1, H, W]` (`D'`, Eq. 7) and `mask [N, 1, H, W]`, all f32.
 
 use crate::TrainError;

@@ -55,7 +55,7 @@ fn an_older_manifest_reads_as_the_input_spec_it_implies() {
     );
     let eight = InputSpec {
         teacher: Some(TeacherSpec::Weighted(1.0)),
-        ..InputSpec::new(InputLayers::Evidence, InputScaling::RAW)
+        ..InputSpec::new(InputLayers::Standing, InputScaling::RAW)
     };
     manifest.input = serde_json::to_value(&eight).unwrap();
     let e = gridnav_trainer::input_spec(&manifest).unwrap_err();

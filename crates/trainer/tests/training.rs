@@ -754,7 +754,7 @@ fn bad_on_policy_settings_name_the_field() {
     assert_eq!(c.on_policy.rollout_step(450), 400);
 }
 
-/// A run with the evidence layer (`input_layers = "evidence"`, labels of `bayes:3`) from a
+/// A run with the standing layer `C_T` (`input_layers = "standing"`, labels of `bayes:3`) from a
 /// six-layer checkpoint: the model is widened by a seventh input channel with zero weights,
 /// so its first loss is the checkpoint's own on the same batch's six layers, and training
 /// moves those new weights (gradients reach them). The checkpoint it writes reads seven
@@ -776,7 +776,7 @@ fn an_evidence_run_widens_a_six_layer_init_and_trains_the_new_layer() {
     .unwrap();
     let ck = first.join(files::CHECKPOINT);
     let mut evidence = small_config(3);
-    evidence.generator.input_layers = InputLayers::Evidence;
+    evidence.generator.input_layers = InputLayers::Standing;
     evidence.generator.teacher = gridnav_policies::TeacherSpec::Bayes(3.0);
     evidence.init = Some(ck.clone());
     let dir = scratch("widen-second");

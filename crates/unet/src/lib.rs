@@ -5,7 +5,7 @@
 //! activation="sigmoid")`, 24,445,777 parameters, whose module names follow smp's
 //! `state_dict` keys so that weights move both ways between burn and PyTorch
 //! ([`weights`]). It knows nothing of grids: input `[B, C, H, W]` (C = 6 by default, 7 for
-//! a model of the evidence layer, 8 with a teacher layer), output `[B, 1, H, W]`; a residual
+//! a model of the standing layer `C_T`, 8 with a teacher layer), output `[B, 1, H, W]`; a residual
 //! model ([`UnetConfig::residual`]) corrects one of its input maps.
 
 mod backend;
