@@ -182,11 +182,6 @@ impl std::fmt::Debug for InputWriter {
 }
 
 impl InputWriter {
-    /// A writer of `layers` on the built-in detection curves, unscaled.
-    pub fn new(layers: InputLayers) -> Self {
-        Self::of(&InputSpec::new(layers, InputScaling::RAW))
-    }
-
     /// The writer of a model's input.
     pub fn of(spec: &InputSpec) -> Self {
         Self {

@@ -17,7 +17,7 @@ use crate::value_map::ValueMap;
 use gridnav_agent::BeliefFilter;
 use gridnav_agent::MentalMap;
 use gridnav_agent::{Symmetries, UnfitSymmetries};
-use gridnav_env::{Action, DetectionConfig, EpisodeRng, Scenario, Stream, episode_rng};
+use gridnav_env::{Action, EpisodeRng, Scenario, Stream, episode_rng};
 
 /// One episode's decisions of Algorithm 1 on a model's predictions (the module's
 /// documentation). Reuses its buffers: after the first step it allocates nothing.
@@ -36,18 +36,16 @@ pub struct ControllerSession {
 }
 
 impl ControllerSession {
-    /// A session of `controller` feeding a model whose input is `input`, on a scenario whose
-    /// grid is `rows x cols` and whose detection curves are `detection` (the belief filter's):
-    /// refused where the controller averages over symmetries that do not map the grid onto
-    /// itself. Call [`ControllerSession::reset`] before the first step.
-    pub fn new(
+    /// A session of `controller` feeding a model whose input is `input`, on `scenario`'s grid
+    /// and detection curves (the belief filter's): refused where the controller averages
+    /// over symmetries that do not map the grid onto itself. Call
+    /// [`ControllerSession::reset`] before the first step.
+    pub fn for_scenario(
         controller: ValueMapConfig,
         input: &InputSpec,
-        rows: usize,
-        cols: usize,
-        detection: &DetectionConfig,
+        scenario: &Scenario,
     ) -> Result<Self, UnfitSymmetries> {
-        let symmetries = controller.symmetries;
+        let (symmetries, rows, cols) = (controller.symmetries, scenario.rows, scenario.cols);
         if !symmetries.fit(rows, cols) {
             return Err(UnfitSymmetries {
                 count: symmetries.count(),
@@ -57,28 +55,15 @@ impl ControllerSession {
         }
         Ok(Self {
             writer: InputWriter::of(input),
-            filter: controller.belief.map(|t| BeliefFilter::new(t, detection.clone())),
+            filter: controller
+                .belief
+                .map(|t| BeliefFilter::new(t, scenario.detection.clone())),
             values: ValueMap::new(controller),
             rng: episode_rng(0, Stream::Policy),
             symmetries,
             single: Vec::new(),
             prediction: Vec::new(),
         })
-    }
-
-    /// [`ControllerSession::new`] on a scenario's grid and detection curves.
-    pub fn for_scenario(
-        controller: ValueMapConfig,
-        input: &InputSpec,
-        scenario: &Scenario,
-    ) -> Result<Self, UnfitSymmetries> {
-        Self::new(
-            controller,
-            input,
-            scenario.rows,
-            scenario.cols,
-            &scenario.detection,
-        )
     }
 
     /// Starts the episode of `seed`: the policy stream is the episode's (so every driver
@@ -119,16 +104,13 @@ impl ControllerSession {
     /// The map the network sees and the controller acts on this step: `map`, or with the
     /// belief filter its filtered copy (as of the last [`ControllerSession::observe`]).
     pub fn seen<'a>(&'a self, map: &'a MentalMap) -> &'a MentalMap {
-        self.filter.as_ref().and_then(BeliefFilter::last).unwrap_or(map)
+        seen(&self.filter, map)
     }
 
     /// Writes this step's network input into `block`: [`ControllerSession::samples`] inputs
     /// `[channels, rows, cols]` one after another (the identity first, then the turned ones).
     pub fn write_input(&mut self, map: &MentalMap, block: &mut [f32]) {
-        let seen = match &self.filter {
-            Some(f) => f.last().unwrap_or(map),
-            None => map,
-        };
+        let seen = seen(&self.filter, map);
         if self.symmetries == Symmetries::NONE {
             self.writer.write(seen, block);
         } else {
@@ -143,10 +125,7 @@ impl ControllerSession {
     /// inputs (`[samples, rows, cols]`): averaged over the symmetries (turned back), then
     /// Algorithm 1's value map on the map the controller acts on.
     pub fn decide(&mut self, map: &MentalMap, predictions: &[f32]) -> Action {
-        let seen = match &self.filter {
-            Some(f) => f.last().unwrap_or(map),
-            None => map,
-        };
+        let seen = seen(&self.filter, map);
         self.prediction.resize(seen.len(), 0.0);
         if self.symmetries == Symmetries::NONE {
             self.prediction.copy_from_slice(predictions);
@@ -166,4 +145,10 @@ impl ControllerSession {
     pub fn value_map(&self) -> &ValueMap {
         &self.values
     }
+}
+
+/// The map the controller acts on: the belief filter's last copy of `map`, or `map` itself
+/// (a free function, so that the session's other fields stay borrowable beside it).
+fn seen<'a>(filter: &'a Option<BeliefFilter>, map: &'a MentalMap) -> &'a MentalMap {
+    filter.as_ref().and_then(BeliefFilter::last).unwrap_or(map)
 }

@@ -149,14 +149,13 @@ impl GeneratorConfig {
             });
         }
         // Teachers built in code, not parsed: the parser's ranges.
-        for (field, teacher) in [
-            ("teacher", Some(self.teacher)),
-            ("input_teacher", self.input_teacher),
-        ] {
-            if let Some(Err(range)) = teacher.map(TeacherSpec::check) {
+        let teachers = std::iter::once(("teacher", self.teacher))
+            .chain(self.input_teacher.map(|t| ("input_teacher", t)));
+        for (field, teacher) in teachers {
+            if let Err(range) = teacher.check() {
                 return Err(GeneratorError::Invalid {
                     field,
-                    reason: format!("`{}`: {range}", teacher.expect("checked")),
+                    reason: format!("`{teacher}`: {range}"),
                 });
             }
         }
