@@ -43,19 +43,21 @@ pub fn run_lockstep_controllers(
     controllers: &[ValueMapConfig],
     on_step: impl FnMut(usize),
 ) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
-    lockstep(scenario, seeds, predictor, controllers, on_step, |_, _| {})
+    lockstep(scenario, seeds, predictor, controllers, on_step, |_, _, _| {})
 }
 
-/// [`run_lockstep`] that shows `visit(episode, map)` every state the NN policy decides in:
-/// the mental map of episode `episode` (an index into `seeds`) just before its move. This is
-/// how on-policy (DAgger-style) training data is collected: the states the learned policy
-/// itself reaches, to be labelled by the teacher. The records equal `run_lockstep`'s.
+/// [`run_lockstep`] that shows `visit(episode, map, input)` every state the NN policy decides
+/// in: the mental map of episode `episode` (an index into `seeds`) just before its move, and
+/// the network input it was given there (`[channels, rows, cols]` of the predictor's
+/// [`InputSpec`](crate::InputSpec), the untransformed sample). This is how on-policy
+/// (DAgger-style) training data is collected: the states the learned policy itself reaches,
+/// to be labelled by the teacher. The records equal `run_lockstep`'s.
 pub fn run_lockstep_visiting(
     scenario: &Scenario,
     seeds: &[u64],
     predictor: &mut dyn Predictor,
     controller: ValueMapConfig,
-    visit: impl FnMut(usize, &MentalMap),
+    visit: impl FnMut(usize, &MentalMap, &[f32]),
 ) -> Result<Vec<EpisodeRecord>, RunError> {
     let mut records = lockstep(scenario, seeds, predictor, &[controller], |_| {}, visit)?;
     Ok(records.pop().expect("one controller"))
@@ -67,7 +69,7 @@ fn lockstep(
     predictor: &mut dyn Predictor,
     controllers: &[ValueMapConfig],
     mut on_step: impl FnMut(usize),
-    mut visit: impl FnMut(usize, &MentalMap),
+    mut visit: impl FnMut(usize, &MentalMap, &[f32]),
 ) -> Result<Vec<Vec<EpisodeRecord>>, RunError> {
     let (rows, cols) = (scenario.rows, scenario.cols);
     let n = rows * cols;
@@ -118,7 +120,11 @@ fn lockstep(
             .map_err(RunError::Predictor)?;
         for &(k, first) in &active {
             let e = &mut live[k];
-            visit(k, &e.map);
+            visit(
+                k,
+                &e.map,
+                &inputs[first * channels * n..(first + 1) * channels * n],
+            );
             let block = &outputs[first * n..(first + e.session.samples()) * n];
             let action = e.session.decide(&e.map, block);
             let steps = e.env.steps() + 1;

@@ -502,6 +502,25 @@ pub fn label_input(
     })
 }
 
+/// The sample of a state whose network input is already written: `input` (`[channels, rows,
+/// cols]`, as the policy that reached the state was given it), the teacher's `D'` (Eq. 7) on
+/// `map` and the mask of `map`. A teacher that weighs evidence must have computed every step
+/// of the episode so far (its evidence is its own), as [`Teacher::compute`] says.
+pub fn label_written(input: &[f32], map: &MentalMap, teacher: &mut dyn Teacher) -> Sample {
+    let n = map.len();
+    let mut sample = Sample {
+        input: input.to_vec(),
+        target: vec![0.0; n],
+        mask: vec![0.0; n],
+    };
+    teacher.compute(map);
+    teacher.destination_map(map, &mut sample.target);
+    for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
+        *m = if o != 0.0 { 1.0 } else { 0.0 };
+    }
+    sample
+}
+
 /// The input layers of `input`, the label `fill` writes and the mask of `map`.
 fn sample_of(
     input: &MentalMap,

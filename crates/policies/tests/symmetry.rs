@@ -29,7 +29,7 @@ fn the_teachers_labels_turn_with_the_map() {
         &seeds,
         &mut teacher,
         ValueMapConfig::default(),
-        |_, map| {
+        |_, map, _| {
             visits += 1;
             if !visits.is_multiple_of(5) {
                 return;

@@ -530,17 +530,22 @@ fn lockstep_with_several_controllers_equals_one_run_each() {
 /// lockstep's.
 #[test]
 fn lockstep_visiting_shows_every_decision_state_once() {
-    use gridnav_policies::{run_lockstep, run_lockstep_visiting};
+    use gridnav_policies::{Predictor as _, run_lockstep, run_lockstep_visiting};
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2003).collect();
     let mut predictor = TeacherPredictor::new(1.0);
     let mut seen: Vec<Vec<gridnav_env::Pos>> = vec![Vec::new(); seeds.len()];
+    let scaling = predictor.input_spec().scaling;
     let records = run_lockstep_visiting(
         &scenario,
         &seeds,
         &mut predictor,
         ValueMapConfig::tuned(),
-        |episode, map| seen[episode].push(map.agent()),
+        |episode, map, input| {
+            // The input shown is the one the policy was given in that state.
+            assert_eq!(input, &map.input(scaling)[..], "episode {episode}");
+            seen[episode].push(map.agent());
+        },
     )
     .unwrap();
     let plain = run_lockstep(&scenario, &seeds, &mut predictor, ValueMapConfig::tuned(), |_| {}).unwrap();

@@ -241,20 +241,10 @@ impl TrainConfig {
             other => other.to_string(),
         })?;
         self.on_policy.validate(self.checkpoint_every)?;
-        if self.on_policy.enabled() && self.generator.teacher.weighs_evidence() {
-            return Err(format!(
-                "`on_policy` labels the NN's states on the paper's six input layers; the teacher {} weighs \
-                 evidence those layers do not hold: use weighted:THETA",
-                self.generator.teacher
-            ));
-        }
-        if self.on_policy.enabled()
-            && (self.generator.input_layers != gridnav_policies::InputLayers::Paper
-                || self.generator.input_teacher.is_some())
-        {
+        if self.on_policy.enabled() && self.generator.belief_filter {
             return Err(
-                "`on_policy` labels the NN's states with the paper's six input layers; with \
-                 `generator.input_layers` = \"evidence\" or an `input_teacher` its samples would lack the others"
+                "`on_policy` rolls the NN out with the default controller, which does not filter the mental map: \
+                 its states would not be inputs of a `generator.belief_filter` model"
                     .into(),
             );
         }

@@ -12,7 +12,7 @@
 //! weights from the same run, so a run is as deterministic with it as without.
 
 use crate::predictor::UnetPredictor;
-use gridnav_generator::{Sample, episode_seed, label};
+use gridnav_generator::{Sample, episode_seed, label_written};
 use gridnav_policies::{MentalMap, Summary, Symmetries, ValueMapConfig, run_lockstep_visiting};
 use gridnav_unet::Unet;
 use gridnav_unet::burn::prelude::*;
@@ -180,16 +180,25 @@ impl OnPolicyBuffer {
         let seeds: Vec<u64> = (0..config.episodes as u64)
             .map(|j| episode_seed(stream, index as usize, j))
             .collect();
-        // The config refuses on-policy rollouts for any but the paper's six layers.
         let mut predictor = UnetPredictor::from_model(policy.clone(), generator.input_spec(), device)
             .map_err(|e| gridnav_policies::RunError::Predictor(e.into()))?;
-        let mut teacher = generator.teacher();
+        // One teacher per episode, brought up to every state of it: a teacher that weighs
+        // evidence (`bayes:COST`) keeps its own, gathered step by step.
+        let mut teachers: Vec<_> = seeds
+            .iter()
+            .map(|&seed| {
+                let mut teacher = generator.teacher();
+                teacher.reset(seed);
+                teacher
+            })
+            .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(stream);
         rng.set_stream(index);
         let capacity = config.buffer;
         let mut samples: Vec<Sample> = Vec::with_capacity(capacity);
         let mut visited = 0u64;
-        let mut keep = |_episode: usize, map: &MentalMap| {
+        let mut keep = |episode: usize, map: &MentalMap, input: &[f32]| {
+            let teacher = teachers[episode].as_mut();
             // Algorithm R: after `visited` states each is in the reservoir with equal chance.
             let slot = if samples.len() < capacity {
                 Some(samples.len())
@@ -198,13 +207,16 @@ impl OnPolicyBuffer {
                 (j < capacity as u64).then_some(j as usize)
             };
             visited += 1;
-            if let Some(slot) = slot {
-                let s = label(map, teacher.as_mut(), generator.input_scaling);
-                if slot == samples.len() {
-                    samples.push(s);
-                } else {
-                    samples[slot] = s;
+            match slot {
+                Some(slot) => {
+                    let s = label_written(input, map, teacher);
+                    if slot == samples.len() {
+                        samples.push(s);
+                    } else {
+                        samples[slot] = s;
+                    }
                 }
+                None => teacher.compute(map),
             }
         };
         let records = run_lockstep_visiting(

@@ -726,6 +726,40 @@ fn an_on_policy_run_mixes_rollout_states_and_resumes_as_if_never_stopped() {
     }
 }
 
+/// On-policy data for a residual student of the Bayesian teacher (the standing layer, a
+/// teacher layer, labels of `bayes:3`, which weighs evidence it gathers step by step): the
+/// rollouts run on the model's own eight-layer input and their samples train it beside the
+/// stream's, and the run is deterministic (the same twice).
+#[test]
+fn an_on_policy_run_of_a_residual_bayes_student_trains_on_its_own_inputs() {
+    let _turn = serial();
+    let stop = AtomicBool::new(false);
+    let mut config = on_policy_config();
+    config.generator.input_layers = gridnav_policies::InputLayers::Standing;
+    config.generator.teacher = gridnav_policies::TeacherSpec::Bayes(3.0);
+    config.generator.input_teacher = Some(gridnav_policies::TeacherSpec::Belief(0.01));
+    let mut rows = Vec::new();
+    for name in ["op-residual-a", "op-residual-b"] {
+        let dir = scratch(name);
+        let outcome = train(
+            &config,
+            &dir,
+            false,
+            gridnav_unet::BackendKind::Flex,
+            &stop,
+            |_| {},
+        )
+        .unwrap();
+        assert_eq!(outcome.state.on_policy_samples, 6, "one rollout sample per step");
+        let device = Device::flex();
+        let (model, _) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &device).unwrap();
+        assert_eq!(model.residual(), Some(7), "the teacher layer is the eighth input");
+        rows.push(metric_rows(&dir));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    assert_eq!(rows[0], rows[1], "the same config gives the same run");
+}
+
 /// On-policy settings that cannot work are refused, naming the field.
 #[test]
 fn bad_on_policy_settings_name_the_field() {
@@ -748,6 +782,12 @@ fn bad_on_policy_settings_name_the_field() {
     assert_eq!(c.on_policy.per_batch(c.batch), 8);
     // Oracle labels were removed: an old config naming them is refused with the commit that
     // has them; the teacher's labels, the only ones, may still be named.
+    // The rollouts' controller does not filter the map: a belief-filtered stream is refused.
+    let e = TrainConfig::from_toml(
+        "[on_policy]\nfraction = 0.25\n[generator]\nteacher = \"belief:0.1\"\nbelief_filter = true\n",
+    )
+    .unwrap_err();
+    assert!(e.contains("belief_filter"), "{e}");
     let e = TrainConfig::from_toml("[generator]\nlabels = \"oracle\"\n").unwrap_err();
     assert!(e.contains("4e2fa64"), "{e}");
     assert!(TrainConfig::from_toml("[generator]\nlabels = \"teacher\"\n").is_ok());
