@@ -38,6 +38,7 @@ ACTIONS: tuple = tuple(_gridnav.ACTIONS)
 
 __all__ = [
     "ACTIONS",
+    "ENV_IDS",
     "Controller",
     "INPUT_LAYERS",
     "GreedyPolicy",
@@ -51,8 +52,21 @@ __all__ = [
 ]
 
 
+#: The registered Gymnasium ids and their scenarios: the paper's two and the ladder's rungs
+#: (docs/ladder.md), smallest first. ``gym.make(ID, actions="waypoints")`` for waypoints.
+ENV_IDS: dict = {
+    "gridnav/Find16-v0": "find-16",
+    "gridnav/Search16-v0": "search-16",
+    "gridnav/Find32-v0": "find-32",
+    "gridnav/Search32-v0": "search-32",
+    "gridnav/Find64-v0": "find-64",
+    "gridnav/Detection-v0": "detection",
+    "gridnav/Sweep-v0": "sweep",
+}
+
+
 def _register() -> None:
-    for env_id, scenario in (("gridnav/Detection-v0", "detection"), ("gridnav/Sweep-v0", "sweep")):
+    for env_id, scenario in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(
                 id=env_id,

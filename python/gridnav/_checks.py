@@ -17,7 +17,7 @@ def scenario_name(scenario) -> str:
         return os.fspath(scenario)
     if not isinstance(scenario, str):
         raise TypeError(
-            f"scenario must be 'detection', 'sweep' or a path to a scenario file, not {type(scenario).__name__}"
+            f"scenario must be a built-in name ('detection', 'find-16', ...) or a path to a scenario file, not {type(scenario).__name__}"
         )
     return scenario
 
@@ -59,13 +59,42 @@ def seed(value) -> int:
     return value
 
 
-def action(value) -> int:
-    """An action index: an integer in 0..3."""
+#: The action sets and how many actions each has: the four steps, or the sixteen waypoints
+#: (the nearest unobserved cell in each of eight compass sectors, 0-7, then the nearest
+#: detected cell in each, 8-15; each walked to along the shortest known path).
+ACTION_SETS = {"steps": 4, "waypoints": 16}
+
+
+def actions(value) -> str:
+    """An action set's name: ``"steps"`` or ``"waypoints"``."""
+    if value not in ACTION_SETS:
+        raise ValueError(f"actions must be 'steps' or 'waypoints', not {value!r}")
+    return value
+
+
+def action(value, count: int = 4) -> int:
+    """An action index: an integer in ``0..count`` (4 steps, 16 waypoints)."""
     if isinstance(value, np.ndarray) and value.shape == () and np.issubdtype(value.dtype, np.integer):
         value = value.item()
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"action must be an integer in 0..3, not {type(value).__name__}")
+        raise TypeError(f"action must be an integer in 0..{count - 1}, not {type(value).__name__}")
     value = int(value)
-    if not 0 <= value <= 3:
-        raise ValueError(f"action must be 0 (up), 1 (down), 2 (left) or 3 (right), not {value}")
+    if not 0 <= value < count:
+        if count == 4:
+            raise ValueError(f"action must be 0 (up), 1 (down), 2 (left) or 3 (right), not {value}")
+        raise ValueError(f"waypoint action must be in 0..{count - 1}, not {value}")
     return value
+
+
+def action_batch(actions, num_envs: int, count: int):
+    """A batch of action indices, ``int64 (num_envs,)``, each in ``0..count``."""
+    actions = np.asarray(actions)
+    if not np.issubdtype(actions.dtype, np.integer):
+        raise TypeError(f"actions must be integers in 0..{count - 1}, not {actions.dtype}")
+    if actions.shape != (num_envs,):
+        raise ValueError(f"actions must have shape ({num_envs},), not {actions.shape}")
+    if actions.size and (actions.min() < 0 or actions.max() >= count):
+        if count == 4:
+            raise ValueError("actions must be 0 (up), 1 (down), 2 (left) or 3 (right)")
+        raise ValueError(f"waypoint actions must be in 0..{count - 1}")
+    return np.ascontiguousarray(actions, dtype=np.int64)

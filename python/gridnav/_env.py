@@ -23,8 +23,15 @@ class GridNavEnv(gymnasium.Env):
     Parameters
     ----------
     scenario:
-        ``"detection"`` (the paper's target search), ``"sweep"`` (clear every target) or the
-        path of a ``.toml``/``.json`` scenario file.
+        ``"detection"`` (the paper's target search), ``"sweep"`` (clear every target), a rung
+        of the ladder (``"find-16"``, ``"search-16"``, ``"find-32"``, ``"search-32"``,
+        ``"find-64"``: docs/ladder.md) or the path of a ``.toml``/``.json`` scenario file.
+    actions:
+        ``"steps"`` (default: 0 up, 1 down, 2 left, 3 right) or ``"waypoints"``: 16 actions,
+        each the nearest unobserved cell (0-7) or detected cell (8-15) in one of eight compass
+        sectors around the agent (0 north, clockwise); the environment walks the shortest
+        known path there, observing on the way, and returns the summed reward
+        (``info["walked"]`` says how many steps it took).
     render_mode:
         ``None``, ``"rgb_array"`` (:meth:`render` returns the picture of ``cargo xtask
         render`` for the current step, ``uint8 (height, width, 3)``), ``"ansi"`` (the text
@@ -53,18 +60,19 @@ class GridNavEnv(gymnasium.Env):
     # listed mode) passes without it.
     metadata = {"render_modes": (["human"] if HAS_WINDOW else []) + ["rgb_array", "ansi"], "render_fps": 8}
 
-    def __init__(self, scenario="detection", render_mode=None, observation="layers", **settings):
+    def __init__(self, scenario="detection", render_mode=None, observation="layers", actions="steps", **settings):
         if render_mode not in (None, "human", "rgb_array", "ansi"):
             raise ValueError(f"render_mode must be None, 'human', 'rgb_array' or 'ansi', not {render_mode!r}")
         self._window = Window("gridnav", self.metadata["render_fps"]) if render_mode == "human" else None
         self.observation = _observations.check(observation)
-        self._core = _gridnav.Core(_checks.scenario_spec(scenario, settings))
+        self.actions = _checks.actions(actions)
+        self._core = _gridnav.Core(_checks.scenario_spec(scenario, settings), self.actions)
         self.render_mode = render_mode
         self.rows = self._core.rows
         self.cols = self._core.cols
         self.max_steps = self._core.max_steps
         self.observation_space = observation_space(self.rows, self.cols, self.max_steps, observation)
-        self.action_space = spaces.Discrete(4)
+        self.action_space = spaces.Discrete(self._core.action_count)
         self.episode_seed = None
 
     def reset(self, *, seed=None, options=None):
@@ -82,7 +90,8 @@ class GridNavEnv(gymnasium.Env):
         return self._observe(observation), info
 
     def step(self, action):
-        observation, reward, terminated, truncated, info = self._core.step(_checks.action(action))
+        index = _checks.action(action, self._core.action_count)
+        observation, reward, terminated, truncated, info = self._core.step(index)
         if self._window is not None:
             self.render()
         return self._observe(observation), reward, terminated, truncated, info

@@ -52,6 +52,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         render_mode=None,
         copy: bool = True,
         observation="layers",
+        actions="steps",
         **settings,
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
@@ -62,7 +63,8 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'ansi', not {render_mode!r}")
         self.observation = _observations.check(observation)
         spec = _checks.scenario_spec(scenario, settings)
-        self._core = _gridnav.VectorCore(int(num_envs), spec)
+        self.actions = _checks.actions(actions)
+        self._core = _gridnav.VectorCore(int(num_envs), spec, self.actions)
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.copy = bool(copy)
@@ -70,7 +72,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         rows, cols, max_steps = probe.rows, probe.cols, probe.max_steps
         self.max_steps = max_steps
         self.single_observation_space = observation_space(rows, cols, max_steps, observation)
-        self.single_action_space = spaces.Discrete(4)
+        self.single_action_space = spaces.Discrete(_checks.ACTION_SETS[self.actions])
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         n = self.num_envs
@@ -78,7 +80,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self._rewards = np.zeros(n, dtype=np.float64)
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
-        self._agents = np.zeros((n, 5), dtype=np.int64)
+        self._agents = np.zeros((n, 6), dtype=np.int64)
         self._mask = np.ones(n, dtype=np.bool_)
         self._started = False
 
@@ -100,16 +102,10 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions)
-        if not np.issubdtype(actions.dtype, np.integer):
-            raise TypeError(f"actions must be integers in 0..3, not {actions.dtype}")
-        if actions.shape != (self.num_envs,):
-            raise ValueError(f"actions must have shape ({self.num_envs},), not {actions.shape}")
-        if actions.size and (actions.min() < 0 or actions.max() > 3):
-            raise ValueError("actions must be 0 (up), 1 (down), 2 (left) or 3 (right)")
+        actions = _checks.action_batch(actions, self.num_envs, _checks.ACTION_SETS[self.actions])
         self._fresh_buffer()
         self._core.step(
-            np.ascontiguousarray(actions, dtype=np.int64),
+            actions,
             self._observations,
             self._rewards,
             self._terminated,
@@ -160,6 +156,7 @@ class VectorEnv(gymnasium.vector.VectorEnv):
             "moved": agents[:, 4].astype(np.bool_),
             "cleared": cells,
             "found_true_target": agents[:, 3].astype(np.bool_),
+            "walked": agents[:, 5].copy(),
         }
         for key in list(infos):
             infos["_" + key] = self._mask.copy()

@@ -38,12 +38,15 @@ class VecEnv(_SB3VecEnv):
     i`` after ``seed(seed)`` (a random base without one), and each later episode of it on
     its seed plus ``num_envs``, as :class:`gridnav.VectorEnv`. The infos hold the single
     environment's keys: ``agent``, ``steps``, ``seed``, ``detections``, ``moved``,
-    ``cleared``, ``found_true_target``.
+    ``cleared``, ``found_true_target``, ``walked``. ``actions="waypoints"`` gives the
+    environments :class:`gridnav.GridNavEnv`'s sixteen waypoint actions.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}
 
-    def __init__(self, num_envs: int, scenario="detection", observation="uint8", render_mode=None, **settings):
+    def __init__(
+        self, num_envs: int, scenario="detection", observation="uint8", render_mode=None, actions="steps", **settings
+    ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs must be an integer, not {type(num_envs).__name__}")
         if num_envs < 1:
@@ -53,7 +56,8 @@ class VecEnv(_SB3VecEnv):
         self.observation = _observations.check(observation)
         self.render_mode = render_mode
         spec = _checks.scenario_spec(scenario, settings)
-        self._core = _gridnav.VectorCore(int(num_envs), spec)
+        self.actions = _checks.actions(actions)
+        self._core = _gridnav.VectorCore(int(num_envs), spec, self.actions)
         probe = _gridnav.Core(spec)
         rows, cols, self.max_steps = probe.rows, probe.cols, probe.max_steps
         n = int(num_envs)
@@ -61,10 +65,11 @@ class VecEnv(_SB3VecEnv):
         self._rewards = np.zeros(n, dtype=np.float64)
         self._terminated = np.zeros(n, dtype=np.bool_)
         self._truncated = np.zeros(n, dtype=np.bool_)
-        self._agents = np.zeros((n, 5), dtype=np.int64)
+        self._agents = np.zeros((n, 6), dtype=np.int64)
         self._actions = None
         self._base_seed = None
-        super().__init__(n, observation_space(rows, cols, self.max_steps, observation), spaces.Discrete(4))
+        count = _checks.ACTION_SETS[self.actions]
+        super().__init__(n, observation_space(rows, cols, self.max_steps, observation), spaces.Discrete(count))
 
     def seed(self, seed=None):
         """Seeds of the next ``reset()``: environment ``i`` on ``seed + i``. Returns them."""
@@ -85,11 +90,7 @@ class VecEnv(_SB3VecEnv):
 
     def step_async(self, actions):
         actions = np.asarray(actions).reshape(-1)
-        if not np.issubdtype(actions.dtype, np.integer):
-            raise TypeError(f"actions must be integers in 0..3, not {actions.dtype}")
-        if actions.shape != (self.num_envs,):
-            raise ValueError(f"actions must have shape ({self.num_envs},), not {actions.shape}")
-        self._actions = np.ascontiguousarray(actions, dtype=np.int64)
+        self._actions = _checks.action_batch(actions, self.num_envs, self.action_space.n)
 
     def step_wait(self):
         if self._actions is None:
@@ -152,6 +153,7 @@ class VecEnv(_SB3VecEnv):
                 "moved": bool(a[i, 4]),
                 "cleared": cleared[i],
                 "found_true_target": bool(a[i, 3]),
+                "walked": int(a[i, 5]),
             }
             for i in range(self.num_envs)
         ]

@@ -277,14 +277,75 @@ impl Scenario {
         }
     }
 
+    /// A rung of the ladder (SPEC 5, "The ladder"): a `side x side` cave map whose
+    /// `targets` targets are placed at least `separation` cells from the agent and each
+    /// other, an episode cut at `max_steps`. With `detection` off every visible target is
+    /// detected; on, the paper's detection curves (Eqs. 1-2, the same sensor on every rung)
+    /// with false alarms from the decoys. Either way the episode ends when the true target
+    /// (one of the targets, drawn uniformly) is entered; the reward is -1 a step, so the
+    /// return is minus the steps.
+    pub fn rung(
+        name: &str,
+        side: usize,
+        targets: usize,
+        separation: f64,
+        detection: bool,
+        max_steps: usize,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            rows: side,
+            cols: side,
+            placement: PlacementConfig {
+                targets,
+                min_separation: separation,
+                ..PlacementConfig::default()
+            },
+            detection: DetectionConfig {
+                enabled: detection,
+                ..DetectionConfig::default()
+            },
+            max_steps,
+            ..Self::detection()
+        }
+    }
+
+    /// The ladder of scenarios from the smallest to the paper's, in order (SPEC 5): map size
+    /// 16, 32 and 64; one target without detection (`find-SIDE`), then several with
+    /// probabilistic detection and false alarms (`search-SIDE`), up to the paper's
+    /// `detection` (10 targets on 64 x 64). Each a built-in name.
+    pub const LADDER: [&'static str; 6] = [
+        "find-16",
+        "search-16",
+        "find-32",
+        "search-32",
+        "find-64",
+        "detection",
+    ];
+
     /// Names of the built-in scenarios, for `--help` and error messages.
-    pub const BUILTIN: [&'static str; 2] = ["detection", "sweep"];
+    pub const BUILTIN: [&'static str; 7] = [
+        "detection",
+        "sweep",
+        "find-16",
+        "search-16",
+        "find-32",
+        "search-32",
+        "find-64",
+    ];
 
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> Option<Self> {
+        // Separations and step limits scale with the side (the paper's 8 cells and 4,000
+        // steps at 64); the cave automaton and the sensor stay as they are.
         match name {
             "detection" => Some(Self::detection()),
             "sweep" => Some(Self::sweep()),
+            "find-16" => Some(Self::rung(name, 16, 1, 4.0, false, 256)),
+            "search-16" => Some(Self::rung(name, 16, 3, 4.0, true, 256)),
+            "find-32" => Some(Self::rung(name, 32, 1, 6.0, false, 1024)),
+            "search-32" => Some(Self::rung(name, 32, 5, 6.0, true, 1024)),
+            "find-64" => Some(Self::rung(name, 64, 1, 8.0, false, 4000)),
             _ => None,
         }
     }

@@ -30,6 +30,34 @@ fn builtins_match_the_spec() {
     }
 }
 
+/// The ladder climbs: every rung is built in, named as it is listed, no smaller and no
+/// easier (fewer targets, detection off before on at a size) than the one before, and its
+/// top is the paper's scenario.
+#[test]
+fn the_ladder_climbs_to_the_papers_scenario() {
+    let rungs: Vec<Scenario> = Scenario::LADDER
+        .iter()
+        .map(|&n| Scenario::builtin(n).unwrap_or_else(|| panic!("{n} is not built in")))
+        .collect();
+    for (name, s) in Scenario::LADDER.iter().zip(&rungs) {
+        assert_eq!(&s.name, name);
+        assert!(Scenario::BUILTIN.contains(name), "{name}");
+        assert_eq!(s.goal, Goal::FindTrueTarget, "{name}");
+        assert!(s.max_steps >= s.rows * s.cols / 4, "{name}: room to explore");
+    }
+    for pair in rungs.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        let hardness = |s: &Scenario| (s.rows, s.placement.targets, s.detection.enabled);
+        assert!(
+            a.rows < b.rows || (a.rows == b.rows && hardness(a) <= hardness(b)),
+            "{} before {}",
+            a.name,
+            b.name
+        );
+    }
+    assert_eq!(rungs.last().unwrap(), &Scenario::detection());
+}
+
 #[test]
 fn round_trips_through_toml_and_json() {
     for s in [Scenario::detection(), Scenario::sweep()] {

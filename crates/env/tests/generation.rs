@@ -119,6 +119,18 @@ fn sweep_worlds_hold_the_invariants() {
     }
 }
 
+/// Every rung of the ladder below the paper's scenario (whose test is above): the same
+/// invariants on 16 x 16 and 32 x 32 maps, the targets at the rung's full separation.
+#[test]
+fn ladder_worlds_hold_the_invariants() {
+    for name in Scenario::LADDER.into_iter().filter(|&n| n != "detection") {
+        let s = Scenario::builtin(name).unwrap();
+        for seed in 0..seeds() {
+            check_world(&s, seed);
+        }
+    }
+}
+
 #[test]
 fn random_walk_placement_holds_the_invariants_and_clusters() {
     let mut s = Scenario::detection();

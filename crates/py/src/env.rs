@@ -1,8 +1,8 @@
 //! One environment and the agent's mental map, as seen from Python.
 
-use crate::{action, env_error, scenario};
-use gridnav_env::{Env, Pos, Scenario};
-use gridnav_policies::{InputScaling, MentalMap};
+use crate::{Actions, Move, env_error, scenario};
+use gridnav_env::{Env, EnvError, Pos, Scenario};
+use gridnav_policies::{InputScaling, MentalMap, Waypoints};
 use numpy::{PyArray1, PyArray3, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::intern;
@@ -23,22 +23,82 @@ pub struct Core {
     pub(crate) seed: Option<u64>,
     /// Episodes started, so that a baseline can tell a new episode from the next step.
     pub(crate) episode: u64,
+    /// What an action index means: a step or a waypoint.
+    pub(crate) actions: Actions,
+    /// The waypoint actions' destinations and walk buffers.
+    waypoints: Waypoints,
+}
+
+/// What one action did: one step's outcome, or a waypoint walk's summed over its steps.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Outcome {
+    /// The reward (summed over a walk).
+    pub reward: f64,
+    /// The goal was met.
+    pub terminated: bool,
+    /// `max_steps` was hit.
+    pub truncated: bool,
+    /// The true target was entered.
+    pub found_true_target: bool,
+    /// The agent changed cell.
+    pub moved: bool,
+    /// The (last) target cleared.
+    pub cleared: Option<Pos>,
+    /// Environment steps taken: 1 for a step action.
+    pub walked: usize,
 }
 
 impl Core {
     /// An environment for a scenario.
-    pub fn with_scenario(scenario: Scenario) -> PyResult<Self> {
+    pub fn with_scenario(scenario: Scenario, actions: Actions) -> PyResult<Self> {
         let (rows, cols) = (scenario.rows, scenario.cols);
         Ok(Self {
             env: Env::new(scenario).map_err(env_error)?,
             map: MentalMap::new(rows, cols),
             seed: None,
             episode: 0,
+            actions,
+            waypoints: Waypoints::new(),
         })
     }
 
+    /// Takes one action (a step, or a walk to a waypoint) and updates the mental map.
+    pub(crate) fn act(&mut self, action: Move) -> Result<Outcome, EnvError> {
+        match action {
+            Move::Step(a) => {
+                let step = self.env.step(a)?;
+                let outcome = Outcome {
+                    reward: step.reward,
+                    terminated: step.terminated,
+                    truncated: step.truncated,
+                    found_true_target: step.info.found_true_target,
+                    moved: step.info.moved,
+                    cleared: step.info.cleared,
+                    walked: 1,
+                };
+                self.map.update(step.observation);
+                Ok(outcome)
+            }
+            Move::Waypoint(w) => {
+                if self.env.is_done() {
+                    return Err(EnvError::EpisodeOver);
+                }
+                let walk = self.waypoints.walk(&mut self.env, &mut self.map, w)?;
+                Ok(Outcome {
+                    reward: walk.reward,
+                    terminated: walk.terminated,
+                    truncated: walk.truncated,
+                    found_true_target: walk.found_true_target,
+                    moved: walk.moved,
+                    cleared: walk.cleared,
+                    walked: walk.steps,
+                })
+            }
+        }
+    }
+
     /// Starts the episode of `seed`.
-    pub fn start(&mut self, seed: u64) -> Result<(), gridnav_env::EnvError> {
+    pub fn start(&mut self, seed: u64) -> Result<(), EnvError> {
         let first = self.env.reset(seed)?;
         self.map.reset(first);
         self.seed = Some(seed);
@@ -65,10 +125,19 @@ pub(crate) fn cell(p: Pos) -> (usize, usize) {
 
 #[pymethods]
 impl Core {
-    /// An environment for a built-in scenario (`detection`, `sweep`) or a scenario file.
+    /// An environment for a built-in scenario (`detection`, `sweep`, the ladder's
+    /// `find-16` ... `find-64`) or a scenario file, whose actions are `"steps"` (0-3) or
+    /// `"waypoints"` (0-15).
     #[new]
-    fn new(scenario_name: &str) -> PyResult<Self> {
-        Self::with_scenario(scenario(scenario_name)?)
+    #[pyo3(signature = (scenario_name, actions = "steps"))]
+    fn new(scenario_name: &str, actions: &str) -> PyResult<Self> {
+        Self::with_scenario(scenario(scenario_name)?, Actions::parse(actions)?)
+    }
+
+    /// Actions in this environment's set: 4 steps or 16 waypoints.
+    #[getter]
+    fn action_count(&self) -> usize {
+        self.actions.count()
     }
 
     /// Grid height.
@@ -106,8 +175,9 @@ impl Core {
         self.observation_array(py)
     }
 
-    /// Takes action `action` (0 up, 1 down, 2 left, 3 right): returns `(observation, reward,
-    /// terminated, truncated, info)`.
+    /// Takes action `action` (steps: 0 up, 1 down, 2 left, 3 right; waypoints: 0-15, each
+    /// walked to its end): returns `(observation, reward, terminated, truncated, info)`, the
+    /// reward summed over a walk, `info["walked"]` its steps.
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
@@ -115,17 +185,21 @@ impl Core {
         action_index: i64,
     ) -> PyResult<(Bound<'py, PyArray3<f32>>, f64, bool, bool, Bound<'py, PyDict>)> {
         let seed = self.started()?;
-        let a = action(action_index)?;
-        let step = self.env.step(a).map_err(env_error)?;
-        let (reward, terminated, truncated, event) =
-            (step.reward, step.terminated, step.truncated, step.info);
-        self.map.update(step.observation);
+        let a = self.actions.action(action_index)?;
+        let done = self.act(a).map_err(env_error)?;
         let info = self.info(py)?;
         info.set_item(intern!(py, "seed"), seed)?;
-        info.set_item(intern!(py, "moved"), event.moved)?;
-        info.set_item(intern!(py, "cleared"), event.cleared.map(cell))?;
-        info.set_item(intern!(py, "found_true_target"), event.found_true_target)?;
-        Ok((self.observation_array(py)?, reward, terminated, truncated, info))
+        info.set_item(intern!(py, "moved"), done.moved)?;
+        info.set_item(intern!(py, "cleared"), done.cleared.map(cell))?;
+        info.set_item(intern!(py, "found_true_target"), done.found_true_target)?;
+        info.set_item(intern!(py, "walked"), done.walked)?;
+        Ok((
+            self.observation_array(py)?,
+            done.reward,
+            done.terminated,
+            done.truncated,
+            info,
+        ))
     }
 
     /// The current observation.

@@ -18,6 +18,7 @@ pub mod labels;
 pub mod vector;
 
 use gridnav_env::{Action, EnvError, Scenario};
+use gridnav_policies::{WAYPOINT_ACTIONS, Waypoint};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
@@ -68,6 +69,61 @@ pub(crate) fn action(index: i64) -> PyResult<Action> {
         })
 }
 
+/// The action set of an environment: the four step actions of SPEC 4, or the sixteen
+/// waypoint actions (`gridnav_policies::Waypoint`), each of which walks the mental map to a
+/// destination.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Actions {
+    /// `"steps"`: 0 up, 1 down, 2 left, 3 right.
+    Steps,
+    /// `"waypoints"`: `Waypoint::ALL`'s order.
+    Waypoints,
+}
+
+/// One action of either set.
+#[derive(Clone, Copy, Debug)]
+pub enum Move {
+    /// One step.
+    Step(Action),
+    /// A walk to a waypoint.
+    Waypoint(Waypoint),
+}
+
+impl Actions {
+    /// The set named `name` (`"steps"` or `"waypoints"`).
+    pub(crate) fn parse(name: &str) -> PyResult<Self> {
+        match name {
+            "steps" => Ok(Self::Steps),
+            "waypoints" => Ok(Self::Waypoints),
+            other => Err(PyValueError::new_err(format!(
+                "actions must be 'steps' or 'waypoints', not {other:?}"
+            ))),
+        }
+    }
+
+    /// Actions in the set.
+    pub(crate) fn count(self) -> usize {
+        match self {
+            Self::Steps => Action::ALL.len(),
+            Self::Waypoints => WAYPOINT_ACTIONS,
+        }
+    }
+
+    /// The action of index `index` in this set.
+    pub(crate) fn action(self, index: i64) -> PyResult<Move> {
+        match self {
+            Self::Steps => action(index).map(Move::Step),
+            Self::Waypoints => usize::try_from(index)
+                .ok()
+                .and_then(Waypoint::from_index)
+                .map(Move::Waypoint)
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!("waypoint action {index} is not in 0..{WAYPOINT_ACTIONS}"))
+                }),
+        }
+    }
+}
+
 /// The extension module `gridnav._gridnav`.
 #[pymodule]
 fn _gridnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -78,6 +134,7 @@ fn _gridnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<labels::LabelStream>()?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add("INPUT_LAYERS", gridnav_policies::INPUT_LAYERS.to_vec())?;
+    m.add("WAYPOINT_ACTIONS", WAYPOINT_ACTIONS)?;
     m.add(
         "ACTIONS",
         Action::ALL

@@ -1,8 +1,8 @@
 //! Many environments stepped together on all cores, writing straight into numpy arrays.
 
 use crate::env::{Core, LAYERS, cell};
-use crate::{action, env_error, scenario};
-use gridnav_env::{Action, EnvError};
+use crate::{Actions, Move, env_error, scenario};
+use gridnav_env::EnvError;
 use gridnav_policies::InputScaling;
 use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArray4};
 use pyo3::exceptions::PyValueError;
@@ -27,7 +27,7 @@ struct Outputs<'a> {
     rewards: &'a mut [f64],
     terminated: &'a mut [bool],
     truncated: &'a mut [bool],
-    /// `(row, col, steps, found_true_target, moved)` per environment.
+    /// `(row, col, steps, found_true_target, moved, walked)` per environment.
     agents: &'a mut [i64],
 }
 
@@ -39,13 +39,16 @@ pub struct VectorCore {
     slots: Vec<Slot>,
     rows: usize,
     cols: usize,
+    /// What an action index means, for every environment.
+    actions: Actions,
 }
 
 /// What [`VectorCore::run`] does to each environment.
 #[derive(Clone, Copy)]
 enum Mode<'a> {
-    /// Step it with its action, or reset it where its episode ended on the last step.
-    Step(&'a [Action]),
+    /// Step it with its action (a step or a waypoint walk), or reset it where its episode
+    /// ended on the last step.
+    Step(&'a [Move]),
     /// Reset it.
     ResetAll,
     /// Reset it where its episode ended on the last step; leave the others' outputs alone.
@@ -53,8 +56,9 @@ enum Mode<'a> {
 }
 
 /// Columns of the `agents` output of [`VectorCore::step`]: row, col, steps this episode,
-/// found the true target on this step, moved on this step.
-const AGENT_COLUMNS: usize = 5;
+/// found the true target on this step, moved on this step, environment steps this action
+/// took (1 for a step, a waypoint walk's length).
+const AGENT_COLUMNS: usize = 6;
 
 impl VectorCore {
     fn shape_error(what: &str, want: &[usize], got: &[usize]) -> PyErr {
@@ -83,19 +87,19 @@ impl VectorCore {
                 if matches!(mode, Mode::ResetEnded) && !slot.ended {
                     return Ok(());
                 }
-                let (mut found, mut moved) = (false, false);
+                let (mut found, mut moved, mut walked) = (false, false, 0);
                 slot.cleared = None;
                 match mode {
                     Mode::Step(actions) if !slot.ended => {
-                        let step = slot.core.env.step(actions[i])?;
-                        *reward = step.reward;
-                        *term = step.terminated;
-                        *trunc = step.truncated;
-                        found = step.info.found_true_target;
-                        moved = step.info.moved;
-                        slot.cleared = step.info.cleared;
-                        slot.ended = step.terminated || step.truncated;
-                        slot.core.map.update(step.observation);
+                        let done = slot.core.act(actions[i])?;
+                        *reward = done.reward;
+                        *term = done.terminated;
+                        *trunc = done.truncated;
+                        found = done.found_true_target;
+                        moved = done.moved;
+                        walked = done.walked;
+                        slot.cleared = done.cleared;
+                        slot.ended = done.terminated || done.truncated;
                     }
                     _ => {
                         slot.core.start(slot.next_seed)?;
@@ -114,6 +118,7 @@ impl VectorCore {
                     slot.core.env.steps() as i64,
                     found as i64,
                     moved as i64,
+                    walked as i64,
                 ]);
                 Ok(())
             })
@@ -122,9 +127,12 @@ impl VectorCore {
 
 #[pymethods]
 impl VectorCore {
-    /// `num_envs` environments of a built-in scenario or a scenario file.
+    /// `num_envs` environments of a built-in scenario or a scenario file, whose actions are
+    /// `"steps"` (0-3) or `"waypoints"` (0-15).
     #[new]
-    fn new(num_envs: usize, scenario_name: &str) -> PyResult<Self> {
+    #[pyo3(signature = (num_envs, scenario_name, actions = "steps"))]
+    fn new(num_envs: usize, scenario_name: &str, actions: &str) -> PyResult<Self> {
+        let actions = Actions::parse(actions)?;
         if num_envs == 0 {
             return Err(PyValueError::new_err("num_envs must be at least 1"));
         }
@@ -133,14 +141,19 @@ impl VectorCore {
         let slots = (0..num_envs)
             .map(|_| {
                 Ok(Slot {
-                    core: Core::with_scenario(s.clone())?,
+                    core: Core::with_scenario(s.clone(), actions)?,
                     next_seed: 0,
                     ended: true,
                     cleared: None,
                 })
             })
             .collect::<PyResult<Vec<_>>>()?;
-        Ok(Self { slots, rows, cols })
+        Ok(Self {
+            slots,
+            rows,
+            cols,
+            actions,
+        })
     }
 
     /// Environments.
@@ -151,8 +164,8 @@ impl VectorCore {
 
     /// Starts every environment: environment `i` on episode seed `seeds[i]` (one per
     /// environment). Writes the first observations into `observations` (`float32 (num_envs,
-    /// 6, rows, cols)`) and `(row, col, steps, found, moved)` into `agents` (`int64
-    /// (num_envs, 5)`).
+    /// 6, rows, cols)`) and `(row, col, steps, found, moved, walked)` into `agents`
+    /// (`int64 (num_envs, 6)`).
     fn reset(
         &mut self,
         py: Python<'_>,
@@ -170,11 +183,13 @@ impl VectorCore {
         self.start(py, Mode::ResetAll, &mut observations, &mut agents)
     }
 
-    /// Steps every environment with its action (`int64 (num_envs,)`, 0-3); an environment
+    /// Steps every environment with its action (`int64 (num_envs,)`: 0-3, or 0-15 with
+    /// waypoints, each walked to its end, its rewards summed); an environment
     /// whose episode ended on the previous step is reset instead (its action is ignored, its
     /// reward is 0). Writes into the given arrays: `observations float32 (num_envs, 6, rows,
     /// cols)`, `rewards float64 (num_envs,)`, `terminated bool`, `truncated bool`, `agents
-    /// int64 (num_envs, 5)` (row, col, steps this episode, found the true target, moved).
+    /// int64 (num_envs, 6)` (row, col, steps this episode, found the true target, moved,
+    /// environment steps this action took).
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
@@ -191,7 +206,8 @@ impl VectorCore {
         if raw.len() != k {
             return Err(Self::shape_error("actions", &[k], &[raw.len()]));
         }
-        let actions: Vec<Action> = raw.iter().map(|&a| action(a)).collect::<PyResult<_>>()?;
+        let set = self.actions;
+        let actions: Vec<Move> = raw.iter().map(|&a| set.action(a)).collect::<PyResult<_>>()?;
         let obs = self.check_observations(&mut observations)?;
         let agents = Self::check_agents(&mut agents, k)?;
         let mut vectors = [
@@ -224,7 +240,7 @@ impl VectorCore {
     /// Starts the next episode (its next seed) of every environment whose episode ended on
     /// the last step, at once instead of on the next step (stable-baselines3's autoreset):
     /// writes its first observation into its row of `observations` and its `(row, col, 0,
-    /// 0, 0)` into `agents`, and leaves the other environments' rows as they are. Returns
+    /// 0, 0, 0)` into `agents`, and leaves the other environments' rows as they are. Returns
     /// how many it started.
     fn reset_ended(
         &mut self,
