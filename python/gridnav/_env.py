@@ -41,7 +41,9 @@ class GridNavEnv(gymnasium.Env):
     observation:
         ``"layers"`` (default: the U-Net's six input layers, ``float32``, counts as they
         are), ``"uint8"`` (a ``uint8`` image that stable-baselines3's ``CnnPolicy`` takes as
-        is) or ``"normalized"`` (``float32`` in [0, 1], the counts on a log scale); see
+        is), ``"normalized"`` (``float32`` in [0, 1], the counts on a log scale) or
+        ``"egocentric"`` (``"normalized"`` centred on the agent, ``(6, 2 rows - 1, 2 cols -
+        1)``: what a small learner such as PPO learns from fastest, docs/ladder.md); see
         :func:`gridnav._observations.space` for each one's ``observation_space``.
     **settings:
         Scenario settings over the scenario's own, by their names in a scenario file:

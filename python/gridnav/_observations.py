@@ -1,5 +1,5 @@
-"""The observation variants: the mental map's six layers as they are, as ``uint8`` images, or
-scaled into [0, 1]."""
+"""The observation variants: the mental map's six layers as they are, as ``uint8`` images,
+scaled into [0, 1], or scaled and centred on the agent."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ import numpy as np
 from gymnasium import spaces
 
 #: The variants, by the name ``observation=`` takes.
-KINDS = ("layers", "uint8", "normalized")
+KINDS = ("layers", "uint8", "normalized", "egocentric")
 
 # Layer indices (``gridnav.INPUT_LAYERS``): M_O, M_P, M_t1, M_t2, M_T, M_A.
 _PATH, _TARGETS = 1, 4
 _UNIT = (0, 2, 3, 5)
+_AGENT = 5
 
 
 def check(kind) -> str:
@@ -33,7 +34,13 @@ def space(kind: str, rows: int, cols: int, max_steps: int) -> spaces.Box:
       an unobserved cell is 128), the counts saturated at 255 (a wall's -1 is 0).
     - ``"normalized"``: ``float32 (6, rows, cols)`` in [0, 1]: the [0, 1] layers as they
       are, the counts ``c`` as ``log(1 + c) / log(2 + max_steps)`` (a wall's -1 is 0).
+    - ``"egocentric"``: ``float32 (6, 2 rows - 1, 2 cols - 1)`` in [0, 1]: ``"normalized"``
+      shifted so that the agent's cell is the centre, ``(rows - 1, cols - 1)``; the cells
+      beyond the map are 0 in every layer, as a known wall is. A learner then sees every
+      direction the same way wherever the agent stands (the view of Minigrid's agents).
     """
+    if kind == "egocentric":
+        return spaces.Box(low=0.0, high=1.0, shape=(6, 2 * rows - 1, 2 * cols - 1), dtype=np.float32)
     shape = (6, rows, cols)
     if kind == "uint8":
         return spaces.Box(low=0, high=255, shape=shape, dtype=np.uint8)
@@ -53,6 +60,8 @@ def convert(kind: str, layers: np.ndarray, max_steps: int) -> np.ndarray:
     Layer by layer on views, so that a batch costs a few passes and no gathered copies."""
     if kind == "layers":
         return layers
+    if kind == "egocentric":
+        return _centred(convert("normalized", layers, max_steps))
     dtype = np.uint8 if kind == "uint8" else np.float32
     out = np.empty(layers.shape, dtype=dtype)
     # The counts are whole numbers of at most max_steps + 1: their logarithms from a table.
@@ -69,6 +78,18 @@ def convert(kind: str, layers: np.ndarray, max_steps: int) -> np.ndarray:
         else:
             out[..., k, :, :] = table[np.clip(x, 0, max_steps + 1).astype(np.intp)]
     return out
+
+
+def _centred(layers: np.ndarray) -> np.ndarray:
+    """``layers`` (``(..., 6, rows, cols)``) in a ``(2 rows - 1, 2 cols - 1)`` frame whose
+    centre is the agent's cell (``M_A``'s one 1), zeros around: one slice copy per map."""
+    batch = layers.reshape((-1,) + layers.shape[-3:])
+    n, k, rows, cols = batch.shape
+    out = np.zeros((n, k, 2 * rows - 1, 2 * cols - 1), dtype=np.float32)
+    agent = batch[:, _AGENT].reshape(n, -1).argmax(axis=1)
+    for b, (r, c) in enumerate(zip(agent // cols, agent % cols)):
+        out[b, :, rows - 1 - r : 2 * rows - 1 - r, cols - 1 - c : 2 * cols - 1 - c] = batch[b]
+    return out.reshape(layers.shape[:-2] + out.shape[-2:])
 
 
 _LOG_TABLES: dict = {}

@@ -98,3 +98,30 @@ def test_sb3_vec_env_takes_waypoints():
         assert np.allclose(rewards, [-info["walked"] for info in infos])
         walked += sum(info["walked"] for info in infos)
     assert walked > 30 * 4  # walks are longer than a step
+
+
+def test_the_egocentric_observation_is_the_normalized_one_centred_on_the_agent():
+    env = gridnav.GridNavEnv("search-16", observation="egocentric")
+    plain = gridnav.GridNavEnv("search-16", observation="normalized")
+    assert env.observation_space.shape == (6, 31, 31)
+    rng = np.random.default_rng(4)
+    obs, info = env.reset(seed=9)
+    ref, _ = plain.reset(seed=9)
+    for _ in range(40):
+        r, c = info["agent"]
+        assert obs[5, 15, 15] == 1.0 and obs[5].sum() == 1.0  # the agent at the centre
+        np.testing.assert_array_equal(obs[:, 15 - r : 31 - r, 15 - c : 31 - c], ref)
+        outside = np.ones((31, 31), dtype=bool)
+        outside[15 - r : 31 - r, 15 - c : 31 - c] = False
+        assert not obs[:, outside].any()  # beyond the map: a known wall in every layer
+        assert env.observation_space.contains(obs)
+        a = int(rng.integers(4))
+        obs, _, terminated, truncated, info = env.step(a)
+        ref, *_ = plain.step(a)
+        if terminated or truncated:
+            break
+    vector = gridnav.VectorEnv(3, "search-16", observation="egocentric")
+    batch, _ = vector.reset(seed=9)
+    first, _ = gridnav.GridNavEnv("search-16", observation="egocentric").reset(seed=9)
+    assert batch.shape == (3, 6, 31, 31)
+    np.testing.assert_array_equal(batch[0], first)

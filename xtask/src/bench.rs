@@ -8,7 +8,8 @@ use gridnav_trainer::speed::{self, UnetSpeedConfig};
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum Target {
     /// Map generation time and random-action steps per second (line of sight and detection
-    /// included).
+    /// included), alone and with the mental map updated, and random waypoint actions per
+    /// second, on every rung of the ladder and `sweep`.
     Env,
     /// Decisions per second of the weighted policy (theta = 1): mental-map update, both
     /// BFS distance maps and the action choice, environment step excluded.

@@ -24,7 +24,7 @@ pub struct Args {
     checkpoint: Option<PathBuf>,
     /// Comma-separated policies: nn, nn-perfect (the value-map controller fed the teacher's
     /// own destination map: a flawless model), nn-perfect:TEACHER (the same fed another
-    /// teacher's map), weighted:THETA, belief:THRESHOLD, bayes:COST, greedy, oracle. `nn` and
+    /// teacher's map), weighted:THETA, belief:THRESHOLD, bayes:COST, greedy, random (a uniformly drawn step each step), oracle. `nn` and
     /// `nn-perfect` take a controller after `@` (e.g. `nn-perfect@paper/gamma=0.5`,
     /// `nn-perfect:bayes:3@paper/walk=128`); without one they use --controller.
     #[arg(long, default_value = DEFAULT_POLICIES)]

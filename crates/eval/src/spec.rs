@@ -1,4 +1,4 @@
-//! Policies by name: the one parser of `greedy`, `weighted:THETA`, `oracle`,
+//! Policies by name: the one parser of `random`, `greedy`, `weighted:THETA`, `oracle`,
 //! `nn[@CONTROLLER]` and `nn-perfect[@CONTROLLER]`, for the command line, tables and the
 //! Python package.
 
@@ -9,11 +9,13 @@ use gridnav_controller::ValueMapConfig;
 use gridnav_env::Scenario;
 use gridnav_teachers::RunError;
 use gridnav_teachers::TeacherSpec;
-use gridnav_teachers::{Greedy, Policy};
+use gridnav_teachers::{Greedy, Policy, RandomPolicy};
 
 /// A policy as it is named on the command line and in tables.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PolicySpec {
+    /// `random`: a uniformly drawn step action every step, seeded by the episode.
+    Random,
     /// `greedy`: towards the nearest known target, else the nearest unobserved cell.
     Greedy,
     /// `weighted:THETA`: Eq. 3 with the weights of `theta` (Eqs. 4-6).
@@ -70,6 +72,7 @@ impl PolicySpec {
     ) -> Result<Option<Box<dyn Policy + Send>>, RunError> {
         let detection = &scenario.detection;
         let policy: Box<dyn Policy + Send> = match *self {
+            PolicySpec::Random => Box::new(RandomPolicy::new()),
             PolicySpec::Greedy => Box::new(Greedy::new()),
             PolicySpec::Weighted(_) | PolicySpec::Belief(_) | PolicySpec::Bayes(_) => {
                 self.teacher().expect("a teacher's name").build(detection)
@@ -105,6 +108,7 @@ impl std::fmt::Display for PolicySpec {
     /// The name [`std::str::FromStr`] reads back.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            PolicySpec::Random => write!(f, "random"),
             PolicySpec::Greedy => write!(f, "greedy"),
             PolicySpec::Weighted(theta) => write!(f, "weighted:{theta}"),
             PolicySpec::Belief(threshold) => write!(f, "belief:{threshold}"),
@@ -173,6 +177,7 @@ impl std::str::FromStr for PolicySpec {
                     "policy `{name}`: only nn and nn-perfect take a controller"
                 ));
             }
+            "random" => return Ok(PolicySpec::Random),
             "greedy" => return Ok(PolicySpec::Greedy),
             "oracle" => return Ok(PolicySpec::Oracle),
             _ => {}
@@ -187,7 +192,7 @@ impl std::str::FromStr for PolicySpec {
                 .map_err(|e| format!("policy {e}"));
         }
         Err(format!(
-            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, greedy or oracle"
+            "unknown policy `{name}`: expected nn, nn-perfect, weighted:THETA, belief:THRESHOLD, bayes:COST, greedy, random or oracle"
         ))
     }
 }

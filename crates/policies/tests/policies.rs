@@ -422,6 +422,22 @@ fn oracle_paths_are_walkable_and_as_long_as_the_bound() {
     let _ = (sweep16(), world(&["A"]));
 }
 
+/// The random policy walks the same path for the same episode seed and another for
+/// another: its draws come from the episode's policy stream alone.
+#[test]
+fn the_random_policy_is_seeded_by_the_episode() {
+    use gridnav_policies::{PolicySpec, ValueMapConfig};
+    let scenario = Scenario::builtin("search-16").unwrap();
+    let mut runner = gridnav_policies::Runner::new(scenario.clone()).unwrap();
+    let spec: PolicySpec = "random".parse().unwrap();
+    let mut policy = spec.build(ValueMapConfig::default(), &scenario).unwrap().unwrap();
+    let a = runner.run(policy.as_mut(), 5).unwrap();
+    let b = runner.run(policy.as_mut(), 5).unwrap();
+    let c = runner.run(policy.as_mut(), 6).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a.path, c.path);
+}
+
 /// Every policy name survives a round trip through [`PolicySpec`], and bad names are clear
 /// errors, never panics.
 #[test]
@@ -429,6 +445,7 @@ fn policy_names_round_trip() {
     use gridnav_policies::{PolicySpec, ValueMapConfig};
     for name in [
         "greedy",
+        "random",
         "oracle",
         "weighted:1",
         "weighted:-0.25",

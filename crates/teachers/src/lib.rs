@@ -14,7 +14,7 @@ pub use oracle::{
     true_distances, true_distances_from,
 };
 pub use policy::{
-    Greedy, Policy, PredictError, Teacher, Weighted, Weights, best_neighbour, combine_terms,
+    Greedy, Policy, PredictError, RandomPolicy, Teacher, Weighted, Weights, best_neighbour, combine_terms,
     destination_value,
 };
 pub use runner::{EpisodeRecord, RunError, Runner, start_episode};

@@ -3,7 +3,8 @@
 
 use gridnav_agent::DistanceMap;
 use gridnav_agent::MentalMap;
-use gridnav_env::Action;
+use gridnav_env::{Action, EpisodeRng, Stream, episode_rng};
+use rand::Rng;
 
 /// Why a policy's model could not answer ([`Policy::take_error`], a failed
 /// `Predictor` (gridnav-controller)): the error of its own library.
@@ -94,6 +95,43 @@ impl Policy for Greedy {
         }
         let d = &self.distances;
         best_neighbour(map, |i| d.term(i))
+    }
+}
+
+/// The random policy: a step action drawn uniformly at every step, from the episode's own
+/// policy stream (the same episode seed, the same walk): the floor every learned policy must
+/// clear.
+#[derive(Clone, Debug)]
+pub struct RandomPolicy {
+    rng: EpisodeRng,
+}
+
+impl Default for RandomPolicy {
+    fn default() -> Self {
+        Self {
+            rng: episode_rng(0, Stream::Policy),
+        }
+    }
+}
+
+impl RandomPolicy {
+    /// A random policy; [`Policy::reset`] seeds it for each episode.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Policy for RandomPolicy {
+    fn name(&self) -> String {
+        "random".into()
+    }
+
+    fn reset(&mut self, episode_seed: u64) {
+        self.rng = episode_rng(episode_seed, Stream::Policy);
+    }
+
+    fn act(&mut self, _map: &MentalMap) -> Action {
+        Action::ALL[self.rng.random_range(0..Action::ALL.len())]
     }
 }
 

@@ -21,7 +21,7 @@ pub fn cpu_model() -> String {
 use gridnav_env::{Action, Env, EnvError, Scenario, Stream, episode_rng};
 use gridnav_generator::{Generator, GeneratorConfig, GeneratorError, LabelSource};
 use gridnav_policies::median;
-use gridnav_policies::{INPUT_CHANNELS, MentalMap, Policy, Weighted};
+use gridnav_policies::{INPUT_CHANNELS, MentalMap, Policy, WAYPOINT_ACTIONS, Waypoint, Waypoints, Weighted};
 use gridnav_unet::UnetError;
 use gridnav_unet::burn::prelude::*;
 use gridnav_unet::burn::tensor::TensorData;
@@ -58,52 +58,91 @@ pub struct EnvSpeed {
     pub generation_ms_per_map: f64,
     /// Random-action steps per second (line of sight and detection included, resets not).
     pub steps_per_second: f64,
+    /// The same with the mental map updated after every step: what the Python adapters'
+    /// observation costs in Rust.
+    pub observed_steps_per_second: f64,
+    /// Random waypoint actions per second (each walked to its end, the mental map updated).
+    pub waypoints_per_second: f64,
+    /// Environment steps per waypoint action, on average.
+    pub steps_per_waypoint: f64,
 }
 
-/// Map generation and random-action steps of the detection and sweep scenarios on one
-/// thread: per run, `maps` maps generated, then `steps` random actions (a finished episode
-/// is replaced; resets are timed apart). Medians of `runs` runs.
+/// The timed loop of [`env_speed`]: `steps` environment steps (or more, for the waypoint
+/// actions' last walk) by `act`, which takes one action and returns the environment steps it
+/// took; a finished episode is replaced by the next seed, its reset not timed. Returns the
+/// seconds spent acting and the actions and steps taken.
+fn time_actions(
+    env: &mut Env,
+    map: &mut MentalMap,
+    mut seed: u64,
+    steps: usize,
+    mut act: impl FnMut(&mut Env, &mut MentalMap) -> Result<usize, EnvError>,
+) -> Result<(f64, usize, usize), EnvError> {
+    map.reset(env.reset(seed)?);
+    let (mut seconds, mut actions, mut done) = (0.0, 0, 0);
+    while done < steps {
+        let t = Instant::now();
+        let chunk_end = (done + 10_000).min(steps);
+        while done < chunk_end && !env.is_done() {
+            done += act(env, map)?;
+            actions += 1;
+        }
+        seconds += t.elapsed().as_secs_f64();
+        if env.is_done() {
+            seed += 1;
+            map.reset(env.reset(seed)?);
+        }
+    }
+    Ok((seconds, actions, done))
+}
+
+/// Map generation and random actions on every rung of the ladder and `sweep`, one thread:
+/// per run, `maps` maps generated, then `steps` random step actions on the environment
+/// alone, the same with the mental map updated, and random waypoint actions up to `steps`
+/// environment steps (a finished episode is replaced; resets are timed apart). Medians of
+/// `runs` runs.
 pub fn env_speed(runs: usize, maps: usize, steps: usize) -> Result<Vec<EnvSpeed>, SpeedError> {
     let mut rows = Vec::new();
-    for scenario in [Scenario::detection(), Scenario::sweep()] {
+    let names = Scenario::LADDER.into_iter().chain(["sweep"]);
+    for scenario in names.map(|n| Scenario::builtin(n).expect("a built-in name")) {
         let name = scenario.name.clone();
+        let mut map = MentalMap::new(scenario.rows, scenario.cols);
         let mut env = Env::new(scenario)?;
-        let mut gen_ms = Vec::with_capacity(runs);
-        let mut sps = Vec::with_capacity(runs);
+        let mut waypoints = Waypoints::new();
+        let (mut gen_ms, mut sps, mut observed, mut wps, mut per) = (vec![], vec![], vec![], vec![], vec![]);
         for run in 0..runs {
             let t = Instant::now();
             for i in 0..maps {
                 env.reset((run * maps + i) as u64)?;
             }
             gen_ms.push(t.elapsed().as_secs_f64() * 1e3 / maps.max(1) as f64);
+            let seed = 1_000_000 + run as u64 * 10_000;
             let mut rng = episode_rng(run as u64, Stream::Policy);
-            let mut seed = 1_000_000 + run as u64 * 10_000;
-            env.reset(seed)?;
-            let (mut stepping, mut done) = (0.0, 0);
-            while done < steps {
-                let t = Instant::now();
-                let chunk = (steps - done).min(10_000);
-                let mut k = 0;
-                while k < chunk {
-                    let s = env.step(Action::ALL[rng.random_range(0..4)])?;
-                    k += 1;
-                    if s.terminated || s.truncated {
-                        break;
-                    }
-                }
-                stepping += t.elapsed().as_secs_f64();
-                done += k;
-                if env.is_done() {
-                    seed += 1;
-                    env.reset(seed)?;
-                }
-            }
-            sps.push(done as f64 / stepping);
+            let (s, _, n) = time_actions(&mut env, &mut map, seed, steps, |env, _| {
+                env.step(Action::ALL[rng.random_range(0..4)])?;
+                Ok(1)
+            })?;
+            sps.push(n as f64 / s);
+            let (s, _, n) = time_actions(&mut env, &mut map, seed, steps, |env, map| {
+                let step = env.step(Action::ALL[rng.random_range(0..4)])?;
+                map.update(step.observation);
+                Ok(1)
+            })?;
+            observed.push(n as f64 / s);
+            let (s, k, n) = time_actions(&mut env, &mut map, seed, steps, |env, map| {
+                let w = Waypoint::ALL[rng.random_range(0..WAYPOINT_ACTIONS)];
+                Ok(waypoints.walk(env, map, w)?.steps)
+            })?;
+            wps.push(k as f64 / s);
+            per.push(n as f64 / k as f64);
         }
         rows.push(EnvSpeed {
             scenario: name,
             generation_ms_per_map: median(&gen_ms),
             steps_per_second: median(&sps),
+            observed_steps_per_second: median(&observed),
+            waypoints_per_second: median(&wps),
+            steps_per_waypoint: median(&per),
         });
     }
     Ok(rows)

@@ -7,22 +7,28 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// `bench env`'s table: generation time and random-action steps per second per scenario,
-/// medians of `runs` runs of `maps` maps and `steps` steps.
+/// `bench env`'s table: generation time, random-action steps per second (the environment
+/// alone, and with the mental map updated) and random waypoint actions per second per
+/// scenario, medians of `runs` runs of `maps` maps and `steps` steps.
 pub fn env_table(rows: &[EnvSpeed], runs: usize, maps: usize, steps: usize) -> String {
     let mut out = format!(
         "bench env: median of {runs} runs, {maps} maps and {steps} random-action steps per run, one thread\n"
     );
     let _ = writeln!(
         out,
-        "{:<10} {:>18} {:>18}",
-        "scenario", "generation ms/map", "steps per second"
+        "{:<10} {:>18} {:>16} {:>20} {:>18} {:>15}",
+        "scenario", "generation ms/map", "steps/second", "with mental map/s", "waypoints/second", "steps/waypoint"
     );
     for r in rows {
         let _ = writeln!(
             out,
-            "{:<10} {:>18.3} {:>18.0}",
-            r.scenario, r.generation_ms_per_map, r.steps_per_second
+            "{:<10} {:>18.3} {:>16.0} {:>20.0} {:>18.0} {:>15.1}",
+            r.scenario,
+            r.generation_ms_per_map,
+            r.steps_per_second,
+            r.observed_steps_per_second,
+            r.waypoints_per_second,
+            r.steps_per_waypoint
         );
     }
     out
