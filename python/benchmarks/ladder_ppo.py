@@ -46,15 +46,15 @@ class GridCnn(BaseFeaturesExtractor):
     """A small CNN for the six map layers at any side from 16 (SB3's NatureCNN needs 36 x 36
     or more): a 3 x 3 convolution at full resolution, two with stride 2, then a linear layer."""
 
-    def __init__(self, observation_space, features_dim: int = 256):
+    def __init__(self, observation_space, features_dim: int = 128):
         super().__init__(observation_space, features_dim)
         channels, rows, cols = observation_space.shape
         self.cnn = nn.Sequential(
-            nn.Conv2d(channels, 32, 3, padding=1),
+            nn.Conv2d(channels, 16, 3, padding=1),
             nn.ReLU(),
-            nn.Conv2d(32, 64, 3, stride=2, padding=1),
+            nn.Conv2d(16, 32, 3, stride=2, padding=1),
             nn.ReLU(),
-            nn.Conv2d(64, 64, 3, stride=2, padding=1),
+            nn.Conv2d(32, 32, 3, stride=2, padding=1),
             nn.ReLU(),
             nn.Flatten(),
         )
@@ -125,6 +125,12 @@ class Curve(BaseCallback):
         if self.num_timesteps >= self._next:
             self._next += self.every
             self.points.append(self.evaluate())
+            p = self.points[-1]
+            print(
+                f"  {self.rung} {self.actions} {p['timesteps']:>7}: success {100 * p['success']:.0f}%, "
+                f"mean steps {p['mean_steps']:.1f}",
+                flush=True,
+            )
         return True
 
     def evaluate(self):

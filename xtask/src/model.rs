@@ -42,6 +42,11 @@ pub struct ConvertArgs {
     /// half the file) or `f32`.
     #[arg(long)]
     precision: Precision,
+    /// A residual model's correction multiplied by this (its head scaled): `0.5` blends the
+    /// model half and half with the teacher map it corrects; recorded in the manifest's
+    /// provenance.
+    #[arg(long)]
+    correction_scale: Option<f32>,
     /// The checkpoint folder to write (not the input folder).
     #[arg(long)]
     out: PathBuf,
@@ -75,7 +80,7 @@ pub fn import(args: ImportArgs) -> Result<()> {
 }
 
 pub fn convert(args: ConvertArgs) -> Result<()> {
-    let (m, size) = model_files::convert(&args.checkpoint, args.precision, &args.out)
+    let (m, size) = model_files::convert(&args.checkpoint, args.precision, args.correction_scale, &args.out)
         .with_context(|| format!("cannot convert {}", args.checkpoint.display()))?;
     println!(
         "wrote {} ({} weights, {:.1} MB, sha256 {})",

@@ -428,7 +428,7 @@ fn oracle_paths_are_walkable_and_as_long_as_the_bound() {
 fn the_random_policy_is_seeded_by_the_episode() {
     use gridnav_policies::{PolicySpec, ValueMapConfig};
     let scenario = Scenario::builtin("search-16").unwrap();
-    let mut runner = gridnav_policies::Runner::new(scenario.clone()).unwrap();
+    let mut runner = Runner::new(scenario.clone()).unwrap();
     let spec: PolicySpec = "random".parse().unwrap();
     let mut policy = spec.build(ValueMapConfig::default(), &scenario).unwrap().unwrap();
     let a = runner.run(policy.as_mut(), 5).unwrap();

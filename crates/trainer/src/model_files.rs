@@ -64,7 +64,12 @@ pub fn export_smp(dir: &Path, out: &Path) -> Result<(), UnetError> {
 /// Stores the checkpoint folder `dir` again as `out` (another folder) in `precision`, with
 /// the same architecture, input scaling and provenance. Returns the new manifest and the
 /// weights file's size in bytes.
-pub fn convert(dir: &Path, precision: Precision, out: &Path) -> Result<(Manifest, u64), UnetError> {
+pub fn convert(
+    dir: &Path,
+    precision: Precision,
+    correction_scale: Option<f32>,
+    out: &Path,
+) -> Result<(Manifest, u64), UnetError> {
     if let (Ok(a), Ok(b)) = (dir.canonicalize(), out.canonicalize())
         && a == b
     {
@@ -73,7 +78,28 @@ pub fn convert(dir: &Path, precision: Precision, out: &Path) -> Result<(Manifest
             reason: "is the checkpoint being converted: write to another folder".into(),
         });
     }
-    let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
+    let (mut model, mut manifest) = checkpoint::load(dir, &Device::flex())?;
+    if let Some(scale) = correction_scale {
+        let format = |reason: String| UnetError::Format {
+            path: dir.display().to_string(),
+            reason,
+        };
+        if !scale.is_finite() {
+            return Err(format(format!(
+                "a correction scale of {scale} is not a finite number"
+            )));
+        }
+        model = model
+            .scale_correction(scale)
+            .ok_or_else(|| format("is not a residual model: it has no correction to scale".into()))?;
+        let p = &mut manifest.provenance;
+        p.source = format!("{}, correction scaled by {scale}", p.source);
+        if let serde_json::Value::Object(details) = &mut p.details {
+            details.insert("correction_scale".into(), scale.into());
+        } else {
+            p.details = serde_json::json!({ "earlier": p.details.take(), "correction_scale": scale });
+        }
+    }
     // An older manifest's input is written as the typed block it implies.
     let input = crate::predictor::input_spec(&manifest).map_err(|reason| UnetError::Format {
         path: dir.join(checkpoint::MANIFEST_FILE).display().to_string(),

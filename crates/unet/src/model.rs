@@ -162,6 +162,23 @@ impl Unet {
         Some(self)
     }
 
+    /// This residual model with its correction multiplied by `scale`: the segmentation
+    /// head's weights and bias scaled, and the head being linear, the output becomes
+    /// `clamp(map + scale * correction, 0, 1)`, a blend of the model (`scale` 1) and the map
+    /// it corrects (0, the start of its training). `None` for a model that is not residual.
+    pub fn scale_correction(mut self, scale: f32) -> Option<Self> {
+        self.residual?;
+        for layer in &mut self.segmentation_head {
+            if let SeqLayer::Conv(conv) = layer {
+                conv.weight = Param::from_tensor(conv.weight.val().mul_scalar(scale));
+                if let Some(bias) = &conv.bias {
+                    conv.bias = Some(Param::from_tensor(bias.val().mul_scalar(scale)));
+                }
+            }
+        }
+        Some(self)
+    }
+
     /// The output before the final activation: `[B, C, H, W]` to `[B, classes, H, W]`; the
     /// head's logits (smp's model), or for a residual model the input map plus the head's
     /// correction, not yet clamped.

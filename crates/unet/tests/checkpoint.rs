@@ -81,6 +81,51 @@ fn a_residual_model_starts_as_its_input_map_and_keeps_it_through_a_checkpoint() 
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// A residual model's correction scaled by `s` is `s` times the correction (before the
+/// clamp): 0 gives the map itself, 1 the model as it was, 0.5 the midpoint; a model that is
+/// not residual has no correction to scale.
+#[test]
+fn a_scaled_correction_blends_the_model_with_its_input_map() {
+    let device = Device::flex();
+    let fresh = UnetConfig::new().with_in_channels(3).init(&device);
+    assert!(fresh.clone().scale_correction(0.5).is_none(), "not residual");
+    // A residual model with a nonzero correction: the fresh head saved as a residual model.
+    let dir = scratch("scaled");
+    let config = UnetConfig::new().with_in_channels(3).with_residual(Some(2));
+    checkpoint::save(&fresh, &config, &raw_scaling(), Provenance::default(), &dir).unwrap();
+    let (model, _) = checkpoint::load(&dir, &device).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let (h, w) = (32, 32);
+    let values: Vec<f32> = (0..3 * h * w).map(|i| ((i * 37) % 101) as f32 / 100.0).collect();
+    let x = Tensor::<4>::from_data(TensorData::new(values.clone(), [1, 3, h, w]), &device);
+    let sum = |m: &gridnav_unet::Unet| {
+        m.forward_train(x.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+    };
+    let full = sum(&model);
+    let map = &values[2 * h * w..];
+    assert!(
+        full.iter().zip(map).any(|(f, m)| (f - m).abs() > 1e-3),
+        "a correction to scale"
+    );
+    assert_eq!(sum(&model.clone().scale_correction(1.0).unwrap()), full);
+    let zero = sum(&model.clone().scale_correction(0.0).unwrap());
+    assert!(
+        zero.iter().zip(map).all(|(z, m)| (z - m).abs() < 1e-6),
+        "scale 0: the map"
+    );
+    let half = sum(&model.scale_correction(0.5).unwrap());
+    for ((h, f), m) in half.iter().zip(&full).zip(map) {
+        assert!(
+            (h - (m + 0.5 * (f - m))).abs() < 1e-5,
+            "{h} against {}",
+            m + 0.5 * (f - m)
+        );
+    }
+}
+
 #[test]
 fn damaged_checkpoints_are_clear_errors() {
     let device = Device::flex();
