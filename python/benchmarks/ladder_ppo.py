@@ -8,8 +8,7 @@ evaluation on the whole suite to ``OUT/ladder_ppo.json``, and the curves to
 
     python python/benchmarks/ladder_ppo.py --rungs find-16,search-16 --timesteps 200000
 
-PPO sees the egocentric observation (the mental map's layers centred on the agent) through
-a small CNN; the training episodes' seeds start at 10**9 (every suite's seeds are far below);
+PPO sees the ``normalized`` observation through a small CNN; the training episodes' seeds start at 10**9 (every suite's seeds are far below);
 PPO's seed is ``--seed``. Success counts the policy's sampled actions, as trained; the JSON
 also has its most likely actions'. Needs stable-baselines3 (and so torch), matplotlib and the gridnav
 package (``pip install ./python stable-baselines3 matplotlib``).
@@ -39,22 +38,21 @@ from gridnav.sb3 import VecEnv
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 #: Where PPO's training episodes start: far from every suite's seeds.
 TRAIN_SEED = 10**9
-OBSERVATION = "egocentric"
 
 
 class GridCnn(BaseFeaturesExtractor):
     """A small CNN for the six map layers at any side from 16 (SB3's NatureCNN needs 36 x 36
     or more): a 3 x 3 convolution at full resolution, two with stride 2, then a linear layer."""
 
-    def __init__(self, observation_space, features_dim: int = 128):
+    def __init__(self, observation_space, features_dim: int = 256):
         super().__init__(observation_space, features_dim)
         channels, rows, cols = observation_space.shape
         self.cnn = nn.Sequential(
-            nn.Conv2d(channels, 16, 3, padding=1),
+            nn.Conv2d(channels, 32, 3, padding=1),
             nn.ReLU(),
-            nn.Conv2d(16, 32, 3, stride=2, padding=1),
+            nn.Conv2d(32, 64, 3, stride=2, padding=1),
             nn.ReLU(),
-            nn.Conv2d(32, 32, 3, stride=2, padding=1),
+            nn.Conv2d(64, 64, 3, stride=2, padding=1),
             nn.ReLU(),
             nn.Flatten(),
         )
@@ -72,10 +70,10 @@ def suite_seeds(rung: str) -> list[int]:
     return [int(s) for s in suite["seeds"]]
 
 
-def run_episodes(rung: str, actions: str, seeds, act) -> dict:
+def run_episodes(rung: str, actions: str, seeds, act, observation: str) -> dict:
     """Success (the goal met within the step limit) and steps of ``act(obs) -> action`` on
     ``seeds``; a truncated episode counts its step limit."""
-    env = gridnav.GridNavEnv(rung, observation=OBSERVATION, actions=actions)
+    env = gridnav.GridNavEnv(rung, observation=observation, actions=actions)
     steps, met = [], []
     for seed in seeds:
         obs, _ = env.reset(seed=int(seed))
@@ -94,7 +92,7 @@ def run_episodes(rung: str, actions: str, seeds, act) -> dict:
     }
 
 
-def ppo_episodes(model, rung, actions, seeds, deterministic=False, seed=0) -> dict:
+def ppo_episodes(model, rung, actions, seeds, observation, deterministic=False, seed=0) -> dict:
     """:func:`run_episodes` of the PPO policy: its actions sampled as in training (or the most
     likely with ``deterministic``), from torch's RNG seeded with ``seed`` for the evaluation
     and restored after it, so that evaluating does not change the training run."""
@@ -102,10 +100,25 @@ def ppo_episodes(model, rung, actions, seeds, deterministic=False, seed=0) -> di
     torch.manual_seed(seed)
     try:
         return run_episodes(
-            rung, actions, seeds, lambda obs: int(model.predict(obs, deterministic=deterministic)[0])
+            rung, actions, seeds, lambda obs: int(model.predict(obs, deterministic=deterministic)[0]), observation
         )
     finally:
         torch.set_rng_state(state)
+
+
+def teacher_episodes(rung: str, seeds) -> dict:
+    """The weighted policy (theta = 1, step actions) on ``seeds``: the teacher's line."""
+    env = gridnav.GridNavEnv(rung)
+    policy = gridnav.WeightedPolicy(1.0)
+    runs = [gridnav.run_episode(env, policy, int(seed)) for seed in seeds]
+    steps = [r["steps"] for r in runs]
+    return {
+        "episodes": len(seeds),
+        "success": float(np.mean([r["terminated"] for r in runs])),
+        "mean_steps": float(np.mean(steps)),
+        "median_steps": float(np.median(steps)),
+        "steps": steps,
+    }
 
 
 def random_policy(count: int, seed: int):
@@ -116,9 +129,10 @@ def random_policy(count: int, seed: int):
 class Curve(BaseCallback):
     """Every ``every`` timesteps, the policy (actions sampled) on the first held-out maps."""
 
-    def __init__(self, rung, actions, seeds, every):
+    def __init__(self, rung, actions, seeds, every, observation):
         super().__init__()
         self.rung, self.actions, self.seeds, self.every = rung, actions, seeds, every
+        self.observation = observation
         self.points, self._next = [], 0
 
     def _on_step(self):
@@ -134,12 +148,12 @@ class Curve(BaseCallback):
         return True
 
     def evaluate(self):
-        result = ppo_episodes(self.model, self.rung, self.actions, self.seeds)
+        result = ppo_episodes(self.model, self.rung, self.actions, self.seeds, self.observation)
         return {"timesteps": int(self.num_timesteps), "success": result["success"], "mean_steps": result["mean_steps"]}
 
 
-def train(rung, actions, timesteps, seed, curve_seeds, eval_every, envs):
-    venv = VecEnv(envs, scenario=rung, observation=OBSERVATION, actions=actions)
+def train(rung, actions, timesteps, seed, curve_seeds, eval_every, envs, observation):
+    venv = VecEnv(envs, scenario=rung, observation=observation, actions=actions)
     venv.seed(TRAIN_SEED)
     # The reward is -1 a step: the return is minus the episode's steps, normalised for PPO.
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=0.99)
@@ -158,7 +172,7 @@ def train(rung, actions, timesteps, seed, curve_seeds, eval_every, envs):
         device="cpu",
         verbose=0,
     )
-    curve = Curve(rung, actions, curve_seeds, eval_every)
+    curve = Curve(rung, actions, curve_seeds, eval_every, observation)
     start = time.perf_counter()
     model.learn(timesteps, callback=curve)
     seconds = time.perf_counter() - start
@@ -167,29 +181,76 @@ def train(rung, actions, timesteps, seed, curve_seeds, eval_every, envs):
 
 
 def plot(results, path):
+    """Per rung, PPO's success (top) and mean steps (bottom, log scale) on the curve's maps
+    along training, each action set against its random policy (dotted); the mean steps of
+    theta = 1 on the same maps dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rungs = sorted({r["rung"] for r in results}, key=lambda r: list(gridnav.ENV_IDS.values()).index(r))
-    fig, axes = plt.subplots(1, len(rungs), figsize=(4.2 * len(rungs), 3.4), squeeze=False)
-    for ax, rung in zip(axes[0], rungs):
-        for r in (r for r in results if r["rung"] == rung):
+    order = list(gridnav.ENV_IDS.values())
+    rungs = sorted({r["rung"] for r in results}, key=order.index)
+    fig, axes = plt.subplots(2, len(rungs), figsize=(4.2 * len(rungs), 6.2), squeeze=False, sharex="col")
+    for k, rung in enumerate(rungs):
+        top, bottom = axes[0][k], axes[1][k]
+        runs = [r for r in results if r["rung"] == rung]
+        for colour, r in zip(("tab:blue", "tab:orange"), runs):
             t = [p["timesteps"] / 1e3 for p in r["curve"]]
-            s = [100 * p["success"] for p in r["curve"]]
-            ax.plot(t, s, marker="o", markersize=3, label=f"PPO, {r['actions']}")
-            ax.axhline(100 * r["random"]["success"], linestyle=":", linewidth=1, color=ax.lines[-1].get_color())
-        ax.set_title(f"{rung} ({len(results[0]['curve_seeds'])} held-out maps)")
-        ax.set_xlabel("PPO timesteps (thousands)")
-        ax.set_ylabel("episodes that find the target, %")
-        ax.set_ylim(-2, 102)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8, title="dotted: random", title_fontsize=8)
+            label = f"PPO, {r['actions']}"
+            top.plot(t, [100 * p["success"] for p in r["curve"]], marker="o", markersize=3, color=colour, label=label)
+            bottom.plot(t, [p["mean_steps"] for p in r["curve"]], marker="o", markersize=3, color=colour, label=label)
+            top.axhline(100 * r["random_curve"]["success"], linestyle=":", linewidth=1, color=colour)
+            bottom.axhline(r["random_curve"]["mean_steps"], linestyle=":", linewidth=1, color=colour)
+        bottom.axhline(runs[0]["teacher_curve"]["mean_steps"], linestyle="--", linewidth=1, color="black", label="theta = 1")
+        top.set_title(f"{rung} ({len(runs[0]['curve_seeds'])} held-out maps)")
+        top.set_ylabel("episodes that find the target, %")
+        top.set_ylim(-2, 102)
+        bottom.set_ylabel("mean steps")
+        bottom.set_yscale("log")
+        bottom.set_xlabel("PPO timesteps (thousands)")
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+        top.legend(loc="center right", fontsize=8, title="dotted: random actions", title_fontsize=8)
+        bottom.legend(loc="center right", fontsize=8)
     fig.tight_layout()
     tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=100)
     os.replace(tmp, path)
+
+
+def write(summary: dict, out: pathlib.Path) -> None:
+    """``ladder_ppo.json`` and ``ladder_ppo.png`` of ``summary`` in ``out``, each written whole."""
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / "ladder_ppo.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1))
+    os.replace(tmp, out / "ladder_ppo.json")
+    plot(summary["runs"], out / "ladder_ppo.png")
+    print(f"wrote {out / 'ladder_ppo.json'} and ladder_ppo.png")
+
+
+def complete(run: dict) -> dict:
+    """A run of an older file with the curve's random and teacher lines it lacks, from the
+    same seeds and the same seeded random policy."""
+    seeds = run["curve_seeds"]
+    if "random_curve" not in run:
+        count = 16 if run["actions"] == "waypoints" else 4
+        rand = run_episodes(run["rung"], run["actions"], seeds, random_policy(count, run["seed"]), run.get("observation", "normalized"))
+        run["random_curve"] = {k: v for k, v in rand.items() if k != "steps"}
+    if "teacher_curve" not in run:
+        run["teacher"] = teacher_episodes(run["rung"], suite_seeds(run["rung"]))
+        run["teacher_curve"] = {k: v for k, v in teacher_episodes(run["rung"], seeds).items() if k != "steps"}
+    return run
+
+
+def merge(files, out: pathlib.Path) -> int:
+    """The runs of several ``ladder_ppo.json`` files as one summary and one picture."""
+    summaries = [json.loads(pathlib.Path(f).read_text()) for f in files]
+    merged = dict(summaries[0])
+    merged["command"] = [s["command"] for s in summaries]
+    merged["runs"] = [complete(r) for s in summaries for r in s["runs"]]
+    write(merged, out)
+    return 0
 
 
 def main(argv=None) -> int:
@@ -202,8 +263,19 @@ def main(argv=None) -> int:
     parser.add_argument("--eval-every", type=int, default=20_000, help="timesteps between curve points")
     parser.add_argument("--curve-maps", type=int, default=20, help="held-out maps of each curve point")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument(
+        "--observation", default="normalized", help="the observation variant PPO sees (python/README.md)"
+    )
     parser.add_argument("--out", type=pathlib.Path, default=ROOT / "results" / "ladder")
+    parser.add_argument(
+        "--merge",
+        type=pathlib.Path,
+        nargs="+",
+        help="train nothing: merge the runs of these ladder_ppo.json files into OUT's json and picture",
+    )
     args = parser.parse_args(argv)
+    if args.merge:
+        return merge(args.merge, args.out)
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -212,23 +284,36 @@ def main(argv=None) -> int:
         for actions in args.actions.split(","):
             count = 16 if actions == "waypoints" else 4
             model, curve, seconds = train(
-                rung, actions, args.timesteps, args.seed, seeds[: args.curve_maps], args.eval_every, args.envs
+                rung,
+                actions,
+                args.timesteps,
+                args.seed,
+                seeds[: args.curve_maps],
+                args.eval_every,
+                args.envs,
+                args.observation,
             )
-            final = ppo_episodes(model, rung, actions, seeds)
-            greedy = ppo_episodes(model, rung, actions, seeds, deterministic=True)
-            rand = run_episodes(rung, actions, seeds, random_policy(count, args.seed))
+            final = ppo_episodes(model, rung, actions, seeds, args.observation)
+            greedy = ppo_episodes(model, rung, actions, seeds, args.observation, deterministic=True)
+            rand = run_episodes(rung, actions, seeds, random_policy(count, args.seed), args.observation)
+            curve_seeds = seeds[: args.curve_maps]
+            rand_curve = run_episodes(rung, actions, curve_seeds, random_policy(count, args.seed), args.observation)
             results.append(
                 {
                     "rung": rung,
                     "actions": actions,
                     "timesteps": args.timesteps,
                     "seed": args.seed,
+                    "observation": args.observation,
                     "train_seconds": seconds,
                     "curve_seeds": seeds[: args.curve_maps],
                     "curve": curve,
                     "ppo": final,
                     "ppo_deterministic": greedy,
                     "random": rand,
+                    "random_curve": {k: v for k, v in rand_curve.items() if k != "steps"},
+                    "teacher": teacher_episodes(rung, seeds),
+                    "teacher_curve": {k: v for k, v in teacher_episodes(rung, curve_seeds).items() if k != "steps"},
                 }
             )
             print(
@@ -245,11 +330,7 @@ def main(argv=None) -> int:
         "command": " ".join([pathlib.Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])),
         "runs": results,
     }
-    tmp = args.out / "ladder_ppo.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=1))
-    os.replace(tmp, args.out / "ladder_ppo.json")
-    plot(results, args.out / "ladder_ppo.png")
-    print(f"wrote {args.out / 'ladder_ppo.json'} and ladder_ppo.png")
+    write(summary, args.out)
     return 0
 
 

@@ -43,7 +43,7 @@ class GridNavEnv(gymnasium.Env):
         are), ``"uint8"`` (a ``uint8`` image that stable-baselines3's ``CnnPolicy`` takes as
         is), ``"normalized"`` (``float32`` in [0, 1], the counts on a log scale) or
         ``"egocentric"`` (``"normalized"`` centred on the agent, ``(6, 2 rows - 1, 2 cols -
-        1)``: what a small learner such as PPO learns from fastest, docs/ladder.md); see
+        1)``, every direction alike wherever the agent stands); see
         :func:`gridnav._observations.space` for each one's ``observation_space``.
     **settings:
         Scenario settings over the scenario's own, by their names in a scenario file:

@@ -486,7 +486,7 @@ fn policy_names_round_trip() {
         ("weighted:inf", "theta"),
         ("greedy@paper", "only nn"),
         ("nn@tuned", "controller"),
-        ("random", "unknown policy"),
+        ("uniform", "unknown policy"),
         ("", "unknown policy"),
     ] {
         let e = bad.parse::<PolicySpec>().unwrap_err();
