@@ -195,7 +195,8 @@ def plot(results, path):
     for k, rung in enumerate(rungs):
         top, bottom = axes[0][k], axes[1][k]
         runs = [r for r in results if r["rung"] == rung]
-        for colour, r in zip(("tab:blue", "tab:orange"), runs):
+        for r in runs:
+            colour = {"steps": "tab:blue", "waypoints": "tab:orange"}[r["actions"]]
             t = [p["timesteps"] / 1e3 for p in r["curve"]]
             label = f"PPO, {r['actions']}"
             top.plot(t, [100 * p["success"] for p in r["curve"]], marker="o", markersize=3, color=colour, label=label)

@@ -8,9 +8,10 @@ use std::path::Path;
 use xtask::Cli;
 
 /// The documents whose commands a user copies.
-const DOCUMENTS: [&str; 4] = [
+const DOCUMENTS: [&str; 5] = [
     "README.md",
     "docs/commands.md",
+    "docs/ladder.md",
     "python/README.md",
     "checkpoints/README.md",
 ];

@@ -17,7 +17,12 @@ pub fn env_table(rows: &[EnvSpeed], runs: usize, maps: usize, steps: usize) -> S
     let _ = writeln!(
         out,
         "{:<10} {:>18} {:>16} {:>20} {:>18} {:>15}",
-        "scenario", "generation ms/map", "steps/second", "with mental map/s", "waypoints/second", "steps/waypoint"
+        "scenario",
+        "generation ms/map",
+        "steps/second",
+        "with mental map/s",
+        "waypoints/second",
+        "steps/waypoint"
     );
     for r in rows {
         let _ = writeln!(
