@@ -192,8 +192,9 @@ impl Waypoints {
         };
         let cols = map.cols();
         walk.destination = Some(Pos::new(dest / cols, dest % cols));
-        // A BFS path is at most one visit per cell; re-planning can only lengthen it as
-        // walls are found, so the cap is never the reason a walk ends on a connected map.
+        // Every step re-plans on what the map now shows; the cap (one step per cell of the
+        // map) only guards against a walk that never arrives. The episode's step limit ends
+        // a walk too.
         while !env.is_done() && walk.steps < map.len() {
             let arrived = map.agent_index() == dest
                 || match kind {
