@@ -83,12 +83,22 @@ def run_episodes(rung: str, actions: str, seeds, act, observation: str) -> dict:
                 steps.append(int(info["steps"]))
                 met.append(bool(terminated))
                 break
+    return summary_of(steps, met)
+
+
+def without_steps(result: dict) -> dict:
+    """A result's figures without its per-episode steps (the curve's lines)."""
+    return {k: v for k, v in result.items() if k != "steps"}
+
+
+def summary_of(steps, met) -> dict:
+    """Success share and steps of a list of episodes (``steps``, whether each met its goal)."""
     return {
-        "episodes": len(seeds),
+        "episodes": len(steps),
         "success": float(np.mean(met)),
         "mean_steps": float(np.mean(steps)),
         "median_steps": float(np.median(steps)),
-        "steps": steps,
+        "steps": list(steps),
     }
 
 
@@ -111,14 +121,7 @@ def teacher_episodes(rung: str, seeds) -> dict:
     env = gridnav.GridNavEnv(rung)
     policy = gridnav.WeightedPolicy(1.0)
     runs = [gridnav.run_episode(env, policy, int(seed)) for seed in seeds]
-    steps = [r["steps"] for r in runs]
-    return {
-        "episodes": len(seeds),
-        "success": float(np.mean([r["terminated"] for r in runs])),
-        "mean_steps": float(np.mean(steps)),
-        "median_steps": float(np.median(steps)),
-        "steps": steps,
-    }
+    return summary_of([r["steps"] for r in runs], [r["terminated"] for r in runs])
 
 
 def random_policy(count: int, seed: int):
@@ -237,10 +240,10 @@ def complete(run: dict) -> dict:
     if "random_curve" not in run:
         count = 16 if run["actions"] == "waypoints" else 4
         rand = run_episodes(run["rung"], run["actions"], seeds, random_policy(count, run["seed"]), run.get("observation", "normalized"))
-        run["random_curve"] = {k: v for k, v in rand.items() if k != "steps"}
+        run["random_curve"] = without_steps(rand)
     if "teacher_curve" not in run:
         run["teacher"] = teacher_episodes(run["rung"], suite_seeds(run["rung"]))
-        run["teacher_curve"] = {k: v for k, v in teacher_episodes(run["rung"], seeds).items() if k != "steps"}
+        run["teacher_curve"] = without_steps(teacher_episodes(run["rung"], seeds))
     return run
 
 
@@ -312,9 +315,9 @@ def main(argv=None) -> int:
                     "ppo": final,
                     "ppo_deterministic": greedy,
                     "random": rand,
-                    "random_curve": {k: v for k, v in rand_curve.items() if k != "steps"},
+                    "random_curve": without_steps(rand_curve),
                     "teacher": teacher_episodes(rung, seeds),
-                    "teacher_curve": {k: v for k, v in teacher_episodes(rung, curve_seeds).items() if k != "steps"},
+                    "teacher_curve": without_steps(teacher_episodes(rung, curve_seeds)),
                 }
             )
             print(

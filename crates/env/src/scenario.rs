@@ -284,7 +284,7 @@ impl Scenario {
     /// with false alarms from the decoys. Either way the episode ends when the true target
     /// (one of the targets, drawn uniformly) is entered; the reward is -1 a step, so the
     /// return is minus the steps.
-    pub fn rung(
+    fn rung(
         name: &str,
         side: usize,
         targets: usize,

@@ -507,18 +507,10 @@ pub fn label_input(
 /// `map` and the mask of `map`. A teacher that weighs evidence must have computed every step
 /// of the episode so far (its evidence is its own), as [`Teacher::compute`] says.
 pub fn label_written(input: &[f32], map: &MentalMap, teacher: &mut dyn Teacher) -> Sample {
-    let n = map.len();
-    let mut sample = Sample {
-        input: input.to_vec(),
-        target: vec![0.0; n],
-        mask: vec![0.0; n],
-    };
-    teacher.compute(map);
-    teacher.destination_map(map, &mut sample.target);
-    for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
-        *m = if o != 0.0 { 1.0 } else { 0.0 };
-    }
-    sample
+    labelled(input.to_vec(), map, |target| {
+        teacher.compute(map);
+        teacher.destination_map(map, target);
+    })
 }
 
 /// The input layers of `input`, the label `fill` writes and the mask of `map`.
@@ -528,13 +520,20 @@ fn sample_of(
     scaling: InputScaling,
     fill: impl FnOnce(&mut [f32]),
 ) -> Sample {
+    let mut layers = vec![0.0; gridnav_policies::INPUT_CHANNELS * map.len()];
+    input.write_input(&mut layers, scaling);
+    labelled(layers, map, fill)
+}
+
+/// The sample of written input layers `input`: the label `fill` writes and the mask of `map`
+/// (`M_O != 0`).
+fn labelled(input: Vec<f32>, map: &MentalMap, fill: impl FnOnce(&mut [f32])) -> Sample {
     let n = map.len();
     let mut sample = Sample {
-        input: vec![0.0; gridnav_policies::INPUT_CHANNELS * n],
+        input,
         target: vec![0.0; n],
         mask: vec![0.0; n],
     };
-    input.write_input(&mut sample.input, scaling);
     fill(&mut sample.target);
     for (m, &o) in sample.mask.iter_mut().zip(map.occupancy()) {
         *m = if o != 0.0 { 1.0 } else { 0.0 };

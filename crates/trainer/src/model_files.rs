@@ -94,11 +94,10 @@ pub fn convert(
             .ok_or_else(|| format("is not a residual model: it has no correction to scale".into()))?;
         let p = &mut manifest.provenance;
         p.source = format!("{}, correction scaled by {scale}", p.source);
-        if let serde_json::Value::Object(details) = &mut p.details {
-            details.insert("correction_scale".into(), scale.into());
-        } else {
-            p.details = serde_json::json!({ "earlier": p.details.take(), "correction_scale": scale });
+        if !p.details.is_object() {
+            p.details = serde_json::json!({ "earlier": p.details.take() });
         }
+        p.details["correction_scale"] = scale.into();
     }
     // An older manifest's input is written as the typed block it implies.
     let input = crate::predictor::input_spec(&manifest).map_err(|reason| UnetError::Format {

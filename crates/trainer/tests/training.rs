@@ -31,6 +31,15 @@ fn small_config(steps: u64) -> TrainConfig {
     }
 }
 
+/// A fresh run of `config` into `dir` on the CPU, to its end (or to `stop`), unobserved.
+fn train_to_end(
+    config: &TrainConfig,
+    dir: &std::path::Path,
+    stop: &AtomicBool,
+) -> Result<gridnav_trainer::Outcome, gridnav_trainer::TrainError> {
+    train(config, dir, false, gridnav_unet::BackendKind::Flex, stop, |_| {})
+}
+
 /// Model initialisation draws from burn's process-wide device RNG, so the tests that build
 /// models take turns.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -192,29 +201,13 @@ fn a_run_stopped_at_a_step_keeps_its_schedule_and_its_averages() {
         ..small_config(3)
     };
     let straight = scratch("kept-straight");
-    train(
-        &config,
-        &straight,
-        false,
-        gridnav_unet::BackendKind::Flex,
-        &stop,
-        |_| {},
-    )
-    .unwrap();
+    train_to_end(&config, &straight, &stop).unwrap();
     let stopped = scratch("kept-stopped");
     let first = TrainConfig {
         stop_at: Some(1),
         ..config.clone()
     };
-    let out = train(
-        &first,
-        &stopped,
-        false,
-        gridnav_unet::BackendKind::Flex,
-        &stop,
-        |_| {},
-    )
-    .unwrap();
+    let out = train_to_end(&first, &stopped, &stop).unwrap();
     assert!(out.interrupted, "stopped at step 1");
     assert_eq!(out.state.step, 1);
     assert!(stopped.join(files::AVERAGES).join("1").exists());
@@ -710,15 +703,7 @@ fn an_on_policy_run_mixes_rollout_states_and_resumes_as_if_never_stopped() {
         on_policy: gridnav_trainer::OnPolicyConfig::default(),
         ..config.clone()
     };
-    train(
-        &off,
-        &teacher_only,
-        false,
-        gridnav_unet::BackendKind::Flex,
-        &stop,
-        |_| {},
-    )
-    .unwrap();
+    train_to_end(&off, &teacher_only, &stop).unwrap();
     assert_ne!(metric_rows(&teacher_only), metric_rows(&straight));
     assert!(!teacher_only.join(files::ROLLOUTS).exists());
     for d in [&straight, &split, &teacher_only] {
@@ -741,15 +726,7 @@ fn an_on_policy_run_of_a_residual_bayes_student_trains_on_its_own_inputs() {
     let mut rows = Vec::new();
     for name in ["op-residual-a", "op-residual-b"] {
         let dir = scratch(name);
-        let outcome = train(
-            &config,
-            &dir,
-            false,
-            gridnav_unet::BackendKind::Flex,
-            &stop,
-            |_| {},
-        )
-        .unwrap();
+        let outcome = train_to_end(&config, &dir, &stop).unwrap();
         assert_eq!(outcome.state.on_policy_samples, 6, "one rollout sample per step");
         let device = Device::flex();
         let (model, _) = gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &device).unwrap();
@@ -868,15 +845,7 @@ fn an_evidence_run_widens_a_six_layer_init_and_trains_the_new_layer() {
         ..small_config(1)
     };
     let narrow = scratch("widen-narrow");
-    let e = train(
-        &back,
-        &narrow,
-        false,
-        gridnav_unet::BackendKind::Flex,
-        &stop,
-        |_| {},
-    )
-    .unwrap_err();
+    let e = train_to_end(&back, &narrow, &stop).unwrap_err();
     assert!(e.to_string().contains("input layers"), "{e}");
     for d in [first, dir, narrow] {
         let _ = std::fs::remove_dir_all(d);
