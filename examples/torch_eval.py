@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The NN policy with its network in PyTorch: the shipped U-Net exported to
-segmentation_models_pytorch, gridnav's Algorithm 1 controller (`gridnav.Controller`), every
+segmentation_models_pytorch (a residual model as smp's network plus the input map its output
+corrects), fed the layers its manifest names, gridnav's Algorithm 1 controller (`gridnav.Controller`), every
 episode of a suite advanced together with one batched forward pass per step, as `cargo xtask
 eval` runs it; then, episode by episode, the steps against `cargo xtask eval`'s `nn` row.
 
@@ -31,33 +32,48 @@ from safetensors.torch import load_file
 import gridnav
 
 
+class ResidualUnet(torch.nn.Module):
+    """A residual model: smp's network without the sigmoid, its output added to input
+    channel ``channel`` (the teacher's ``D'``) and clamped to ``[0, 1]``, as gridnav's
+    ``Unet::forward``."""
+
+    def __init__(self, net: torch.nn.Module, channel: int):
+        super().__init__()
+        self.net, self.channel = net, channel
+
+    def forward(self, x):
+        return (x[:, self.channel : self.channel + 1] + self.net(x)).clamp(0.0, 1.0)
+
+
 def load_model(checkpoint: str) -> tuple[torch.nn.Module, dict]:
-    """The checkpoint as smp's U-Net in eval mode, and its input scaling."""
+    """The checkpoint in PyTorch in eval mode, and its input block (``gridnav.model_input``)."""
     xtask = shlex.split(os.environ.get("XTASK", "cargo xtask"))
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "unet.safetensors")
         subprocess.run(xtask + ["export", "--checkpoint", checkpoint, "--out", out], check=True, stdout=subprocess.DEVNULL)
         state = load_file(out)
-    model = smp.Unet("resnet34", encoder_weights=None, in_channels=6, classes=1, activation="sigmoid")
-    model.load_state_dict(state, strict=True)
     with open(os.path.join(checkpoint, "manifest.json")) as f:
         manifest = json.load(f)
-    # The typed input block of newer manifests, or the older manifests' scaling alone.
-    scaling = manifest["input"]["scaling"] if "input" in manifest else manifest["input_scaling"]
-    return model.eval(), scaling
+    architecture = manifest.get("architecture", {})
+    channels, residual = architecture.get("in_channels", 6), architecture.get("residual")
+    activation = None if residual is not None else "sigmoid"
+    net = smp.Unet("resnet34", encoder_weights=None, in_channels=channels, classes=1, activation=activation)
+    net.load_state_dict(state, strict=True)
+    model = net if residual is None else ResidualUnet(net, residual)
+    return model.eval(), gridnav.model_input(manifest)
 
 
-def run_suite(model, scaling, scenario_file: str, seeds: list[int], controller: str) -> list[int]:
+def run_suite(model, model_input: dict, scenario_file: str, seeds: list[int], controller: str) -> list[int]:
     """Every seed's episode in lockstep (one batch of the live episodes per step): steps."""
     envs = [gridnav.GridNavEnv(scenario_file) for _ in seeds]
-    controllers = [gridnav.Controller(controller) for _ in seeds]
+    controllers = [gridnav.Controller(controller, model_input) for _ in seeds]
     for env, seed in zip(envs, seeds):
         env.reset(seed=seed)
     steps = [0] * len(seeds)
     live = list(range(len(seeds)))
     with torch.inference_mode():
         while live:
-            x = np.stack([controllers[i].network_input(envs[i], scaling) for i in live])
+            x = np.stack([controllers[i].network_input(envs[i]) for i in live])
             prediction = model(torch.from_numpy(x))[:, 0].numpy()
             still = []
             for j, i in enumerate(live):
@@ -86,13 +102,13 @@ def main() -> int:
     with open(args.suite) as f:
         suite = json.load(f)
     seeds = suite["seeds"][: args.episodes]
-    model, scaling = load_model(args.checkpoint)
+    model, model_input = load_model(args.checkpoint)
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(suite["scenario"], f)
         scenario_file = f.name
     try:
         start = time.perf_counter()
-        steps = run_suite(model, scaling, scenario_file, seeds, args.controller)
+        steps = run_suite(model, model_input, scenario_file, seeds, args.controller)
         wall = time.perf_counter() - start
     finally:
         os.unlink(scenario_file)

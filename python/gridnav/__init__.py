@@ -24,7 +24,7 @@ from __future__ import annotations
 import gymnasium
 
 from . import _gridnav
-from ._controller import Controller
+from ._controller import Controller, model_input
 from ._env import GridNavEnv
 from ._evaluate import evaluate
 from ._labels import LabelStream
@@ -48,6 +48,7 @@ __all__ = [
     "VectorEnv",
     "WeightedPolicy",
     "evaluate",
+    "model_input",
     "run_episode",
 ]
 

@@ -102,3 +102,50 @@ def test_bad_specs_predictions_and_environments_are_clear_errors():
         controller.act(env, np.zeros((32, 32), dtype=np.float32))
     with pytest.raises(TypeError, match="GridNavEnv"):
         controller.act(object(), np.zeros((64, 64), dtype=np.float32))
+
+
+RESIDUAL_INPUT = {"layers": "standing", "teacher": "belief:0.01", "scaling": {"path": 1.0, "targets": 1.0}}
+
+
+def test_a_residual_models_input_ends_in_its_teachers_map(tmp_path):
+    """A residual student's input (a manifest's `input` block) is the paper's six layers,
+    the standing layer `C_T` and the teacher's own `D'`: fed that last layer, the controller
+    is `eval`'s flawless student of that teacher, episode for episode."""
+    suite = json.loads(SUITE.read_text())
+    scenario_file = tmp_path / "scenario.json"
+    scenario_file.write_text(json.dumps(suite["scenario"]))
+    seeds = suite["seeds"][:3]
+    spec = "paper/walk=128"
+    steps = []
+    for seed in seeds:
+        env = gridnav.GridNavEnv(str(scenario_file))
+        controller = gridnav.Controller(spec, RESIDUAL_INPUT)
+        assert controller.channels == 8
+        assert controller.layer_names == [*gridnav.INPUT_LAYERS, "C_T", "D'_belief:0.01"]
+        env.reset(seed=seed)
+        while True:
+            x = controller.network_input(env)
+            assert x.shape == (8, 64, 64) and x.dtype == np.float32
+            assert x[6:].min() >= 0.0 and x[6:].max() <= 1.0  # C_T and D' are in [0, 1]
+            np.testing.assert_array_equal(x[:6], gridnav.Controller(spec).network_input(env))
+            _, _, terminated, truncated, info = env.step(controller.act(env, x[7]))
+            if terminated or truncated:
+                steps.append(info["steps"])
+                break
+    rust = gridnav.evaluate(SUITE, f"nn-perfect:belief:0.01@{spec}", episodes=3)["policies"][0]["steps"]
+    assert steps == rust
+
+
+def test_a_manifests_input_block_is_read_from_new_and_older_manifests(tmp_path):
+    assert gridnav.model_input(ROOT / "checkpoints" / "unet")["layers"] in ("paper", "standing", "evidence")
+    older = tmp_path / "manifest.json"
+    older.write_text(json.dumps({"input_scaling": {"path": 0.5, "targets": 2.0}}))
+    assert gridnav.model_input(tmp_path) == {"layers": "paper", "scaling": {"path": 0.5, "targets": 2.0}}
+    with pytest.raises(ValueError, match="input"):
+        gridnav.model_input({"architecture": {}})
+    with pytest.raises(ValueError, match="input `"):
+        gridnav.Controller("paper", {"layers": "nine"})
+    env = gridnav.GridNavEnv("detection")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="without input_scaling"):
+        gridnav.Controller("paper", RESIDUAL_INPUT).network_input(env, {"path": 0.5, "targets": 1.0})

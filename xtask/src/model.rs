@@ -59,7 +59,7 @@ pub struct InferArgs {
     #[arg(long)]
     checkpoint: PathBuf,
     /// A safetensors file with an f32 tensor `input` of shape [B, C, H, W], C the model's
-    /// input layers (6, or 7 with the standing layer `C_T`).
+    /// input layers (6; 7 with the standing layer `C_T`; 8 with a teacher layer).
     #[arg(long)]
     input: PathBuf,
     /// Output safetensors file: `output` [B, 1, H, W], the model in eval mode.

@@ -24,6 +24,9 @@ struct Episode {
 #[pyclass(module = "gridnav._gridnav")]
 pub struct Controller {
     config: ValueMapConfig,
+    /// The model's input (a checkpoint manifest's `input` block); `None`: the paper's six
+    /// layers, their scaling given at each `network_input`.
+    input: Option<InputSpec>,
     episode: Option<Episode>,
     /// The flawless predictor of `teacher_prediction`.
     teacher: TeacherPredictor,
@@ -37,11 +40,11 @@ impl Controller {
         let core = core.borrow();
         let seed = core.started()?;
         if self.episode.as_ref().is_none_or(|e| e.key != key) {
-            // The six layers a model outside gets (`network_input`); the scenario's curves
-            // for the belief filter.
-            let mut session =
-                ControllerSession::for_scenario(self.config, &InputSpec::default(), core.env.scenario())
-                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            // The model's layers (the paper's six unless given); the scenario's curves for the
+            // belief filter.
+            let input = self.input.clone().unwrap_or_default();
+            let mut session = ControllerSession::for_scenario(self.config, &input, core.env.scenario())
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
             session.reset(seed);
             self.episode = Some(Episode {
                 key,
@@ -70,9 +73,17 @@ impl Controller {
 #[pymethods]
 impl Controller {
     /// The controller of a spec as `--controller` takes it: `paper` or `tuned`, then
-    /// `/key=value` overrides (`paper/walk=128/belief=0.1`).
+    /// `/key=value` overrides (`paper/walk=128/belief=0.1`), feeding a model whose input is
+    /// `input` (a checkpoint manifest's `input` block as JSON; none: the paper's six layers).
     #[new]
-    fn new(spec: &str) -> PyResult<Self> {
+    #[pyo3(signature = (spec, input=None))]
+    fn new(spec: &str, input: Option<&str>) -> PyResult<Self> {
+        let input = input
+            .map(|text| {
+                serde_json::from_str::<InputSpec>(text)
+                    .map_err(|e| PyValueError::new_err(format!("input `{text}`: {e}")))
+            })
+            .transpose()?;
         let config: ValueMapConfig = spec
             .parse()
             .map_err(|e| PyValueError::new_err(format!("controller `{spec}`: {e}")))?;
@@ -87,6 +98,7 @@ impl Controller {
         }
         Ok(Self {
             config,
+            input,
             episode: None,
             teacher: TeacherPredictor::new(1.0),
         })
@@ -98,20 +110,49 @@ impl Controller {
         self.config.to_string()
     }
 
-    /// The network's input for the environment's current step: the six layers
-    /// `float32 (6, rows, cols)`, `M_P` and `M_T` multiplied by `path` and `targets` (the
-    /// model's `input_scaling`), of the map the controller acts on (with `belief=...`, only
-    /// the detections the belief filter keeps).
+    /// The number of input layers `network_input` writes.
+    #[getter]
+    fn channels(&self) -> usize {
+        self.input.as_ref().map_or(LAYERS, InputSpec::channels)
+    }
+
+    /// The input layers' names, in channel order.
+    #[getter]
+    fn layer_names(&self) -> Vec<String> {
+        self.input.clone().unwrap_or_default().layer_names()
+    }
+
+    /// The network's input for the environment's current step, `float32 (channels, rows,
+    /// cols)`, of the map the controller acts on (with `belief=...`, only the detections the
+    /// belief filter keeps): the model's layers as its input spec writes them, or without
+    /// one the paper's six with `M_P` and `M_T` multiplied by `scaling` (`(path, targets)`).
+    #[pyo3(signature = (core, scaling=None))]
     fn network_input<'py>(
         &mut self,
         py: Python<'py>,
         core: &Bound<'py, Core>,
-        path: f32,
-        targets: f32,
+        scaling: Option<(f32, f32)>,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let (rows, cols) = shape_of(core);
-        let values = self.input(core, InputScaling { path, targets })?;
-        PyArray1::from_vec(py, values).reshape([LAYERS, rows, cols])
+        let values = match (scaling, &self.input) {
+            (Some((path, targets)), None) => self.input(core, InputScaling { path, targets })?,
+            (Some(_), Some(spec)) => {
+                return Err(PyValueError::new_err(format!(
+                    "this controller's input ({}) scales as its model was trained: call \
+                     network_input(env) without input_scaling",
+                    spec.describe()
+                )));
+            }
+            (None, _) => {
+                let channels = self.channels();
+                let episode = self.episode(core)?;
+                let core = core.borrow();
+                let mut block = vec![0.0; channels * rows * cols];
+                episode.session.write_input(&core.map, &mut block);
+                block
+            }
+        };
+        PyArray1::from_vec(py, values).reshape([self.channels(), rows, cols])
     }
 
     /// The teacher's destination map `D'` (weighted theta = 1, Eqs. 3 and 7) for the

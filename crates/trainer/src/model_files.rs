@@ -12,11 +12,20 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The PyTorch model an exported file of a model with `in_channels` input layers loads into,
-/// recorded in its metadata (6 for the paper's layers).
-pub fn smp_model(in_channels: usize) -> String {
-    format!(
-        "smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels={in_channels}, classes=1, activation='sigmoid')"
-    )
+/// recorded in its metadata (6 for the paper's layers). A residual model (`residual`: the
+/// input channel its output corrects) is smp's network without the sigmoid, its output added
+/// to that channel and clamped to `[0, 1]`, as `Unet::forward` computes it.
+pub fn smp_model(in_channels: usize, residual: Option<usize>) -> String {
+    match residual {
+        None => format!(
+            "smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels={in_channels}, classes=1, activation='sigmoid')"
+        ),
+        Some(c) => format!(
+            "net = smp.Unet(encoder_name='resnet34', encoder_weights=None, in_channels={in_channels}, classes=1, activation=None); \
+             prediction = (x[:, {c}:{next}] + net(x)).clamp(0, 1)",
+            next = c + 1
+        ),
+    }
 }
 
 /// Imports the smp `state_dict` file `smp` (`safetensors.torch.save_file(model.state_dict(),
@@ -38,22 +47,20 @@ pub fn import_smp(smp: &Path, out: &Path) -> Result<(Manifest, usize), UnetError
 
 /// Exports the checkpoint folder `dir` as an smp `state_dict` safetensors file `out`
 /// (loadable with `model.load_state_dict(load_file(out), strict=True)`), with PyTorch's
-/// BatchNorm batch counts.
+/// BatchNorm batch counts. Its metadata names the model it loads into ([`smp_model`]), and a
+/// residual model's `residual`, the input channel its output corrects.
 pub fn export_smp(dir: &Path, out: &Path) -> Result<(), UnetError> {
     let (model, manifest) = checkpoint::load(dir, &Device::flex())?;
-    if let Some(channel) = model.residual() {
-        return Err(UnetError::Format {
-            path: dir.display().to_string(),
-            reason: format!(
-                "a residual model (its output corrects input channel {channel}) has no smp equivalent: \
-                 smp.Unet adds no input to its output"
-            ),
-        });
-    }
-    let meta = BTreeMap::from([
-        ("model".to_string(), smp_model(model.in_channels())),
+    let mut meta = BTreeMap::from([
+        (
+            "model".to_string(),
+            smp_model(model.in_channels(), model.residual()),
+        ),
         ("source".to_string(), manifest.provenance.source.clone()),
     ]);
+    if let Some(channel) = model.residual() {
+        meta.insert("residual".to_string(), channel.to_string());
+    }
     let names = weights::batch_count_names(&model);
     let counts = manifest
         .provenance
