@@ -9,10 +9,14 @@
 #            float16 (the model shipped before the symmetry fine-tune);
 #   stage 3: configs/symmetry.toml from that float16 model (seed 12): 2,000 steps on the
 #            label stream turned by the grid's eight symmetries, the weight average at step
-#            2,000 stored in float16.
-# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; 217,600 samples: on the 2
-# cores of an AMD EPYC, Zen 3, about 2 h 10 min alone at 28-29 samples per second and about
-# 3 h 15 min beside other work at 17-20, BENCHMARKS.md). XTASK may name a built xtask
+#            2,000 stored in float16 (the model shipped before the residual student);
+#   stage 4: configs/residual.toml from that model (seed 18): the residual student of
+#            bayes:3 (eight input layers, the eighth belief:0.01's D'), its 2,400-step
+#            schedule stopped at step 1,200, whose weight average is kept and stored in
+#            float16.
+# Usage: scripts/rebuild_shipped.sh [OUT]   (default results/rebuild; 256,000 samples: on the 2
+# cores of an AMD EPYC, about 2 h 45 min alone and 4 h beside other work, BENCHMARKS.md and
+# checkpoints/README.md). XTASK may name a built xtask
 # binary (default: cargo xtask). A stage already done is skipped, so the script can be rerun
 # after an interruption (a stopped stage resumes).
 set -euo pipefail
@@ -55,5 +59,15 @@ if [ ! -d "$s3/averages/2000" ]; then
     x train --config configs/symmetry.toml --init "$out/stage2-model" --seed 12 --out "$s3"
   fi
 fi
-x convert --checkpoint "$s3/averages/2000" --precision f16 --out "$out/model"
+[ -d "$out/stage3-model" ] || x convert --checkpoint "$s3/averages/2000" --precision f16 --out "$out/stage3-model"
+
+s4=$out/stage4
+if [ ! -d "$s4/averages/1200" ]; then
+  if [ -d "$s4/checkpoint" ]; then
+    x train --resume "$s4" --stop-at 1200
+  else
+    x train --config configs/residual.toml --init "$out/stage3-model" --seed 18 --out "$s4" --stop-at 1200
+  fi
+fi
+x convert --checkpoint "$s4/averages/1200" --precision f16 --out "$out/model"
 echo "rebuilt: $out/model (compare with checkpoints/unet)"

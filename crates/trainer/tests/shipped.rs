@@ -5,7 +5,7 @@ use gridnav_env::Scenario;
 use gridnav_policies::ValueMapConfig;
 use gridnav_policies::run_lockstep;
 use gridnav_trainer::UnetPredictor;
-use gridnav_unet::burn::prelude::Device;
+use gridnav_unet::burn::prelude::{Device, Tensor};
 use gridnav_unet::checkpoint;
 use std::path::PathBuf;
 
@@ -38,30 +38,36 @@ fn the_shipped_model_matches_its_manifest() {
     checkpoint::load(&dir, &Device::flex()).expect("the shipped model loads");
 }
 
-/// The shipped manifest predates the typed `input` block: its six input channels and
-/// `input_scaling` read as the paper's six layers, unscaled; a manifest whose `input` block
-/// disagrees with its channel count is refused, and one with a block reads it.
+/// The shipped model is a residual student: its manifest's `input` block names the paper's
+/// six layers, the standing layer `C_T` and its teacher's `D'`, and its architecture the
+/// eighth channel as the map its output corrects. A manifest from before the typed block
+/// (six input channels and `input_scaling` alone) reads as the paper's six layers,
+/// unscaled; one whose block disagrees with its channel count is refused.
 #[test]
-fn an_older_manifest_reads_as_the_input_spec_it_implies() {
+fn the_shipped_manifest_names_its_input_and_an_older_one_reads_as_it_implies() {
     use gridnav_policies::{InputLayers, InputScaling, InputSpec, TeacherSpec};
-    let mut manifest = checkpoint::read_manifest(&shipped()).unwrap();
-    assert!(
-        manifest.input.is_null(),
-        "the shipped manifest has no `input` block"
-    );
-    assert_eq!(
-        gridnav_trainer::input_spec(&manifest).unwrap(),
-        InputSpec::default()
-    );
+    let manifest = checkpoint::read_manifest(&shipped()).unwrap();
+    let spec = gridnav_trainer::input_spec(&manifest).unwrap();
+    assert_eq!(spec.layers, InputLayers::Standing);
+    assert_eq!(spec.teacher, Some(TeacherSpec::Belief(0.01)));
+    assert_eq!(spec.channels(), manifest.architecture.in_channels);
+    assert_eq!(manifest.architecture.residual, spec.teacher_channel());
+
+    let mut older = manifest.clone();
+    older.input = serde_json::Value::Null;
+    older.input_scaling = serde_json::json!({"path": 1.0, "targets": 1.0});
+    older.architecture.in_channels = 6;
+    older.architecture.residual = None;
+    assert_eq!(gridnav_trainer::input_spec(&older).unwrap(), InputSpec::default());
     let eight = InputSpec {
         teacher: Some(TeacherSpec::Weighted(1.0)),
         ..InputSpec::new(InputLayers::Standing, InputScaling::RAW)
     };
-    manifest.input = serde_json::to_value(&eight).unwrap();
-    let e = gridnav_trainer::input_spec(&manifest).unwrap_err();
+    older.input = serde_json::to_value(&eight).unwrap();
+    let e = gridnav_trainer::input_spec(&older).unwrap_err();
     assert!(e.contains("8 layers") && e.contains("6 input channels"), "{e}");
-    manifest.architecture.in_channels = 8;
-    assert_eq!(gridnav_trainer::input_spec(&manifest).unwrap(), eight);
+    older.architecture.in_channels = 8;
+    assert_eq!(gridnav_trainer::input_spec(&older).unwrap(), eight);
 }
 
 #[test]
@@ -88,10 +94,54 @@ fn the_shipped_model_finishes_detection_episodes() {
 #[test]
 fn an_impossible_request_is_an_error() {
     use gridnav_policies::Predictor;
-    let (mut predictor, _) = UnetPredictor::load(&shipped(), &Device::flex()).unwrap();
+    let (mut predictor, manifest) = UnetPredictor::load(&shipped(), &Device::flex()).unwrap();
+    let channels = gridnav_trainer::input_spec(&manifest).unwrap().channels();
     let (rows, cols) = (50, 50);
-    let inputs = vec![0.0; 6 * rows * cols];
+    let inputs = vec![0.0; channels * rows * cols];
     let mut out = vec![0.5; rows * cols];
     let err = predictor.predict(&inputs, 1, rows, cols, &mut out).unwrap_err();
     assert!(err.to_string().contains("50"), "{err}");
+}
+
+/// The shipped residual model exports to smp's `state_dict` with its metadata naming the
+/// channel its output corrects, and those weights, loaded into a residual U-Net of the same
+/// shape, compute what the checkpoint computes: what `examples/torch_eval.py` relies on.
+#[test]
+fn the_shipped_residual_model_exports_with_its_corrected_channel() {
+    use gridnav_unet::UnetConfig;
+    use gridnav_unet::burn::tensor::TensorData;
+    let dir = shipped();
+    let device = Device::flex();
+    let (model, _) = checkpoint::load(&dir, &device).unwrap();
+    let channel = model.residual().expect("the shipped model is residual");
+    let out = std::env::temp_dir().join(format!(
+        "gridnav-shipped-export-{}.safetensors",
+        std::process::id()
+    ));
+    gridnav_trainer::model_files::export_smp(&dir, &out).unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    std::fs::remove_file(&out).unwrap();
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + header_len]).unwrap();
+    let meta = &header["__metadata__"];
+    assert_eq!(meta["residual"], channel.to_string());
+    let described = meta["model"].as_str().unwrap();
+    assert!(
+        described.contains("activation=None") && described.contains(&format!("x[:, {channel}:")),
+        "{described}"
+    );
+
+    let config = UnetConfig {
+        in_channels: model.in_channels(),
+        residual: Some(channel),
+        ..UnetConfig::new()
+    };
+    let mut reloaded = config.init(&device);
+    gridnav_unet::weights::load_smp_into(&mut reloaded, &bytes, "the export").unwrap();
+    let (c, h, w) = (model.in_channels(), 64, 64);
+    let values: Vec<f32> = (0..c * h * w).map(|i| ((i * 7919) % 5) as f32 * 0.25).collect();
+    let x = Tensor::<4>::from_data(TensorData::new(values, [1, c, h, w]), &device);
+    let a = model.forward(x.clone()).into_data().try_to_vec::<f32>().unwrap();
+    let b = reloaded.forward(x).into_data().try_to_vec::<f32>().unwrap();
+    assert_eq!(a, b, "the exported weights compute what the checkpoint computes");
 }
