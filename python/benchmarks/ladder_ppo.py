@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """PPO (stable-baselines3) on the rungs of gridnav's ladder, with step actions and with
 waypoint actions, against random policies of both action sets on the rung's held-out suite
-(datasets/ladder-RUNG.json). Writes, per rung and action set, the learning curve (success
+(datasets/ladder-RUNG.json; the ``detection`` rung's is the main job's detection-100.json). Writes, per rung and action set, the learning curve (success
 rate and mean steps on the suite's first maps, every ``--eval-every`` timesteps) and the final
 evaluation on the whole suite to ``OUT/ladder_ppo.json``, and the curves to
 ``OUT/ladder_ppo.png``. docs/ladder.md has the table this makes.
@@ -65,8 +65,9 @@ class GridCnn(BaseFeaturesExtractor):
 
 
 def suite_seeds(rung: str) -> list[int]:
-    """The held-out seeds of the rung's suite file."""
-    suite = json.loads((ROOT / "datasets" / f"ladder-{rung}.json").read_text())
+    """The held-out seeds of the rung's suite file (``detection``: the main job's)."""
+    name = "detection-100.json" if rung == "detection" else f"ladder-{rung}.json"
+    suite = json.loads((ROOT / "datasets" / name).read_text())
     return [int(s) for s in suite["seeds"]]
 
 
