@@ -88,8 +88,8 @@ def run_episodes(rung: str, actions: str, seeds, act, observation: str) -> dict:
 
 
 def without_steps(result: dict) -> dict:
-    """A result's figures without its per-episode steps (the curve's lines)."""
-    return {k: v for k, v in result.items() if k != "steps"}
+    """A result's figures without its per-episode lists (the curve's lines)."""
+    return {k: v for k, v in result.items() if k not in ("steps", "met")}
 
 
 def summary_of(steps, met) -> dict:
@@ -100,7 +100,15 @@ def summary_of(steps, met) -> dict:
         "mean_steps": float(np.mean(steps)),
         "median_steps": float(np.median(steps)),
         "steps": list(steps),
+        "met": [bool(m) for m in met],
     }
+
+
+def first(result: dict, count: int) -> dict:
+    """The figures of a result's first ``count`` episodes (the curve's maps are the suite's
+    first): what a run on those seeds alone gives, for a deterministic policy or a seeded
+    random one that draws in the same order."""
+    return without_steps(summary_of(result["steps"][:count], result["met"][:count]))
 
 
 def ppo_episodes(model, rung, actions, seeds, observation, deterministic=False, seed=0) -> dict:
@@ -244,7 +252,7 @@ def complete(run: dict) -> dict:
         run["random_curve"] = without_steps(rand)
     if "teacher_curve" not in run:
         run["teacher"] = teacher_episodes(run["rung"], suite_seeds(run["rung"]))
-        run["teacher_curve"] = without_steps(teacher_episodes(run["rung"], seeds))
+        run["teacher_curve"] = first(run["teacher"], len(seeds))
     return run
 
 
@@ -286,6 +294,8 @@ def main(argv=None) -> int:
     results = []
     for rung in args.rungs.split(","):
         seeds = suite_seeds(rung)
+        curve_seeds = seeds[: args.curve_maps]
+        teacher = teacher_episodes(rung, seeds)
         for actions in args.actions.split(","):
             count = 16 if actions == "waypoints" else 4
             model, curve, seconds = train(
@@ -293,7 +303,7 @@ def main(argv=None) -> int:
                 actions,
                 args.timesteps,
                 args.seed,
-                seeds[: args.curve_maps],
+                curve_seeds,
                 args.eval_every,
                 args.envs,
                 args.observation,
@@ -301,8 +311,6 @@ def main(argv=None) -> int:
             final = ppo_episodes(model, rung, actions, seeds, args.observation)
             greedy = ppo_episodes(model, rung, actions, seeds, args.observation, deterministic=True)
             rand = run_episodes(rung, actions, seeds, random_policy(count, args.seed), args.observation)
-            curve_seeds = seeds[: args.curve_maps]
-            rand_curve = run_episodes(rung, actions, curve_seeds, random_policy(count, args.seed), args.observation)
             results.append(
                 {
                     "rung": rung,
@@ -311,14 +319,14 @@ def main(argv=None) -> int:
                     "seed": args.seed,
                     "observation": args.observation,
                     "train_seconds": seconds,
-                    "curve_seeds": seeds[: args.curve_maps],
+                    "curve_seeds": curve_seeds,
                     "curve": curve,
                     "ppo": final,
                     "ppo_deterministic": greedy,
                     "random": rand,
-                    "random_curve": without_steps(rand_curve),
-                    "teacher": teacher_episodes(rung, seeds),
-                    "teacher_curve": without_steps(teacher_episodes(rung, curve_seeds)),
+                    "random_curve": first(rand, len(curve_seeds)),
+                    "teacher": teacher,
+                    "teacher_curve": first(teacher, len(curve_seeds)),
                 }
             )
             print(

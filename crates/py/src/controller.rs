@@ -42,9 +42,9 @@ impl Controller {
         if self.episode.as_ref().is_none_or(|e| e.key != key) {
             // The model's layers (the paper's six unless given); the scenario's curves for the
             // belief filter.
-            let input = self.input.clone().unwrap_or_default();
-            let mut session = ControllerSession::for_scenario(self.config, &input, core.env.scenario())
-                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let mut session =
+                ControllerSession::for_scenario(self.config, &self.spec_of_input(), core.env.scenario())
+                    .map_err(|e| PyValueError::new_err(e.to_string()))?;
             session.reset(seed);
             self.episode = Some(Episode {
                 key,
@@ -59,6 +59,11 @@ impl Controller {
             episode.observed_at = Some(step);
         }
         Ok(episode)
+    }
+
+    /// The model's input: the one given, or the paper's six layers unscaled.
+    fn spec_of_input(&self) -> InputSpec {
+        self.input.clone().unwrap_or_default()
     }
 
     /// The input layers of the map the controller acts on (with `belief=...`, only the
@@ -119,7 +124,7 @@ impl Controller {
     /// The input layers' names, in channel order.
     #[getter]
     fn layer_names(&self) -> Vec<String> {
-        self.input.clone().unwrap_or_default().layer_names()
+        self.spec_of_input().layer_names()
     }
 
     /// The network's input for the environment's current step, `float32 (channels, rows,

@@ -121,11 +121,10 @@ fn the_shipped_residual_model_exports_with_its_corrected_channel() {
     gridnav_trainer::model_files::export_smp(&dir, &out).unwrap();
     let bytes = std::fs::read(&out).unwrap();
     std::fs::remove_file(&out).unwrap();
-    let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + header_len]).unwrap();
-    let meta = &header["__metadata__"];
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    let meta = header.metadata().as_ref().expect("the export has metadata");
     assert_eq!(meta["residual"], channel.to_string());
-    let described = meta["model"].as_str().unwrap();
+    let described = &meta["model"];
     assert!(
         described.contains("activation=None") && described.contains(&format!("x[:, {channel}:")),
         "{described}"
