@@ -74,7 +74,12 @@ def run_suite(model, model_input: dict, scenario_file: str, seeds: list[int], co
     with torch.inference_mode():
         while live:
             x = np.stack([controllers[i].network_input(envs[i]) for i in live])
-            prediction = model(torch.from_numpy(x))[:, 0].numpy()
+            # The model runs on the inputs whose decision needs it (a settled input's is
+            # its teacher layer).
+            need = [j for j, i in enumerate(live) if controllers[i].needs_prediction(envs[i])]
+            prediction = x[:, -1].copy()
+            if need:
+                prediction[need] = model(torch.from_numpy(x[need]))[:, 0].numpy()
             still = []
             for j, i in enumerate(live):
                 action = controllers[i].act(envs[i], prediction[j])
@@ -91,7 +96,7 @@ def main() -> int:
     p.add_argument("--checkpoint", default="checkpoints/unet")
     p.add_argument("--suite", default="datasets/detection-val.json")
     p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--controller", default="paper/walk=128", help="as `cargo xtask eval --controller`")
+    p.add_argument("--controller", default="paper/walk=128/ties=teacher", help="as `cargo xtask eval --controller` (its default)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     p.add_argument("--compare", help="an episodes.csv of `cargo xtask eval` with an `nn` row, same suite")
     p.add_argument("--policy", default="nn", help="the row of --compare to compare with")

@@ -41,7 +41,7 @@ class Controller:
     to smp (``cargo xtask export``) this is the ``nn`` policy of ``cargo xtask eval`` step for
     step, up to float rounding in the network::
 
-        controller = gridnav.Controller("paper/walk=128", gridnav.model_input("checkpoints/unet"))
+        controller = gridnav.Controller(input=gridnav.model_input("checkpoints/unet"))
         obs, info = env.reset(seed=seed)
         while True:
             x = controller.network_input(env)                  # (channels, 64, 64) float32
@@ -56,7 +56,7 @@ class Controller:
     steps).
     """
 
-    def __init__(self, spec: str = "paper/walk=128", input: dict | None = None):
+    def __init__(self, spec: str = "paper/walk=128/ties=teacher", input: dict | None = None):
         if not isinstance(spec, str):
             raise TypeError(f"spec must be a string such as 'paper/walk=128', not {type(spec).__name__}")
         if input is not None and not isinstance(input, dict):
@@ -99,9 +99,18 @@ class Controller:
         the controller is ``cargo xtask eval``'s ``nn-perfect`` policy."""
         return self._controller.teacher_prediction(_core(env))
 
+    def needs_prediction(self, env) -> bool:
+        """Whether :meth:`act` needs the model's prediction for the input :meth:`network_input`
+        wrote this step. False where that input is settled: a model whose input block has
+        ``level_gate`` (a residual student of ``bayes:COST`` over ``belief:0.01``), where no
+        candidate stands below the likeliest, so that its label is its teacher layer (the last
+        input layer), on which :meth:`act` then decides without reading the prediction."""
+        return self._controller.needs_prediction(_core(env))
+
     def act(self, env, prediction) -> int:
         """The action for ``env``'s current step given the prediction of ``D'`` for the
-        input of :meth:`network_input` (``(rows, cols)``, or ``(1, rows, cols)``)."""
+        input of :meth:`network_input` (``(rows, cols)``, or ``(1, rows, cols)``; read only
+        where :meth:`needs_prediction` is true)."""
         p = np.ascontiguousarray(np.asarray(prediction, dtype=np.float32))
         if p.ndim == 3 and p.shape[0] == 1:
             p = p[0]

@@ -136,6 +136,39 @@ def test_a_residual_models_input_ends_in_its_teachers_map(tmp_path):
     assert steps == rust
 
 
+def test_a_settled_input_needs_no_prediction(tmp_path):
+    """With the level gate (a residual student of `bayes:3` over `belief:0.01`), where no
+    candidate stands below the likeliest the controller decides on the teacher layer and reads
+    no prediction: fed zeros there and the teacher layer elsewhere, it walks the episodes of
+    an ungated controller fed the teacher layer every step. Both kinds of step occur."""
+    suite = json.loads(SUITE.read_text())
+    scenario_file = tmp_path / "scenario.json"
+    scenario_file.write_text(json.dumps(suite["scenario"]))
+    settled = unsettled = 0
+    for seed in suite["seeds"][:4]:
+        env, again = gridnav.GridNavEnv(str(scenario_file)), gridnav.GridNavEnv(str(scenario_file))
+        gated = gridnav.Controller(input={**RESIDUAL_INPUT, "level_gate": True})
+        plain = gridnav.Controller(input=RESIDUAL_INPUT)
+        env.reset(seed=seed)
+        again.reset(seed=seed)
+        while True:
+            x, y = gated.network_input(env), plain.network_input(again)
+            np.testing.assert_array_equal(x, y)
+            assert plain.needs_prediction(again)
+            if gated.needs_prediction(env):
+                unsettled += 1
+                action = gated.act(env, x[7])
+            else:
+                settled += 1
+                action = gated.act(env, np.zeros((64, 64), np.float32))
+            assert action == plain.act(again, y[7])
+            _, _, terminated, truncated, _ = env.step(action)
+            again.step(action)
+            if terminated or truncated:
+                break
+    assert settled > 0 and unsettled > 0, (settled, unsettled)
+
+
 def test_a_manifests_input_block_is_read_from_new_and_older_manifests(tmp_path):
     assert gridnav.model_input(ROOT / "checkpoints" / "unet")["layers"] in ("paper", "standing", "evidence")
     older = tmp_path / "manifest.json"

@@ -25,6 +25,11 @@ pub enum Ties {
     /// destination, the one the prediction favours. Without it an agent whose destination
     /// alternates between two goals can step back and forth between two cells for good.
     Prediction,
+    /// The one with the largest value of a residual student's teacher layer (the input
+    /// teacher's own `D'`), then the first in action order; for a model without one, as
+    /// [`Ties::Order`]. Where the student's prediction is its teacher layer plus a
+    /// correction, the ties are broken by the part that carries no network error.
+    Teacher,
 }
 
 /// Parameters of Algorithm 1: the paper's (SPEC 9) with [`ValueMapConfig::paper`], walk mode
@@ -82,12 +87,15 @@ impl ValueMapConfig {
 
 impl ValueMapConfig {
     /// The default: the paper's controller with [`ValueMapConfig::walk`] mode over 128
-    /// steps, chosen on `detection-val` (docs/experiments.md, "The controller"): with the
+    /// steps, chosen on `detection-val` (docs/experiments.md, "The controller": with the
     /// teacher's own `D'` it is on a par with the teacher, with the trained U-Net it needs
-    /// fewer steps than the paper's controller.
+    /// fewer steps than the paper's controller), and [`Ties::Teacher`], chosen with the level
+    /// gate on `detection-val-300` (docs/experiments.md, "The level gate"; the same as
+    /// [`Ties::Order`] for a model without a teacher layer).
     pub fn tuned() -> Self {
         Self {
             walk: Some(128),
+            ties: Ties::Teacher,
             ..Self::paper()
         }
     }
@@ -124,8 +132,10 @@ impl std::fmt::Display for ValueMapConfig {
         if self.symmetries != p.symmetries {
             write!(f, "/symmetries={}", self.symmetries.count())?;
         }
-        if self.ties != p.ties {
-            write!(f, "/ties=prediction")?;
+        match self.ties {
+            Ties::Order => {}
+            Ties::Prediction => write!(f, "/ties=prediction")?,
+            Ties::Teacher => write!(f, "/ties=teacher")?,
         }
         Ok(())
     }
@@ -136,7 +146,7 @@ impl std::str::FromStr for ValueMapConfig {
 
     /// `paper`, optionally followed by `/key=value` overrides: `gamma`, `mu`, `tolerance`
     /// (numbers), `walk=STEPS|off`, `belief=THRESHOLD|off` (a posterior in `[0, 1]`),
-    /// `symmetries=1|2|4|8`, `ties=order|prediction`.
+    /// `symmetries=1|2|4|8`, `ties=order|prediction|teacher`.
     fn from_str(text: &str) -> Result<Self, String> {
         let mut parts = text.split('/');
         let mut c = match parts.next().map(str::trim) {
@@ -195,7 +205,11 @@ impl std::str::FromStr for ValueMapConfig {
                     c.ties = choice(
                         "ties",
                         value,
-                        &[("order", Ties::Order), ("prediction", Ties::Prediction)],
+                        &[
+                            ("order", Ties::Order),
+                            ("prediction", Ties::Prediction),
+                            ("teacher", Ties::Teacher),
+                        ],
                     )?;
                 }
                 other => {

@@ -99,6 +99,14 @@ pub struct InputSpec {
     /// `C_T`'s `p_min`: the posterior below which a detected cell is no candidate.
     #[serde(default = "default_threshold")]
     pub threshold: f32,
+    /// The level gate of a residual student whose label is known where the candidates stand
+    /// level ([`InputSpec::level_gate_holds`]: its teacher layer `belief:p_min`, its label
+    /// `bayes:COST`): where no candidate stands below the likeliest (`C_T` 0 or 1 in every
+    /// cell, no candidate at all included), every head start `COST * ln(p_best / p)` is 0 and
+    /// the label is the teacher layer itself, so the controller acts on that layer there and
+    /// no forward pass is run ([`InputSpec::settled`]). The training stream sets it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub level_gate: bool,
 }
 
 fn default_threshold() -> f32 {
@@ -122,7 +130,34 @@ impl InputSpec {
             scaling,
             detection: DetectionConfig::default(),
             threshold: BAYES_THRESHOLD,
+            level_gate: false,
         }
+    }
+
+    /// Whether a student of `label` on this input has a label known where the candidates
+    /// stand level ([`InputSpec::level_gate`]): the layers with `C_T`, the teacher layer
+    /// `belief:p_min` and the label `bayes:COST`, all at `C_T`'s `p_min`, which `bayes:COST`
+    /// takes at [`BAYES_THRESHOLD`].
+    pub fn level_gate_holds(&self, label: TeacherSpec) -> bool {
+        self.layers == InputLayers::Standing
+            && self.threshold == BAYES_THRESHOLD
+            && self.teacher == Some(TeacherSpec::Belief(BAYES_THRESHOLD))
+            && matches!(label, TeacherSpec::Bayes(_))
+    }
+
+    /// The teacher layer of `input` (one sample, `[channels, rows, cols]`) where the label is
+    /// known to be that layer ([`InputSpec::level_gate`]): with the gate, where no cell of
+    /// `C_T` lies strictly between 0 and 1. `None` without the gate or where a candidate
+    /// stands below the likeliest (the network's correction is needed).
+    pub fn settled<'a>(&self, input: &'a [f32]) -> Option<&'a [f32]> {
+        if !self.level_gate || self.layers != InputLayers::Standing {
+            return None;
+        }
+        let teacher = self.teacher_channel()?;
+        let n = input.len() / self.channels();
+        let standing = &input[INPUT_CHANNELS * n..(INPUT_CHANNELS + 1) * n];
+        let level = standing.iter().all(|&c| c <= 0.0 || c >= 1.0);
+        level.then(|| &input[teacher * n..(teacher + 1) * n])
     }
 
     /// The spec of a model saved before manifests recorded it: its layers follow from its

@@ -91,15 +91,17 @@ fn lockstep(
         });
     }
     let mut inputs = Vec::new();
+    let mut batch = Vec::new();
     let mut outputs = Vec::new();
-    let mut active = Vec::with_capacity(live.len());
+    // Each live episode, the first sample of its block in `inputs` and, where its decision
+    // needs a prediction, the first of its block in the batch the predictor sees.
+    let mut active: Vec<(usize, usize, Option<usize>)> = Vec::with_capacity(live.len());
     loop {
-        // Each live episode with the first sample of its block in the batch.
         active.clear();
         let mut samples = 0;
         for (k, e) in live.iter().enumerate() {
             if !e.done {
-                active.push((k, samples));
+                active.push((k, samples, None));
                 samples += e.session.samples();
             }
         }
@@ -107,25 +109,50 @@ fn lockstep(
             break;
         }
         inputs.resize(samples * channels * n, 0.0);
-        outputs.resize(samples * n, 0.0);
-        for &(k, first) in &active {
-            let e = &mut live[k];
+        let mut predicted = 0;
+        for (k, first, slot) in &mut active {
+            let e = &mut live[*k];
             let count = e.session.samples();
             e.session.observe(&e.map);
-            let block = &mut inputs[first * channels * n..(first + count) * channels * n];
+            let block = &mut inputs[*first * channels * n..(*first + count) * channels * n];
             e.session.write_input(&e.map, block);
+            if e.session.needs_prediction() {
+                *slot = Some(predicted);
+                predicted += count;
+            }
         }
-        predictor
-            .predict(&inputs, samples, rows, cols, &mut outputs)
-            .map_err(RunError::Predictor)?;
-        for &(k, first) in &active {
+        if predicted > 0 {
+            // Only the blocks that need a prediction; all of them as written when none is
+            // settled.
+            let fed: &[f32] = if predicted == samples {
+                &inputs
+            } else {
+                batch.clear();
+                for &(k, first, slot) in &active {
+                    if slot.is_some() {
+                        let count = live[k].session.samples();
+                        batch
+                            .extend_from_slice(&inputs[first * channels * n..(first + count) * channels * n]);
+                    }
+                }
+                &batch
+            };
+            outputs.resize(predicted * n, 0.0);
+            predictor
+                .predict(fed, predicted, rows, cols, &mut outputs)
+                .map_err(RunError::Predictor)?;
+        }
+        for &(k, first, slot) in &active {
             let e = &mut live[k];
             visit(
                 k,
                 &e.map,
                 &inputs[first * channels * n..(first + 1) * channels * n],
             );
-            let block = &outputs[first * n..(first + e.session.samples()) * n];
+            let block = match slot {
+                Some(at) => &outputs[at * n..(at + e.session.samples()) * n],
+                None => &[][..],
+            };
             let action = e.session.decide(&e.map, block);
             let steps = e.env.steps() + 1;
             let step = e.env.step(action)?;

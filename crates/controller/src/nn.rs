@@ -81,6 +81,10 @@ impl<P: Predictor> Policy for NnPolicy<P> {
             .resize(k * self.session.input_spec().channels() * n, 0.0);
         self.predictions.resize(k * n, 0.0);
         self.session.write_input(map, &mut self.input);
+        if !self.session.needs_prediction() {
+            // A settled input: the decision acts on its teacher layer.
+            return self.session.decide(map, &[]);
+        }
         if let Err(e) = self
             .predictor
             .predict(&self.input, k, rows, cols, &mut self.predictions)

@@ -9,9 +9,12 @@
 //! Per step: [`ControllerSession::observe`] once (the evidence and the belief filter take
 //! in the step's observation), [`ControllerSession::write_input`] (the network's input for
 //! the map the controller acts on, turned by the controller's symmetries), the prediction,
-//! then [`ControllerSession::decide`].
+//! then [`ControllerSession::decide`]. Where the model's input is settled
+//! ([`InputSpec::settled`]: a residual student's label known to be its teacher layer), the
+//! decision acts on that layer and needs no prediction
+//! ([`ControllerSession::needs_prediction`]).
 
-use crate::controller::ValueMapConfig;
+use crate::controller::{Ties, ValueMapConfig};
 use crate::input::{InputSpec, InputWriter};
 use crate::value_map::ValueMap;
 use gridnav_agent::BeliefFilter;
@@ -33,6 +36,12 @@ pub struct ControllerSession {
     /// The prediction the last decision acted on (averaged over the symmetries), `[rows,
     /// cols]`.
     prediction: Vec<f32>,
+    /// Whether this step's input is settled: its teacher layer, copied into `prediction` by
+    /// [`ControllerSession::write_input`], is the decision's prediction.
+    settled: bool,
+    /// With [`Ties::Teacher`] and a teacher layer: this step's teacher layer, `[rows, cols]`
+    /// (empty otherwise: the ties go in action order).
+    tie_break: Vec<f32>,
 }
 
 impl ControllerSession {
@@ -63,6 +72,8 @@ impl ControllerSession {
             symmetries,
             single: Vec::new(),
             prediction: Vec::new(),
+            settled: false,
+            tie_break: Vec::new(),
         })
     }
 
@@ -95,6 +106,7 @@ impl ControllerSession {
     /// Takes in the step's observation, once per step: the evidence of the input's `C_T`
     /// (every detection, filtered or not) and the belief filter.
     pub fn observe(&mut self, map: &MentalMap) {
+        self.settled = false;
         self.writer.observe(map);
         if let Some(f) = &mut self.filter {
             f.filter(map);
@@ -108,32 +120,67 @@ impl ControllerSession {
     }
 
     /// Writes this step's network input into `block`: [`ControllerSession::samples`] inputs
-    /// `[channels, rows, cols]` one after another (the identity first, then the turned ones).
+    /// `[channels, rows, cols]` one after another (the identity first, then the turned ones),
+    /// and notes whether it is settled ([`ControllerSession::needs_prediction`]).
     pub fn write_input(&mut self, map: &MentalMap, block: &mut [f32]) {
         let seen = seen(&self.filter, map);
-        if self.symmetries == Symmetries::NONE {
+        let single = if self.symmetries == Symmetries::NONE {
             self.writer.write(seen, block);
+            &block[..self.writer.channels() * seen.len()]
         } else {
             self.single.resize(self.writer.channels() * seen.len(), 0.0);
             self.writer.write(seen, &mut self.single);
             self.symmetries
                 .write_inputs(&self.single, seen.rows(), seen.cols(), block);
+            &self.single
+        };
+        let spec = self.writer.spec();
+        if let Some(c) = spec
+            .teacher_channel()
+            .filter(|_| self.values.config().ties == Ties::Teacher)
+        {
+            let n = seen.len();
+            self.tie_break.resize(n, 0.0);
+            self.tie_break.copy_from_slice(&single[c * n..(c + 1) * n]);
         }
+        let settled = spec.settled(single);
+        self.settled = settled.is_some();
+        if let Some(layer) = settled {
+            self.prediction.resize(layer.len(), 0.0);
+            self.prediction.copy_from_slice(layer);
+        }
+    }
+
+    /// Whether this step's decision needs the network's prediction: false where the input
+    /// written last is settled ([`InputSpec::settled`]), for which
+    /// [`ControllerSession::decide`] acts on the teacher layer and ignores its `predictions`.
+    pub fn needs_prediction(&self) -> bool {
+        !self.settled
     }
 
     /// The move for this step, given the predictions of [`ControllerSession::write_input`]'s
     /// inputs (`[samples, rows, cols]`): averaged over the symmetries (turned back), then
-    /// Algorithm 1's value map on the map the controller acts on.
+    /// Algorithm 1's value map on the map the controller acts on. Where the input is settled,
+    /// the teacher layer instead (`predictions` unread: it may be empty).
     pub fn decide(&mut self, map: &MentalMap, predictions: &[f32]) -> Action {
         let seen = seen(&self.filter, map);
         self.prediction.resize(seen.len(), 0.0);
-        if self.symmetries == Symmetries::NONE {
+        if self.settled {
+            // The prediction is the teacher layer, copied by `write_input`.
+        } else if self.symmetries == Symmetries::NONE {
             self.prediction.copy_from_slice(predictions);
         } else {
             self.symmetries
                 .average(predictions, seen.rows(), seen.cols(), &mut self.prediction);
         }
-        self.values.update(seen, &self.prediction, &mut self.rng)
+        let tie_break = match self.values.config().ties {
+            Ties::Order => None,
+            Ties::Prediction => Some(&self.prediction[..]),
+            // The teacher layer; in action order for a model without one.
+            Ties::Teacher => (!self.tie_break.is_empty()).then_some(&self.tie_break[..]),
+        };
+        self.values
+            .update_with_ties(seen, &self.prediction, tie_break, &mut self.rng)
     }
 
     /// The prediction the last decision acted on, row-major.

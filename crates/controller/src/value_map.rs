@@ -59,7 +59,23 @@ impl ValueMap {
     /// (line 6), Eqs. 10-11 (lines 7-8), the exact propagation of Eq. 12 (lines 9-10), and the
     /// move to the traversable neighbour with the largest value (line 11); each step as the
     /// [`ValueMapConfig`] says.
+    /// Ties go as [`ValueMapConfig::ties`] says, [`Ties::Teacher`] in action order (a
+    /// prediction alone has no teacher layer: [`ValueMap::update_with_ties`] takes one).
     pub fn update(&mut self, map: &MentalMap, prediction: &[f32], rng: &mut EpisodeRng) -> Action {
+        let tie_break = (self.config.ties == Ties::Prediction).then_some(prediction);
+        self.update_with_ties(map, prediction, tie_break, rng)
+    }
+
+    /// [`ValueMap::update`] whose ties go to the neighbour with the largest value of
+    /// `tie_break` (`[rows, cols]`: the prediction, or a residual student's teacher layer),
+    /// then the first in action order; without one, the first in action order.
+    pub fn update_with_ties(
+        &mut self,
+        map: &MentalMap,
+        prediction: &[f32],
+        tie_break: Option<&[f32]>,
+        rng: &mut EpisodeRng,
+    ) -> Action {
         let n = map.len();
         assert_eq!(prediction.len(), n, "one prediction value per cell");
         if self.values.len() != n {
@@ -101,9 +117,9 @@ impl ValueMap {
         propagate(map, &mut self.values, config.mu, &mut self.heap);
         // Line 11.
         let v = &self.values;
-        match config.ties {
-            Ties::Order => best_neighbour(map, |i| -v[i]),
-            Ties::Prediction => best_neighbour(map, |i| (-v[i], -prediction[i])),
+        match tie_break {
+            None => best_neighbour(map, |i| -v[i]),
+            Some(t) => best_neighbour(map, |i| (-v[i], -t[i])),
         }
     }
 

@@ -113,6 +113,14 @@ pub struct GeneratorConfig {
     /// samples as the teacher saw them.
     #[serde(skip_serializing_if = "Symmetries::is_none")]
     pub symmetries: Symmetries,
+    /// A gated student's stream ([`InputSpec::level_gate`]): the states whose input is
+    /// settled (no candidate stands below the likeliest; the label is the teacher layer,
+    /// which the controller acts on there without the network) are left out of the training
+    /// stream, so that every sample is one where the network's correction is used (the
+    /// validation set keeps them). Needs a stream whose input records the gate. False (the
+    /// default, omitted from manifests): every state.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub skip_settled: bool,
 }
 
 impl GeneratorConfig {
@@ -170,6 +178,15 @@ impl GeneratorConfig {
                 ),
             });
         }
+        if self.skip_settled && !self.input_spec().level_gate {
+            return Err(GeneratorError::Invalid {
+                field: "skip_settled",
+                reason: "leaves out the states a gated student decides without its network: needs \
+                         `input_layers = \"standing\"`, `input_teacher = \"belief:0.01\"` and \
+                         `teacher = \"bayes:COST\"`"
+                    .into(),
+            });
+        }
         if self.belief_filter && !matches!(self.teacher, TeacherSpec::Belief(_)) {
             return Err(GeneratorError::Invalid {
                 field: "belief_filter",
@@ -192,12 +209,18 @@ impl GeneratorConfig {
     }
 
     /// The input of the samples, as the model trained on them records it: the layers, the
-    /// scaling, the scenario's detection curves and `bayes:COST`'s `p_min` for `C_T`.
+    /// scaling, the scenario's detection curves, `bayes:COST`'s `p_min` for `C_T`, and the
+    /// level gate where this stream's labels are known on level candidates
+    /// ([`InputSpec::level_gate_holds`]).
     pub fn input_spec(&self) -> InputSpec {
-        InputSpec {
+        let spec = InputSpec {
             teacher: self.input_teacher,
             detection: self.scenario.detection.clone(),
             ..InputSpec::new(self.input_layers, self.input_scaling)
+        };
+        InputSpec {
+            level_gate: spec.level_gate_holds(self.teacher),
+            ..spec
         }
     }
 }
@@ -227,6 +250,7 @@ pub struct GeneratorConfigFile {
     input_scaling: InputScaling,
     max_episode_steps: usize,
     symmetries: Symmetries,
+    skip_settled: bool,
 }
 
 impl Default for GeneratorConfigFile {
@@ -249,6 +273,7 @@ impl Default for GeneratorConfigFile {
             input_scaling: c.input_scaling,
             max_episode_steps: c.max_episode_steps,
             symmetries: c.symmetries,
+            skip_settled: c.skip_settled,
         }
     }
 }
@@ -302,6 +327,7 @@ impl TryFrom<GeneratorConfigFile> for GeneratorConfig {
             input_scaling: f.input_scaling,
             max_episode_steps: f.max_episode_steps,
             symmetries: f.symmetries,
+            skip_settled: f.skip_settled,
         })
     }
 }
@@ -321,6 +347,7 @@ impl Default for GeneratorConfig {
             input_scaling: InputScaling::RAW,
             max_episode_steps: 1000,
             symmetries: Symmetries::NONE,
+            skip_settled: false,
         }
     }
 }
@@ -449,8 +476,22 @@ impl LabelSource {
     }
 
     /// The sample of the current step (label from the current mental map), then the teacher's
-    /// move; a finished episode is replaced.
+    /// move; a finished episode is replaced. With `skip_settled`, the next step whose input
+    /// is not settled, on a stream of derived seeds (each episode a new map); a source on
+    /// fixed seeds (the validation set) keeps every step, so that validation losses compare
+    /// with the plain stream's and an episode without an unsettled state cannot hold it up.
     pub fn next_sample(&mut self) -> Result<Sample, GeneratorError> {
+        let skip = self.config.skip_settled && self.fixed.is_none();
+        loop {
+            let sample = self.step_sample()?;
+            if !skip || self.writer.spec().settled(&sample.input).is_none() {
+                return Ok(sample);
+            }
+        }
+    }
+
+    /// The current step's sample, then the teacher's move.
+    fn step_sample(&mut self) -> Result<Sample, GeneratorError> {
         let scaling = self.config.input_scaling;
         self.writer.observe(&self.map);
         let input = match &mut self.filter {

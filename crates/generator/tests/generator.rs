@@ -430,3 +430,125 @@ fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
         "{weighed} states weighed candidates, {dropped} dropped one"
     );
 }
+
+/// The level gate is exact: a residual student of `bayes:3` over `belief:0.01`'s layer (the
+/// shipped model's stream) records `level_gate`, and wherever its input is settled (no
+/// candidate stands below the likeliest: `C_T` 0 or 1 in every cell) the label is the teacher
+/// layer itself, value for value, so the controller loses nothing by acting on that layer
+/// there. Both kinds of state occur (settled ones about half of a long stream's), and where
+/// a state is not settled the two maps differ in most. No other stream records the gate.
+#[test]
+fn where_the_candidates_stand_level_the_label_is_the_teacher_layer() {
+    use gridnav_policies::InputLayers;
+    let c = GeneratorConfig {
+        teacher: TeacherSpec::Bayes(3.0),
+        input_layers: InputLayers::Standing,
+        input_teacher: Some(TeacherSpec::Belief(0.01)),
+        ..config()
+    };
+    let spec = c.input_spec();
+    assert!(spec.level_gate, "{spec:?}");
+    let mut source = LabelSource::new(&c, 0).unwrap();
+    let n = 64 * 64;
+    let (mut settled, mut differ, total) = (0, 0, 400);
+    for k in 0..total {
+        let s = source.next_sample().unwrap();
+        match spec.settled(&s.input) {
+            Some(layer) => {
+                settled += 1;
+                assert_eq!(layer.len(), n);
+                assert_eq!(
+                    layer,
+                    &s.target[..],
+                    "sample {k}: settled, but the label is not the teacher layer"
+                );
+            }
+            None => differ += usize::from(s.input[7 * n..] != s.target[..]),
+        }
+    }
+    assert!(
+        settled >= total / 20 && differ >= total / 2,
+        "{settled} of {total} samples settled, {differ} unsettled ones with a label of their own"
+    );
+    // A gated student's stream without the settled states: none is left, the others as they
+    // come (the same labels of the same teacher's walk).
+    let mut skipping = LabelSource::new(
+        &GeneratorConfig {
+            skip_settled: true,
+            ..c.clone()
+        },
+        0,
+    )
+    .unwrap();
+    let mut plain = LabelSource::new(&c, 0).unwrap();
+    for k in 0..60 {
+        let s = skipping.next_sample().unwrap();
+        assert!(spec.settled(&s.input).is_none(), "sample {k} is settled");
+        let same = loop {
+            let p = plain.next_sample().unwrap();
+            if spec.settled(&p.input).is_none() {
+                break p;
+            }
+        };
+        assert_eq!(s.target, same.target, "sample {k}");
+    }
+    for other in [
+        GeneratorConfig {
+            teacher: TeacherSpec::Bayes(3.0),
+            input_layers: InputLayers::Standing,
+            input_teacher: Some(TeacherSpec::Weighted(1.0)),
+            ..config()
+        },
+        GeneratorConfig {
+            teacher: TeacherSpec::Belief(0.01),
+            input_layers: InputLayers::Standing,
+            input_teacher: Some(TeacherSpec::Belief(0.01)),
+            ..config()
+        },
+        GeneratorConfig {
+            teacher: TeacherSpec::Bayes(3.0),
+            input_layers: InputLayers::Standing,
+            ..config()
+        },
+        config(),
+    ] {
+        let spec = other.input_spec();
+        assert!(!spec.level_gate, "{spec:?}");
+        let e = GeneratorConfig {
+            skip_settled: true,
+            ..other
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("skip_settled"), "{e}");
+    }
+}
+
+/// A source on fixed seeds (the validation set) keeps every step with `skip_settled`: the
+/// same samples as without it, so that an episode with no unsettled state cannot hold it up.
+#[test]
+fn a_fixed_seed_source_keeps_the_settled_states() {
+    use gridnav_policies::InputLayers;
+    let c = GeneratorConfig {
+        teacher: TeacherSpec::Bayes(3.0),
+        input_layers: InputLayers::Standing,
+        input_teacher: Some(TeacherSpec::Belief(0.01)),
+        ..config()
+    };
+    let skipping = GeneratorConfig {
+        skip_settled: true,
+        ..c.clone()
+    };
+    let (mut a, mut b) = (
+        LabelSource::on_seeds(&c, vec![9000]).unwrap(),
+        LabelSource::on_seeds(&skipping, vec![9000]).unwrap(),
+    );
+    let mut settled = 0;
+    for _ in 0..200 {
+        let (x, y) = (a.next_sample().unwrap(), b.next_sample().unwrap());
+        settled += usize::from(c.input_spec().settled(&x.input).is_some());
+        assert_eq!(x.target, y.target);
+    }
+    assert!(settled > 0);
+}

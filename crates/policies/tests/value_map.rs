@@ -362,7 +362,11 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
 fn controller_specs_round_trip() {
     assert_eq!(ValueMapConfig::default(), ValueMapConfig::tuned());
     assert_eq!(ValueMapConfig::paper().to_string(), "paper");
-    assert_eq!(ValueMapConfig::tuned().to_string(), "paper/walk=128");
+    assert_eq!(ValueMapConfig::tuned().to_string(), "paper/walk=128/ties=teacher");
+    for ties in ["order", "prediction", "teacher"] {
+        let c: ValueMapConfig = format!("paper/ties={ties}").parse().unwrap();
+        assert_eq!(c.to_string().parse::<ValueMapConfig>().unwrap(), c, "{ties}");
+    }
     let all = ValueMapConfig {
         gamma: 0.5,
         mu: 0.9,
@@ -605,4 +609,118 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
         PolicySpec::NnPerfect(TeacherSpec::Bayes(3.0), None).to_string(),
         "nn-perfect:bayes:3"
     );
+}
+
+/// `bayes:3`'s map (`TeacherPredictor::bayes`) behind the eight layers of a residual student
+/// of `bayes:3` over `belief:0.01`: it reads the first seven, counts the samples it is asked
+/// for, and declares the level gate or not.
+struct GatedBayes {
+    inner: TeacherPredictor,
+    gate: bool,
+    seven: Vec<f32>,
+    samples: usize,
+}
+
+impl gridnav_policies::Predictor for GatedBayes {
+    fn name(&self) -> String {
+        "gated".into()
+    }
+
+    fn input_spec(&self) -> gridnav_policies::InputSpec {
+        use gridnav_policies::{InputLayers, InputScaling, InputSpec, TeacherSpec};
+        InputSpec {
+            teacher: Some(TeacherSpec::Belief(0.01)),
+            level_gate: self.gate,
+            ..InputSpec::new(InputLayers::Standing, InputScaling::RAW)
+        }
+    }
+
+    fn predict(
+        &mut self,
+        inputs: &[f32],
+        batch: usize,
+        rows: usize,
+        cols: usize,
+        out: &mut [f32],
+    ) -> Result<(), gridnav_policies::PredictError> {
+        let n = rows * cols;
+        self.samples += batch;
+        self.seven.clear();
+        for sample in inputs.chunks(8 * n).take(batch) {
+            self.seven.extend_from_slice(&sample[..7 * n]);
+        }
+        self.inner.predict(&self.seven, batch, rows, cols, out)
+    }
+}
+
+/// The level gate: where a residual student's input is settled, the controller acts on the
+/// teacher layer and asks the network nothing. With a flawless model of `bayes:3` the gated
+/// policy walks the ungated one's episodes step for step (the layer is the label there), one
+/// episode at a time and in lockstep, and the model is asked for a part of the decisions
+/// only.
+#[test]
+fn settled_inputs_are_decided_on_the_teacher_layer_without_a_forward_pass() {
+    let scenario = Scenario::detection();
+    let seeds: Vec<u64> = (30000..30006).collect();
+    let controller = ValueMapConfig::tuned();
+    let gated = |gate| GatedBayes {
+        inner: TeacherPredictor::bayes(3.0),
+        gate,
+        seven: Vec::new(),
+        samples: 0,
+    };
+    let (mut open, mut shut) = (gated(false), gated(true));
+    let plain = gridnav_policies::run_lockstep(&scenario, &seeds, &mut open, controller, |_| {}).unwrap();
+    let batched = gridnav_policies::run_lockstep(&scenario, &seeds, &mut shut, controller, |_| {}).unwrap();
+    assert_eq!(batched, plain);
+    let decisions: usize = plain.iter().map(|r| r.steps).sum();
+    assert_eq!(
+        open.samples, decisions,
+        "without the gate, one sample per decision"
+    );
+    assert!(
+        shut.samples > 0 && shut.samples < decisions * 3 / 4,
+        "the gated model was asked for {} of {decisions} decisions",
+        shut.samples
+    );
+    let mut runner = Runner::new(scenario.clone()).unwrap();
+    for (rec, &seed) in batched.iter().zip(&seeds) {
+        let mut policy = NnPolicy::for_scenario(gated(true), controller, &scenario).unwrap();
+        assert_eq!(runner.run(&mut policy, seed).unwrap(), *rec, "seed {seed}");
+    }
+}
+
+/// `ties=teacher` breaks walk mode's ties by a residual student's teacher layer: fed
+/// `bayes:3`'s maps behind a gated student's eight layers, the controller ends the two-cell
+/// loop of detection seed 30001 (4,000 steps in action order, the loop of
+/// `ties_broken_by_the_prediction_end_the_two_cell_loop`). For a model without a teacher
+/// layer it is action order, record for record.
+#[test]
+fn ties_broken_by_the_teacher_layer_end_the_loop_and_are_action_order_without_one() {
+    let scenario = Scenario::detection();
+    let teacher: ValueMapConfig = "paper/walk=128/ties=teacher".parse().unwrap();
+    let order: ValueMapConfig = "paper/walk=128".parse().unwrap();
+    let mut gated = GatedBayes {
+        inner: TeacherPredictor::bayes(3.0),
+        gate: true,
+        seven: Vec::new(),
+        samples: 0,
+    };
+    let ended = gridnav_policies::run_lockstep(&scenario, &[30001], &mut gated, teacher, |_| {}).unwrap();
+    assert!(
+        ended[0].terminated && ended[0].steps < 500,
+        "{} steps",
+        ended[0].steps
+    );
+    let looped = gridnav_policies::run_lockstep(&scenario, &[30001], &mut gated, order, |_| {}).unwrap();
+    assert!(
+        looped[0].steps > 1000,
+        "{} steps in action order",
+        looped[0].steps
+    );
+    let seeds: Vec<u64> = (2000..2004).collect();
+    let mut six = TeacherPredictor::new(1.0);
+    let by_teacher = gridnav_policies::run_lockstep(&scenario, &seeds, &mut six, teacher, |_| {}).unwrap();
+    let by_order = gridnav_policies::run_lockstep(&scenario, &seeds, &mut six, order, |_| {}).unwrap();
+    assert_eq!(by_teacher, by_order);
 }

@@ -178,9 +178,19 @@ impl Controller {
         PyArray1::from_vec(py, out).reshape([rows, cols])
     }
 
+    /// Whether `act` needs the model's prediction for the input `network_input` wrote this
+    /// step: false where that input is settled (a model whose manifest's input has
+    /// `level_gate`, where no candidate stands below the likeliest: its label is its teacher
+    /// layer, the last input layer, on which `act` then decides, reading no prediction).
+    /// True before `network_input` is called in a step.
+    fn needs_prediction(&mut self, core: &Bound<'_, Core>) -> PyResult<bool> {
+        Ok(self.episode(core)?.session.needs_prediction())
+    }
+
     /// The action (0 up, 1 down, 2 left, 3 right) for the environment's current step, given
     /// the model's prediction of the destination map `D'` (`float32 (rows, cols)`, the
-    /// sigmoid output) for the input of `network_input`.
+    /// sigmoid output) for the input of `network_input` (read only where
+    /// `needs_prediction` is true).
     fn act(&mut self, core: &Bound<'_, Core>, prediction: PyReadonlyArray2<'_, f32>) -> PyResult<usize> {
         let (rows, cols) = shape_of(core);
         let shape = prediction.as_array().shape().to_vec();
