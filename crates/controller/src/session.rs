@@ -39,8 +39,8 @@ pub struct ControllerSession {
     /// Whether this step's input is settled: its teacher layer, copied into `prediction` by
     /// [`ControllerSession::write_input`], is the decision's prediction.
     settled: bool,
-    /// With [`Ties::Teacher`] and a teacher layer: this step's teacher layer, `[rows, cols]`
-    /// (empty otherwise: the ties go in action order).
+    /// With [`Ties::Teacher`] and a teacher layer: this step's teacher layer, `[rows, cols]`,
+    /// from [`ControllerSession::write_input`] (empty otherwise: the ties go in action order).
     tie_break: Vec<f32>,
 }
 
@@ -106,7 +106,9 @@ impl ControllerSession {
     /// Takes in the step's observation, once per step: the evidence of the input's `C_T`
     /// (every detection, filtered or not) and the belief filter.
     pub fn observe(&mut self, map: &MentalMap) {
+        // What `write_input` notes of this step's input (a step without it has none).
         self.settled = false;
+        self.tie_break.clear();
         self.writer.observe(map);
         if let Some(f) = &mut self.filter {
             f.filter(map);

@@ -39,10 +39,11 @@ fn the_shipped_model_matches_its_manifest() {
 }
 
 /// The shipped model is a residual student: its manifest's `input` block names the paper's
-/// six layers, the standing layer `C_T` and its teacher's `D'`, and its architecture the
-/// eighth channel as the map its output corrects. A manifest from before the typed block
-/// (six input channels and `input_scaling` alone) reads as the paper's six layers,
-/// unscaled; one whose block disagrees with its channel count is refused.
+/// six layers, the standing layer `C_T` and its teacher's `D'` and records the level gate,
+/// and its architecture names the eighth channel as the map its output corrects. A
+/// manifest from before the typed block (six input channels and `input_scaling` alone) reads
+/// as the paper's six layers, unscaled; one whose block disagrees with its channel count is
+/// refused.
 #[test]
 fn the_shipped_manifest_names_its_input_and_an_older_one_reads_as_it_implies() {
     use gridnav_policies::{InputLayers, InputScaling, InputSpec, TeacherSpec};
@@ -52,6 +53,11 @@ fn the_shipped_manifest_names_its_input_and_an_older_one_reads_as_it_implies() {
     assert_eq!(spec.teacher, Some(TeacherSpec::Belief(0.01)));
     assert_eq!(spec.channels(), manifest.architecture.in_channels);
     assert_eq!(manifest.architecture.residual, spec.teacher_channel());
+    // Its level gate is the one its training stream (labels `bayes:3`) would record.
+    assert!(
+        spec.level_gate && spec.level_gate_holds(TeacherSpec::Bayes(3.0)),
+        "{spec:?}"
+    );
 
     let mut older = manifest.clone();
     older.input = serde_json::Value::Null;
