@@ -51,7 +51,8 @@ pub struct Args {
     /// network and the controller see only the detections whose posterior of being the
     /// true target is at least THRESHOLD), symmetries (1|2|4|8: the prediction averaged over
     /// that many turns and mirror images of the map, one forward pass each), ties
-    /// (order|prediction: how walk mode breaks a tie between neighbours).
+    /// (order|prediction|teacher: how walk mode breaks a tie between neighbours; teacher, a
+    /// residual student's teacher layer, action order for other models).
     #[arg(long, default_value_t = ValueMapConfig::default())]
     controller: ValueMapConfig,
     /// Where the U-Net of `nn` runs.
