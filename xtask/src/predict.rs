@@ -55,6 +55,11 @@ pub fn run(args: Args) -> Result<()> {
         m.manifest.provenance.steps,
         m.rmse
     );
+    // Where the input is settled (the level gate), the NN policy acts on the teacher layer.
+    let p_title = match m.input.settled(input) {
+        Some(_) => "U-Net P (settled: the policy uses the teacher layer)",
+        None => "U-Net prediction P",
+    };
     let view = PredictionView {
         title: &title,
         rows,
@@ -62,7 +67,7 @@ pub fn run(args: Args) -> Result<()> {
         inputs: &inputs,
         maps: &[
             ("teacher's D' (Eq. 7)", &m.sample.target),
-            ("U-Net prediction P", &m.prediction),
+            (p_title, &m.prediction),
             ("|P - D'| on the mask", &m.error),
         ],
         agent: m.agent,

@@ -34,12 +34,13 @@ impl<'a> TimedPredictor<'a> {
         )
     }
 
-    /// One paragraph: the decisions (one forward-pass sample each), the time in the model,
-    /// and per batch-size range the batches, samples and milliseconds per sample.
+    /// One paragraph: the forward-pass samples (one per decision that needed the network:
+    /// a settled input's needs none), the time in the model, and per batch-size range the
+    /// batches, samples and milliseconds per sample.
     pub fn report(&self) -> String {
         let (samples, seconds) = self.totals();
         let mut text = format!(
-            "nn: {samples} decisions, {seconds:.1} s in the U-Net ({:.1} ms per decision); by batch size:",
+            "nn: {samples} forward passes, {seconds:.1} s in the U-Net ({:.1} ms each); by batch size:",
             1e3 * seconds / samples.max(1) as f64
         );
         for (range, &(batches, n, secs)) in RANGES.iter().zip(&self.buckets) {
@@ -100,7 +101,7 @@ mod tests {
         }
         assert_eq!(timed.totals().0, 170);
         let report = timed.report();
-        assert!(report.starts_with("nn: 170 decisions"), "{report}");
+        assert!(report.starts_with("nn: 170 forward passes"), "{report}");
         assert!(report.contains(" 1: 1 batches, 1 samples"), "{report}");
         assert!(report.contains(" 2-3: 2 batches, 5 samples"), "{report}");
         assert!(report.contains(" 64+: 2 batches, 164 samples"), "{report}");
