@@ -41,7 +41,7 @@ pub struct ControllerSession {
     settled: bool,
     /// With [`Ties::Teacher`] and a teacher layer: this step's teacher layer, `[rows, cols]`,
     /// from [`ControllerSession::write_input`] (empty otherwise: the ties go in action order).
-    tie_break: Vec<f32>,
+    teacher_layer: Vec<f32>,
 }
 
 impl ControllerSession {
@@ -73,7 +73,7 @@ impl ControllerSession {
             single: Vec::new(),
             prediction: Vec::new(),
             settled: false,
-            tie_break: Vec::new(),
+            teacher_layer: Vec::new(),
         })
     }
 
@@ -108,7 +108,7 @@ impl ControllerSession {
     pub fn observe(&mut self, map: &MentalMap) {
         // What `write_input` notes of this step's input (a step without it has none).
         self.settled = false;
-        self.tie_break.clear();
+        self.teacher_layer.clear();
         self.writer.observe(map);
         if let Some(f) = &mut self.filter {
             f.filter(map);
@@ -142,8 +142,8 @@ impl ControllerSession {
             .filter(|_| self.values.config().ties == Ties::Teacher)
         {
             let n = seen.len();
-            self.tie_break.resize(n, 0.0);
-            self.tie_break.copy_from_slice(&single[c * n..(c + 1) * n]);
+            self.teacher_layer.resize(n, 0.0);
+            self.teacher_layer.copy_from_slice(&single[c * n..(c + 1) * n]);
         }
         let settled = spec.settled(single);
         self.settled = settled.is_some();
@@ -175,14 +175,9 @@ impl ControllerSession {
             self.symmetries
                 .average(predictions, seen.rows(), seen.cols(), &mut self.prediction);
         }
-        let tie_break = match self.values.config().ties {
-            Ties::Order => None,
-            Ties::Prediction => Some(&self.prediction[..]),
-            // The teacher layer; in action order for a model without one.
-            Ties::Teacher => (!self.tie_break.is_empty()).then_some(&self.tie_break[..]),
-        };
+        let teacher_layer = (!self.teacher_layer.is_empty()).then_some(&self.teacher_layer[..]);
         self.values
-            .update_with_ties(seen, &self.prediction, tie_break, &mut self.rng)
+            .update_with_teacher_layer(seen, &self.prediction, teacher_layer, &mut self.rng)
     }
 
     /// The prediction the last decision acted on, row-major.

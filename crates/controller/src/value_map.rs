@@ -58,22 +58,19 @@ impl ValueMap {
     /// One step of Algorithm 1: candidates (line 4), sampling by Eqs. 8-9 (line 5), `D_P`
     /// (line 6), Eqs. 10-11 (lines 7-8), the exact propagation of Eq. 12 (lines 9-10), and the
     /// move to the traversable neighbour with the largest value (line 11); each step as the
-    /// [`ValueMapConfig`] says.
-    /// Ties go as [`ValueMapConfig::ties`] says, [`Ties::Teacher`] in action order (a
-    /// prediction alone has no teacher layer: [`ValueMap::update_with_ties`] takes one).
+    /// [`ValueMapConfig`] says; without a teacher layer, so [`Ties::Teacher`] goes in
+    /// action order.
     pub fn update(&mut self, map: &MentalMap, prediction: &[f32], rng: &mut EpisodeRng) -> Action {
-        let tie_break = (self.config.ties == Ties::Prediction).then_some(prediction);
-        self.update_with_ties(map, prediction, tie_break, rng)
+        self.update_with_teacher_layer(map, prediction, None, rng)
     }
 
-    /// [`ValueMap::update`] whose ties go to the neighbour with the largest value of
-    /// `tie_break` (`[rows, cols]`: the prediction, or a residual student's teacher layer),
-    /// then the first in action order; without one, the first in action order.
-    pub fn update_with_ties(
+    /// [`ValueMap::update`] for a residual student, whose teacher layer (`[rows, cols]`, if
+    /// it has one) breaks the ties of [`Ties::Teacher`].
+    pub fn update_with_teacher_layer(
         &mut self,
         map: &MentalMap,
         prediction: &[f32],
-        tie_break: Option<&[f32]>,
+        teacher_layer: Option<&[f32]>,
         rng: &mut EpisodeRng,
     ) -> Action {
         let n = map.len();
@@ -117,6 +114,11 @@ impl ValueMap {
         propagate(map, &mut self.values, config.mu, &mut self.heap);
         // Line 11.
         let v = &self.values;
+        let tie_break = match config.ties {
+            Ties::Order => None,
+            Ties::Prediction => Some(prediction),
+            Ties::Teacher => teacher_layer,
+        };
         match tie_break {
             None => best_neighbour(map, |i| -v[i]),
             Some(t) => best_neighbour(map, |i| (-v[i], -t[i])),

@@ -13,6 +13,16 @@ fn config() -> GeneratorConfig {
     }
 }
 
+/// The shipped model's stream: a residual student of `bayes:3` over `belief:0.01`'s layer.
+fn residual_config() -> GeneratorConfig {
+    GeneratorConfig {
+        teacher: TeacherSpec::Bayes(3.0),
+        input_layers: gridnav_policies::InputLayers::Standing,
+        input_teacher: Some(TeacherSpec::Belief(0.01)),
+        ..config()
+    }
+}
+
 #[test]
 fn the_label_of_a_hand_built_map_is_equation_7() {
     // A closed corridor `A . . x`: everything is seen at once, nothing is left unobserved,
@@ -440,12 +450,7 @@ fn evidence_inputs_carry_everything_the_bayesian_label_depends_on() {
 #[test]
 fn where_the_candidates_stand_level_the_label_is_the_teacher_layer() {
     use gridnav_policies::InputLayers;
-    let c = GeneratorConfig {
-        teacher: TeacherSpec::Bayes(3.0),
-        input_layers: InputLayers::Standing,
-        input_teacher: Some(TeacherSpec::Belief(0.01)),
-        ..config()
-    };
+    let c = residual_config();
     let spec = c.input_spec();
     assert!(spec.level_gate, "{spec:?}");
     let mut source = LabelSource::new(&c, 0).unwrap();
@@ -529,13 +534,7 @@ fn where_the_candidates_stand_level_the_label_is_the_teacher_layer() {
 /// same samples as without it, so that an episode with no unsettled state cannot hold it up.
 #[test]
 fn a_fixed_seed_source_keeps_the_settled_states() {
-    use gridnav_policies::InputLayers;
-    let c = GeneratorConfig {
-        teacher: TeacherSpec::Bayes(3.0),
-        input_layers: InputLayers::Standing,
-        input_teacher: Some(TeacherSpec::Belief(0.01)),
-        ..config()
-    };
+    let c = residual_config();
     let skipping = GeneratorConfig {
         skip_settled: true,
         ..c.clone()

@@ -621,6 +621,17 @@ struct GatedBayes {
     samples: usize,
 }
 
+impl GatedBayes {
+    fn new(gate: bool) -> Self {
+        Self {
+            inner: TeacherPredictor::bayes(3.0),
+            gate,
+            seven: Vec::new(),
+            samples: 0,
+        }
+    }
+}
+
 impl gridnav_policies::Predictor for GatedBayes {
     fn name(&self) -> String {
         "gated".into()
@@ -663,13 +674,7 @@ fn settled_inputs_are_decided_on_the_teacher_layer_without_a_forward_pass() {
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (30000..30006).collect();
     let controller = ValueMapConfig::tuned();
-    let gated = |gate| GatedBayes {
-        inner: TeacherPredictor::bayes(3.0),
-        gate,
-        seven: Vec::new(),
-        samples: 0,
-    };
-    let (mut open, mut shut) = (gated(false), gated(true));
+    let (mut open, mut shut) = (GatedBayes::new(false), GatedBayes::new(true));
     let plain = gridnav_policies::run_lockstep(&scenario, &seeds, &mut open, controller, |_| {}).unwrap();
     let batched = gridnav_policies::run_lockstep(&scenario, &seeds, &mut shut, controller, |_| {}).unwrap();
     assert_eq!(batched, plain);
@@ -685,7 +690,7 @@ fn settled_inputs_are_decided_on_the_teacher_layer_without_a_forward_pass() {
     );
     let mut runner = Runner::new(scenario.clone()).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
-        let mut policy = NnPolicy::for_scenario(gated(true), controller, &scenario).unwrap();
+        let mut policy = NnPolicy::for_scenario(GatedBayes::new(true), controller, &scenario).unwrap();
         assert_eq!(runner.run(&mut policy, seed).unwrap(), *rec, "seed {seed}");
     }
 }
@@ -700,12 +705,7 @@ fn ties_broken_by_the_teacher_layer_end_the_loop_and_are_action_order_without_on
     let scenario = Scenario::detection();
     let teacher: ValueMapConfig = "paper/walk=128/ties=teacher".parse().unwrap();
     let order: ValueMapConfig = "paper/walk=128".parse().unwrap();
-    let mut gated = GatedBayes {
-        inner: TeacherPredictor::bayes(3.0),
-        gate: true,
-        seven: Vec::new(),
-        samples: 0,
-    };
+    let mut gated = GatedBayes::new(true);
     let ended = gridnav_policies::run_lockstep(&scenario, &[30001], &mut gated, teacher, |_| {}).unwrap();
     assert!(
         ended[0].terminated && ended[0].steps < 500,
