@@ -13,6 +13,7 @@ mod map;
 mod model;
 mod predict;
 mod render;
+mod rl;
 mod run;
 mod suite;
 mod sweep;
@@ -53,6 +54,9 @@ enum Command {
     /// Train the U-Net on the weighted policy's labels (SPEC 8), with resumable checkpoints;
     /// `--stop-at` and `--keep-averages` for rebuilding a model chosen at a step.
     Train(train::TrainArgs),
+    /// Reinforcement learning: fine-tune a student on episode length (leave-one-out policy
+    /// gradient with a KL to the start), with resumable checkpoints.
+    Rl(rl::Args),
     /// The learning curve: the NN policy's steps on a suite against the training samples of
     /// its checkpoints (a plot, a table, cached evaluations)
     Curve(curve::Args),
@@ -86,6 +90,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Run(a) => run::run(a),
         Command::Suite(a) => suite::run(a),
         Command::Train(a) => train::run_train(a),
+        Command::Rl(a) => rl::run(a),
         Command::Curve(a) => curve::run(a),
         Command::Generate(a) => train::run_generate(a),
         Command::PlotLoss(a) => train::run_plot_loss(a),

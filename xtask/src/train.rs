@@ -169,7 +169,8 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
 /// Arguments of `plot-loss`.
 #[derive(clap::Args)]
 pub struct PlotLossArgs {
-    /// A run folder (with metrics.csv).
+    /// A run folder: of `train` (metrics.csv: the losses) or of `rl` (rl_metrics.csv: mean
+    /// steps against updates and wall time, the KL and the entropy).
     run: PathBuf,
     /// Output PNG.
     #[arg(long, default_value = "results/train/loss.png")]
@@ -184,6 +185,29 @@ fn run_name(run: &std::path::Path) -> String {
 
 pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
+    let rl = args.run.join(gridnav_trainer::rl_files::METRICS);
+    if rl.exists() {
+        let rows: Vec<charts::RlCurveRow> = gridnav_trainer::read_rl_metrics(&rl)?
+            .into_iter()
+            .map(|r| charts::RlCurveRow {
+                update: r.update as f64,
+                hours: r.wall_seconds / 3600.0,
+                rollout_mean_steps: r.rollout_mean_steps,
+                validation_mean_steps: r.val_mean_steps,
+                kl: r.kl,
+                entropy: r.entropy,
+            })
+            .collect();
+        util::ensure_parent(&args.out)?;
+        charts::save_png(
+            &args.out,
+            900,
+            420,
+            &charts::rl_charts(&run_name(&args.run), &rows),
+        )?;
+        println!("wrote {}", args.out.display());
+        return Ok(());
+    }
     let rows: Vec<LossRow> = metrics::read(&args.run.join(files::METRICS))?
         .into_iter()
         .map(|r| LossRow {

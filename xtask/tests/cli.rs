@@ -816,3 +816,121 @@ fn predict_shows_six_and_seven_layer_models() {
     assert_clean_failure(&past, "--step");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A tiny reinforcement-learning config: one detection map rolled out twice per update, the
+/// shipped student as the start, validation on one map every two updates.
+fn tiny_rl_config(dir: &std::path::Path) -> PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let config = dir.join("rl.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "init = {:?}\nupdates = 3\ncheckpoint_every = 1\nkeep_every = 0\n\
+             [rollout]\nmaps = 1\nrollouts = 2\nkept_per_episode = 2\n\
+             [validation]\nsuite = {:?}\nmaps = 1\nevery = 2\n",
+            root.join("checkpoints/unet").to_str().unwrap(),
+            root.join("datasets/detection-val.json").to_str().unwrap(),
+        ),
+    )
+    .unwrap();
+    config
+}
+
+/// `rl` killed with SIGKILL once its first checkpoint is written, then `rl --resume`, ends
+/// with the weights and the metrics (all but the timing columns) of a run never interrupted.
+#[test]
+fn an_rl_run_killed_with_sigkill_resumes_as_if_never_stopped() {
+    let dir = scratch("rl-sigkill");
+    let config = tiny_rl_config(&dir);
+    let (killed, straight) = (dir.join("killed"), dir.join("straight"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "rl",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let state = killed.join("checkpoint").join("state.json");
+    let start = std::time::Instant::now();
+    while !state.exists() {
+        assert!(start.elapsed().as_secs() < 300, "no checkpoint within 5 minutes");
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before it could be killed: {status}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let out = xtask(&["rl", "--resume", killed.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = xtask(&[
+        "rl",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        straight.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Every column but the four of seconds at the end.
+    let rows = |run: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(run.join("rl_metrics.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let fields: Vec<&str> = l.split(',').collect();
+                fields[..fields.len() - 4].join(",")
+            })
+            .collect()
+    };
+    assert_eq!(rows(&killed), rows(&straight));
+    assert_eq!(rows(&straight).len(), 4, "a header and three updates");
+    let weights = |run: &std::path::Path| {
+        let device = gridnav_unet::burn::prelude::Device::flex();
+        let (model, _) = gridnav_unet::checkpoint::load(&run.join("checkpoint"), &device).unwrap();
+        gridnav_unet::weights::state_dict(&model).unwrap()
+    };
+    assert!(
+        weights(&killed) == weights(&straight),
+        "the resumed run ended with other weights"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Requests `rl` cannot carry out end with one line and write nothing.
+#[test]
+fn rl_refuses_what_it_cannot_run_with_one_line() {
+    let dir = scratch("rl-refusals");
+    let config = tiny_rl_config(&dir);
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "init = \"../checkpoints/unet\"\n[rollout]\nrollouts = 1\n").unwrap();
+    let out_dir = dir.join("never");
+    let out = xtask(&[
+        "rl",
+        "--config",
+        bad.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "at least 2 rollouts");
+    let out = xtask(&["rl", "--out", out_dir.to_str().unwrap()]);
+    assert_clean_failure(&out, "`init` is missing");
+    let out = xtask(&[
+        "rl",
+        "--config",
+        config.to_str().unwrap(),
+        "--init",
+        "../datasets",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "manifest.json");
+    let out = xtask(&["rl", "--resume", out_dir.to_str().unwrap()]);
+    assert_clean_failure(&out, "not a reinforcement-learning run folder");
+    assert!(!out_dir.exists(), "a refused run wrote {}", out_dir.display());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

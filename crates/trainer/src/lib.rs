@@ -22,6 +22,7 @@ mod nn_eval;
 mod on_policy;
 mod parallel;
 mod predictor;
+mod rl;
 mod run_folder;
 mod samples_file;
 pub mod speed;
@@ -44,6 +45,21 @@ pub use samples_file::write_samples;
 pub use state::{Outcome, TrainState};
 pub use train::{StepEnd, TrainingRun, train, train_on};
 pub use validation::{validation_loss, validation_set};
+
+// Reinforcement learning of the NN policy on episode length.
+pub use rl::config::{
+    ObjectiveConfig, RlConfig, RlOptimizerConfig, RlRequest, RlValidationConfig, RolloutConfig,
+};
+pub use rl::objective::{
+    entropy, episode_return, kl_to_start, leave_one_out_advantages, policy_gradient_loss,
+};
+pub use rl::policy::{
+    MOVES, MoveChoice, encoded_distance, move_log_probs, move_logits, move_probabilities, sample_move,
+};
+pub use rl::rollout::{KeptDecision, Rollout, RolloutEpisode, RolloutOutcome, RolloutSettings, roll_out};
+pub use rl::run::{
+    RL_HEADER, RlMetricsRow, RlProgress, RlRun, RlState, read_rl_metrics, rl_files, rl_train, update_episodes,
+};
 
 // The trained model as the NN policy's predictor, its evaluation and one moment of it.
 pub use moment::{Moment, MomentError, moment};

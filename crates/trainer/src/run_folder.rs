@@ -236,13 +236,20 @@ pub(crate) fn save_checkpoint(
     }
     checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
     write_json(&fresh.join(files::STATE), state)?;
+    swap_in_checkpoint(dir, &fresh)
+}
+
+/// Puts the complete checkpoint folder `fresh` in the place of `dir/checkpoint`: the old one
+/// is renamed aside first and removed last, so that [`recover_checkpoint`] finds a complete
+/// checkpoint wherever a process dies.
+pub(crate) fn swap_in_checkpoint(dir: &Path, fresh: &Path) -> Result<(), TrainError> {
     let current = dir.join(files::CHECKPOINT);
     let old = dir.join(format!("{}.old", files::CHECKPOINT));
     let _ = std::fs::remove_dir_all(&old);
     if current.exists() {
         std::fs::rename(&current, &old).map_err(|e| io_err(&current, e))?;
     }
-    std::fs::rename(&fresh, &current).map_err(|e| io_err(&fresh, e))?;
+    std::fs::rename(fresh, &current).map_err(|e| io_err(fresh, e))?;
     let _ = std::fs::remove_dir_all(&old);
     Ok(())
 }

@@ -1,13 +1,15 @@
 //! Charts of the command line's results, with one palette: a line chart made of [`Line`]s
 //! and [`Band`]s ([`LineChart`]), panels stacked in one PNG written atomically
 //! ([`save_png`]), and the charts of `eval`, `sweep`, `curve` and `plot-loss` built from plain
-//! numbers ([`eval_chart`], [`eval_panels`], [`sweep_chart`], [`curve_chart`], [`loss_chart`]).
+//! numbers ([`eval_chart`], [`eval_panels`], [`sweep_chart`], [`curve_chart`], [`loss_chart`], [`rl_charts`]).
 
 mod results;
+mod rl;
 
 pub use results::{
     CurvePoint, EvalSeries, LossRow, curve_chart, eval_chart, eval_panels, loss_chart, sweep_chart,
 };
+pub use rl::{RlCurveRow, rl_charts};
 
 use crate::RenderError;
 use crate::draw::{self, FONT, de};
