@@ -151,7 +151,22 @@ pub fn run_hand_written(
         .filter(|(_, s)| !is_nn(s))
         .map(|(n, s)| (n.clone(), *s))
         .unzip();
-    let driver = |c: usize| Driver::of(specs[c], controller, scenario).expect("not nn");
+    // The `nn` entries run after these: their controllers are checked here too, so that a
+    // plan that cannot run is refused before any episode.
+    for (name, spec) in plan.names.iter().zip(&plan.specs).filter(|(_, s)| is_nn(s)) {
+        let nn_controller = spec.controller(controller).unwrap_or(controller);
+        let input = gridnav_controller::InputSpec::default();
+        if let Err(unfit) =
+            gridnav_controller::ControllerSession::for_scenario(nn_controller, &input, scenario)
+        {
+            return Err(JobsError::Policy {
+                column: name.clone(),
+                source: unfit.into(),
+            }
+            .into());
+        }
+    }
+    let driver = |c: usize| Driver::of(specs[c], controller, scenario);
     Ok(run_jobs(scenario, &names, seeds, driver, on_episode)?)
 }
 
@@ -317,6 +332,28 @@ pub fn episodes_csv(column: &str, labels: &[String], records: &[Vec<EpisodeRecor
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An `nn` entry whose controller cannot run on the suite's grid is refused before the
+    /// hand-written policies' episodes, not after them.
+    #[test]
+    fn an_nn_controller_unfit_for_the_grid_is_refused_before_any_episode() {
+        let scenario = Scenario {
+            cols: 96,
+            ..Scenario::detection()
+        };
+        let plan = EvalPlan::parse("weighted:1,nn@paper/symmetries=8", None).unwrap();
+        let ran = std::sync::atomic::AtomicUsize::new(0);
+        let e = run_hand_written(&plan, &scenario, &[1], ValueMapConfig::default(), || {
+            ran.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("nn@paper/symmetries=8: ") && e.contains("64 x 96"),
+            "{e}"
+        );
+        assert_eq!(ran.into_inner(), 0);
+    }
 
     #[test]
     fn the_reference_is_the_teacher_unless_named_and_must_be_evaluated() {

@@ -50,6 +50,15 @@ pub enum SuiteError {
     },
 }
 
+/// The first seed (in the suite's order) that appears more than once, with its count.
+fn repeated_seed(seeds: &[u64]) -> Option<(u64, usize)> {
+    let mut counts = std::collections::HashMap::with_capacity(seeds.len());
+    for &s in seeds {
+        *counts.entry(s).or_insert(0usize) += 1;
+    }
+    seeds.iter().find(|s| counts[*s] > 1).map(|s| (*s, counts[s]))
+}
+
 impl Suite {
     /// Reads and validates a suite file.
     pub fn load(path: &Path) -> Result<Self, SuiteError> {
@@ -76,6 +85,13 @@ impl Suite {
             return Err(SuiteError::Invalid {
                 path: p,
                 reason: "no seeds".into(),
+            });
+        }
+        if let Some((seed, times)) = repeated_seed(&suite.seeds) {
+            // Its statistics would count one map several times.
+            return Err(SuiteError::Invalid {
+                path: p,
+                reason: format!("seed {seed} appears {times} times: each map must count once"),
             });
         }
         Ok(suite)
@@ -113,5 +129,28 @@ impl Suite {
     /// The first `n` seeds (all of them if `n` is larger).
     pub fn first(&self, n: usize) -> &[u64] {
         &self.seeds[..n.min(self.seeds.len())]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn suite_json(seeds: &[u64]) -> String {
+        let mut suite = Suite::consecutive("s", "", Scenario::detection(), 0, 1).unwrap();
+        suite.seeds = seeds.to_vec();
+        suite.to_json()
+    }
+
+    #[test]
+    fn a_suite_whose_seeds_repeat_is_refused_with_one_line() {
+        let e = Suite::from_json(&suite_json(&[4, 7, 4, 4]), "x.json")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "suite x.json: seed 4 appears 3 times: each map must count once"
+        );
+        assert!(Suite::from_json(&suite_json(&[4, 7, 5]), "x.json").is_ok());
     }
 }

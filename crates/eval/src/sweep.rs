@@ -49,7 +49,7 @@ pub fn run_sweep(
         scenario,
         &names,
         seeds,
-        |t| Driver::Policy(Box::new(Weighted::new(thetas[t]))),
+        |t| Ok(Driver::Policy(Box::new(Weighted::new(thetas[t])))),
         on_episode,
     )
 }

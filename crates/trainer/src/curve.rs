@@ -193,7 +193,7 @@ pub fn references(
         PolicySpec::NnPerfect(Default::default(), Some(controller)),
     ];
     let names: Vec<String> = specs.iter().map(ToString::to_string).collect();
-    let driver = |c: usize| Driver::of(specs[c], controller, scenario).expect("no model needed");
+    let driver = |c: usize| Driver::of(specs[c], controller, scenario);
     let runs = gridnav_policies::run_jobs(scenario, &names, seeds, driver, on_episode)?;
     Ok((Summary::of(&runs[0]), Summary::of(&runs[1])))
 }
