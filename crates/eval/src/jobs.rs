@@ -143,8 +143,7 @@ mod tests {
         let e = run_jobs(&scenario, &names, &[1, 2], driver, || {
             ran.fetch_add(1, Ordering::Relaxed);
         })
-        .err()
-        .expect("refused");
+        .expect_err("refused");
         let line = e.to_string();
         assert!(line.contains("symmetries") || line.contains("square"), "{line}");
         assert!(line.contains("64 x 96"), "{line}");
