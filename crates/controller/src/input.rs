@@ -139,10 +139,29 @@ impl InputSpec {
     /// `belief:p_min` and the label `bayes:COST`, all at `C_T`'s `p_min`, which `bayes:COST`
     /// takes at [`BAYES_THRESHOLD`].
     pub fn level_gate_holds(&self, label: TeacherSpec) -> bool {
+        self.gate_input() && matches!(label, TeacherSpec::Bayes(_))
+    }
+
+    /// The input half of [`InputSpec::level_gate_holds`]: `C_T` at [`BAYES_THRESHOLD`] and
+    /// the teacher layer `belief:p_min`.
+    fn gate_input(&self) -> bool {
         self.layers == InputLayers::Standing
             && self.threshold == BAYES_THRESHOLD
             && self.teacher == Some(TeacherSpec::Belief(BAYES_THRESHOLD))
-            && matches!(label, TeacherSpec::Bayes(_))
+    }
+
+    /// Refuses a manifest's [`InputSpec::level_gate`] on an input where it cannot be exact
+    /// (another teacher layer or threshold, no `C_T`): there the controller would act on the
+    /// teacher layer where the model's correction is needed. The label half of the condition
+    /// (a `bayes:COST` label) is the training stream's, which sets the gate only then.
+    pub fn check_level_gate(&self) -> Result<(), String> {
+        if self.level_gate && !self.gate_input() {
+            return Err(format!(
+                "`level_gate` is set for an input ({}) on which it is not exact: it needs the standing layer C_T at p_min {BAYES_THRESHOLD} and the teacher layer belief:{BAYES_THRESHOLD}",
+                self.describe()
+            ));
+        }
+        Ok(())
     }
 
     /// The teacher layer of `input` (one sample, `[channels, rows, cols]`) where the label is
@@ -297,5 +316,48 @@ fn write_standing(evidence: &Evidence, targets: &[f32], out: &mut [f32]) {
         // Posteriors sum to 1, so a second candidate at p_min leaves the best below 1 and
         // every standing above 0; the floor keeps a candidate distinct from none.
         out[i] = ((1.0 - (best - llr[i]) / span) as f32).max(f32::MIN_POSITIVE);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The gated input of the shipped residual student.
+    fn gated() -> InputSpec {
+        InputSpec {
+            teacher: Some(TeacherSpec::Belief(BAYES_THRESHOLD)),
+            level_gate: true,
+            ..InputSpec::new(InputLayers::Standing, InputScaling::RAW)
+        }
+    }
+
+    /// A manifest that switches the level gate on for an input where it is not exact (a
+    /// hand-edited or older one) is refused with one line; the shipped student's passes.
+    #[test]
+    fn a_level_gate_where_it_cannot_be_exact_is_refused() {
+        gated().check_level_gate().unwrap();
+        let wrong_teacher = InputSpec {
+            teacher: Some(TeacherSpec::Weighted(1.0)),
+            ..gated()
+        };
+        let wrong_threshold = InputSpec {
+            threshold: 0.05,
+            ..gated()
+        };
+        let no_standing = InputSpec {
+            layers: InputLayers::Paper,
+            ..gated()
+        };
+        for spec in [wrong_teacher, wrong_threshold, no_standing] {
+            let e = spec.check_level_gate().unwrap_err();
+            assert!(e.contains("`level_gate`") && !e.contains('\n'), "{e}");
+        }
+        let ungated = InputSpec {
+            teacher: Some(TeacherSpec::Weighted(1.0)),
+            level_gate: false,
+            ..gated()
+        };
+        ungated.check_level_gate().unwrap();
     }
 }

@@ -11,8 +11,8 @@ use pyo3::prelude::*;
 
 /// What the controller keeps of one episode: the NN policy's own controller session.
 struct Episode {
-    /// `(core address, episode)` it belongs to.
-    key: (usize, u64),
+    /// `(core id, episode)` it belongs to: the core's own number, never reused.
+    key: (u64, u64),
     /// The environment's step the session last took in (it observes each step once).
     observed_at: Option<usize>,
     session: ControllerSession,
@@ -36,8 +36,8 @@ impl Controller {
     /// This episode's session, new at the first call of an episode, brought up to the
     /// environment's current step.
     fn episode(&mut self, core: &Bound<'_, Core>) -> PyResult<&mut Episode> {
-        let key = (core.as_ptr() as usize, core.borrow().episode);
         let core = core.borrow();
+        let key = (core.id, core.episode);
         let seed = core.started()?;
         if self.episode.as_ref().is_none_or(|e| e.key != key) {
             // The model's layers (the paper's six unless given); the scenario's curves for the

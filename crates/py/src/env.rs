@@ -12,11 +12,17 @@ use pyo3::types::PyDict;
 /// The number of network-input layers in an observation.
 pub const LAYERS: usize = gridnav_policies::INPUT_CHANNELS;
 
+/// The number of the next [`Core`] made.
+static NEXT_CORE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
 /// An environment and the mental map built from its observations (SPEC 4 and 6). The
 /// observation handed to Python is the six network-input layers `[M_O, M_P, M_t1, M_t2,
 /// M_T, M_A]` of the mental map, `float32 (6, rows, cols)`, unscaled.
 #[pyclass(module = "gridnav._gridnav")]
 pub struct Core {
+    /// This core's own number, never given to another core of the process (a controller
+    /// keys its episode by it: an address can be reused once a core is freed).
+    pub(crate) id: u64,
     pub(crate) env: Env,
     pub(crate) map: MentalMap,
     /// The seed of the current episode (`None` before the first reset).
@@ -53,6 +59,7 @@ impl Core {
     pub fn with_scenario(scenario: Scenario, actions: Actions) -> PyResult<Self> {
         let (rows, cols) = (scenario.rows, scenario.cols);
         Ok(Self {
+            id: NEXT_CORE.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
             env: Env::new(scenario).map_err(env_error)?,
             map: MentalMap::new(rows, cols),
             seed: None,

@@ -248,6 +248,13 @@ impl TrainConfig {
                     .into(),
             );
         }
+        if self.on_policy.enabled() && self.generator.skip_settled {
+            return Err(
+                "`generator.skip_settled` leaves the settled states out of the teacher's stream only: \
+                 the on-policy rollouts would still bring them in (`on_policy` off, or skip_settled off)"
+                    .into(),
+            );
+        }
         if self.validation_seeds.is_empty() {
             return Err("`validation_seeds` must not be empty".into());
         }
@@ -383,6 +390,13 @@ mod tests {
         let mut seen = 0;
         for entry in std::fs::read_dir(&dir).expect("configs/") {
             let path = entry.expect("an entry").path();
+            if path.file_name().is_some_and(|n| n == "rl.toml") {
+                // The reinforcement-learning run's config (`cargo xtask rl`).
+                let text = std::fs::read_to_string(&path).expect("readable");
+                let rl = crate::RlConfig::from_toml(&text).unwrap_or_else(|e| panic!("rl.toml: {e}"));
+                rl.validate().unwrap_or_else(|e| panic!("rl.toml: {e}"));
+                continue;
+            }
             if path.extension().is_some_and(|e| e == "toml") {
                 let config = TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
                 config
@@ -395,6 +409,22 @@ mod tests {
             }
         }
         assert!(seen >= 7, "only {seen} configs found");
+    }
+
+    /// On-policy rollouts bring in the settled states that `skip_settled` leaves out of the
+    /// teacher's stream: the two together are refused by name.
+    #[test]
+    fn on_policy_labels_with_skip_settled_are_refused() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/residual-gated.toml");
+        let mut config = TrainConfig::from_file(&path).unwrap();
+        assert!(config.generator.skip_settled);
+        config.validate().unwrap();
+        config.on_policy.fraction = 0.25;
+        let e = config.validate().unwrap_err();
+        assert!(
+            e.contains("skip_settled") && e.contains("on_policy") && !e.contains('\n'),
+            "{e}"
+        );
     }
 
     #[test]

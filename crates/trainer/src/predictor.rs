@@ -22,6 +22,7 @@ pub fn input_spec(manifest: &Manifest) -> Result<InputSpec, String> {
     } else {
         serde_json::from_value(manifest.input.clone()).map_err(|e| format!("`input`: {e}"))?
     };
+    spec.check_level_gate()?;
     let channels = manifest.architecture.in_channels;
     if spec.channels() != channels {
         return Err(format!(
