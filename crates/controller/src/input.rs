@@ -252,11 +252,6 @@ impl InputWriter {
         &self.spec
     }
 
-    /// The layers written.
-    pub fn layers(&self) -> InputLayers {
-        self.spec.layers
-    }
-
     /// The number of channels written.
     pub fn channels(&self) -> usize {
         self.spec.channels()

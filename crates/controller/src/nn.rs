@@ -4,7 +4,6 @@
 use crate::controller::ValueMapConfig;
 use crate::predictor::Predictor;
 use crate::session::ControllerSession;
-use crate::value_map::ValueMap;
 use gridnav_agent::MentalMap;
 use gridnav_agent::UnfitSymmetries;
 use gridnav_env::{Action, Scenario};
@@ -44,16 +43,6 @@ impl<P: Predictor> NnPolicy<P> {
             error: None,
             predictor,
         })
-    }
-
-    /// The value map (for pictures).
-    pub fn value_map(&self) -> &ValueMap {
-        self.session.value_map()
-    }
-
-    /// The last prediction, row-major.
-    pub fn prediction(&self) -> &[f32] {
-        self.session.prediction()
     }
 }
 

@@ -88,11 +88,6 @@ impl ControllerSession {
         }
     }
 
-    /// The controller.
-    pub fn controller(&self) -> &ValueMapConfig {
-        self.values.config()
-    }
-
     /// The model's input.
     pub fn input_spec(&self) -> &InputSpec {
         self.writer.spec()
@@ -167,13 +162,14 @@ impl ControllerSession {
     pub fn decide(&mut self, map: &MentalMap, predictions: &[f32]) -> Action {
         let seen = seen(&self.filter, map);
         self.prediction.resize(seen.len(), 0.0);
-        if self.settled {
-            // The prediction is the teacher layer, copied by `write_input`.
-        } else if self.symmetries == Symmetries::NONE {
-            self.prediction.copy_from_slice(predictions);
-        } else {
-            self.symmetries
-                .average(predictions, seen.rows(), seen.cols(), &mut self.prediction);
+        // A settled step's prediction is the teacher layer, copied by `write_input`.
+        if !self.settled {
+            if self.symmetries == Symmetries::NONE {
+                self.prediction.copy_from_slice(predictions);
+            } else {
+                self.symmetries
+                    .average(predictions, seen.rows(), seen.cols(), &mut self.prediction);
+            }
         }
         let teacher_layer = (!self.teacher_layer.is_empty()).then_some(&self.teacher_layer[..]);
         self.values

@@ -57,12 +57,6 @@ impl TeacherSpec {
         };
         if ok { Ok(self) } else { Err(range) }
     }
-
-    /// Whether its labels depend on the misses, which the paper's six input layers do not
-    /// hold (`belief`, `bayes`): a student of it needs the standing layer `C_T` or a filtered input.
-    pub fn weighs_evidence(&self) -> bool {
-        !matches!(self, TeacherSpec::Weighted(_))
-    }
 }
 
 impl std::fmt::Display for TeacherSpec {
