@@ -4,6 +4,7 @@
 
 mod evaluation;
 mod jobs;
+mod shards;
 mod spec;
 mod stats;
 mod suite;
@@ -14,6 +15,7 @@ pub use evaluation::{
     merge_records, run_hand_written,
 };
 pub use jobs::{Driver, JobsError, run_jobs};
+pub use shards::{merge_shards, shard_seeds};
 pub use spec::PolicySpec;
 pub use stats::{Bootstrap, Paired, Summary, TAIL_RATIOS, mean, median, quantile, std_dev};
 pub use suite::{Suite, SuiteError};

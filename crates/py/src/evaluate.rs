@@ -44,3 +44,34 @@ pub fn evaluate(
     let records = gridnav_policies::merge_records(&plan, records, Vec::new());
     Ok(EvalSummary::new(&suite.name, &plan, &records).to_json())
 }
+
+/// Merges the `episodes.csv` texts of shards of an evaluation (each `cargo xtask eval` on a
+/// suite of some of `suite`'s seeds; `shards` a list of `(origin, text)`) into the
+/// `episodes.csv` and `summary.json` texts of `eval` on the whole suite with `policies` and
+/// `reference`, on its first `episodes` seeds (all by default). A missing or repeated episode, or a file that is no `episodes.csv`, raises
+/// `ValueError` naming it.
+#[pyfunction]
+#[pyo3(signature = (suite, policies, shards, reference=None, episodes=None))]
+pub fn merge_evaluations(
+    suite: &str,
+    policies: &str,
+    shards: Vec<(String, String)>,
+    reference: Option<&str>,
+    episodes: Option<usize>,
+) -> PyResult<(String, String)> {
+    let plan = EvalPlan::parse(policies, reference).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let suite = Suite::load(std::path::Path::new(suite)).map_err(|e| PyOSError::new_err(crate::chain(&e)))?;
+    let seeds = suite.first(episodes.unwrap_or(usize::MAX));
+    gridnav_policies::merge_shards(&suite.name, &plan, seeds, &shards).map_err(PyValueError::new_err)
+}
+
+/// The seeds of shard `k` of `count` of a suite's `seeds`: every `count`-th from the `k`-th.
+#[pyfunction]
+pub fn shard_seeds(seeds: Vec<u64>, k: usize, count: usize) -> PyResult<Vec<u64>> {
+    if count == 0 || k >= count {
+        return Err(PyValueError::new_err(format!(
+            "shard {k} of {count}: give 0 <= k < count"
+        )));
+    }
+    Ok(gridnav_policies::shard_seeds(&seeds, k, count))
+}

@@ -133,6 +133,8 @@ fn _gridnav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<controller::Controller>()?;
     m.add_class::<labels::LabelStream>()?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::merge_evaluations, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate::shard_seeds, m)?)?;
     m.add("INPUT_LAYERS", gridnav_policies::INPUT_LAYERS.to_vec())?;
     m.add("WAYPOINT_ACTIONS", WAYPOINT_ACTIONS)?;
     m.add(
