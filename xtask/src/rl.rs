@@ -1,7 +1,7 @@
 //! `cargo xtask rl`: reinforcement learning of the NN policy on episode length (SPEC 11).
 
 use anyhow::{Context, Result};
-use gridnav_trainer::{RlRequest, rl_train};
+use gridnav_trainer::{RlRequest, RlRun};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -45,12 +45,16 @@ pub fn run(args: Args) -> Result<()> {
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("cannot install the Ctrl-C handler")?;
-    eprintln!("{}", config.describe(&dir, resume));
+    let device = gridnav_unet::burn::prelude::Device::flex();
+    let description = config.describe(&dir, resume);
+    // Opened before anything is printed: a refusal is the one line on stderr.
+    let run = RlRun::open(config, &dir, resume, &device)?;
+    eprintln!("{description}");
     let template = "rl [{bar:30}] {pos}/{len} updates {msg} · {elapsed} elapsed, ETA {eta}";
     let style = ProgressStyle::with_template(template).expect("valid template");
-    let bar = ProgressBar::new(config.updates).with_style(style.progress_chars("=> "));
-    let device = gridnav_unet::burn::prelude::Device::flex();
-    let state = rl_train(config, &dir, resume, &device, &stop, |p| {
+    let bar = ProgressBar::new(run.updates()).with_style(style.progress_chars("=> "));
+    bar.set_position(run.state().update);
+    let state = run.run_to_end(&stop, |p| {
         bar.set_position(p.update);
         if let Some(line) = p.validation_line() {
             bar.println(line);

@@ -185,7 +185,7 @@ fn run_name(run: &std::path::Path) -> String {
 
 pub fn run_plot_loss(args: PlotLossArgs) -> Result<()> {
     util::require_extension(&args.out, &["png"])?;
-    let rl = args.run.join(gridnav_trainer::rl_files::METRICS);
+    let rl = args.run.join(files::RL_METRICS);
     if rl.exists() {
         let rows: Vec<charts::RlCurveRow> = gridnav_trainer::read_rl_metrics(&rl)?
             .into_iter()

@@ -57,9 +57,7 @@ pub use rl::policy::{
     MOVES, MoveChoice, encoded_distance, move_log_probs, move_logits, move_probabilities, sample_move,
 };
 pub use rl::rollout::{KeptDecision, Rollout, RolloutEpisode, RolloutOutcome, RolloutSettings, roll_out};
-pub use rl::run::{
-    RL_HEADER, RlMetricsRow, RlProgress, RlRun, RlState, read_rl_metrics, rl_files, rl_train, update_episodes,
-};
+pub use rl::run::{RL_HEADER, RlMetricsRow, RlProgress, RlRun, RlState, read_rl_metrics, update_episodes};
 
 // The trained model as the NN policy's predictor, its evaluation and one moment of it.
 pub use moment::{Moment, MomentError, moment};

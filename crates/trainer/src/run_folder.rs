@@ -35,6 +35,14 @@ pub mod files {
     /// The weight averages kept at `keep_averages` steps, one U-Net checkpoint folder each
     /// (`averages/STEP/`), beside the checkpoint.
     pub const AVERAGES: &str = "averages";
+    /// A reinforcement-learning run's configuration (`cargo xtask rl`; its checkpoint is
+    /// [`CHECKPOINT`]: the weights, [`OPTIMIZER`] and [`STATE`]).
+    pub const RL_CONFIG: &str = "rl.json";
+    /// A reinforcement-learning run's metrics, one line per update.
+    pub const RL_METRICS: &str = "rl_metrics.csv";
+    /// The weights a reinforcement-learning run keeps for good every `keep_every` updates
+    /// (`updates/UPDATE/`).
+    pub const RL_KEPT: &str = "updates";
 }
 
 /// What a training command asks for: a new run into `out` (from `config_file`, or the

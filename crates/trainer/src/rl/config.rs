@@ -168,7 +168,7 @@ impl RlRequest {
                         "--resume continues a run with its own config: give only --updates beside it".into(),
                     );
                 }
-                let path = dir.join(crate::rl::run::rl_files::CONFIG);
+                let path = dir.join(crate::run_folder::files::RL_CONFIG);
                 let text = std::fs::read_to_string(&path).map_err(|e| {
                     format!(
                         "{}: {e} (not a reinforcement-learning run folder)",

@@ -17,7 +17,7 @@ use crate::rl::objective::{
 };
 use crate::rl::policy::{MOVES, move_log_probs, move_logits, move_probabilities};
 use crate::rl::rollout::{KeptDecision, Rollout, RolloutEpisode, RolloutSettings, roll_out};
-use crate::run_folder::{open_csv, recover_checkpoint, swap_in_checkpoint, truncate_csv, write_json};
+use crate::run_folder::{files, open_csv, recover_checkpoint, swap_in_checkpoint, truncate_csv, write_json};
 use gridnav_env::Scenario;
 use gridnav_policies::{InputSpec, Predictor, Suite, ValueMapConfig, run_lockstep};
 use gridnav_unet::burn::module::Module;
@@ -30,19 +30,6 @@ use serde::{Deserialize, Serialize};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// File names inside a reinforcement-learning run folder.
-pub mod rl_files {
-    /// The run's configuration.
-    pub const CONFIG: &str = "rl.json";
-    /// One line per update.
-    pub const METRICS: &str = "rl_metrics.csv";
-    /// The latest checkpoint: the weights (a U-Net checkpoint folder), Adam's state and
-    /// [`super::RlState`].
-    pub const CHECKPOINT: &str = "checkpoint";
-    /// The weights kept for good every `keep_every` updates (`updates/UPDATE/`).
-    pub const KEPT: &str = "updates";
-}
 
 /// The header of `rl_metrics.csv`: per update the episodes and decisions so far, the
 /// rollouts' mean and geometric mean steps, truncated episodes, the share of modal
@@ -193,7 +180,7 @@ impl RlState {
             self.decisions,
             self.kept,
             self.seconds,
-            dir.join(rl_files::CHECKPOINT).display()
+            dir.join(files::CHECKPOINT).display()
         )
     }
 }
@@ -296,7 +283,7 @@ impl RlRun {
         } else {
             Vec::new()
         };
-        let ck = dir.join(rl_files::CHECKPOINT);
+        let ck = dir.join(files::CHECKPOINT);
         if !resume && ck.exists() {
             return Err(TrainError::Request(format!(
                 "{} already holds a run: continue it with --resume, or choose another --out",
@@ -312,12 +299,12 @@ impl RlRun {
         let (model, optim, state) = if resume {
             recover_checkpoint(dir)?;
             let (model, _) = trainable(&ck, plain)?;
-            let opt_path = ck.join(crate::files::OPTIMIZER);
+            let opt_path = ck.join(files::OPTIMIZER);
             let bytes = std::fs::read(&opt_path).map_err(|e| io_err(&opt_path, e))?;
             let optim = TrainOptimizer::new(plain)
                 .with_state(Bytes::from_bytes_vec(bytes))
                 .map_err(|e| io_err(&opt_path, format!("cannot read the optimizer state: {e}")))?;
-            let state_path = ck.join(crate::files::STATE);
+            let state_path = ck.join(files::STATE);
             let text = std::fs::read_to_string(&state_path).map_err(|e| io_err(&state_path, e))?;
             let state: RlState = serde_json::from_str(&text).map_err(|e| io_err(&state_path, e))?;
             if state.init_weights_sha256 != start_manifest.weights_sha256 {
@@ -335,8 +322,8 @@ impl RlRun {
             };
             (model, TrainOptimizer::new(plain), state)
         };
-        write_json(&dir.join(rl_files::CONFIG), &config)?;
-        let metrics_path = dir.join(rl_files::METRICS);
+        write_json(&dir.join(files::RL_CONFIG), &config)?;
+        let metrics_path = dir.join(files::RL_METRICS);
         if resume {
             truncate_csv(&metrics_path, |u| u <= state.update)?;
         }
@@ -367,6 +354,11 @@ impl RlRun {
     /// Where the run stands.
     pub fn state(&self) -> &RlState {
         &self.state
+    }
+
+    /// Updates in the run.
+    pub fn updates(&self) -> u64 {
+        self.config.updates
     }
 
     /// Whether every update is done.
@@ -486,13 +478,13 @@ impl RlRun {
             gradient_s,
             self.state.seconds,
         );
-        writeln!(self.metrics, "{line}").map_err(|e| io_err(&self.dir.join(rl_files::METRICS), e))?;
+        writeln!(self.metrics, "{line}").map_err(|e| io_err(&self.dir.join(files::RL_METRICS), e))?;
         self.metrics
             .flush()
-            .map_err(|e| io_err(&self.dir.join(rl_files::METRICS), e))?;
+            .map_err(|e| io_err(&self.dir.join(files::RL_METRICS), e))?;
         let keep = self.config.keep_every;
         if keep > 0 && self.state.update.is_multiple_of(keep) {
-            let at = self.dir.join(rl_files::KEPT).join(self.state.update.to_string());
+            let at = self.dir.join(files::RL_KEPT).join(self.state.update.to_string());
             self.save_weights(&at)?;
         }
         if self.state.update.is_multiple_of(self.config.checkpoint_every) || self.finished() {
@@ -637,7 +629,7 @@ impl RlRun {
     /// The checkpoint: weights, Adam's state and [`RlState`], through a new folder that
     /// replaces the old one only once complete.
     pub fn save(&mut self) -> Result<(), TrainError> {
-        let fresh = self.dir.join(format!("{}.new", rl_files::CHECKPOINT));
+        let fresh = self.dir.join(format!("{}.new", files::CHECKPOINT));
         let _ = std::fs::remove_dir_all(&fresh);
         checkpoint::save(
             self.model(),
@@ -650,8 +642,8 @@ impl RlRun {
             .optim
             .state_bytes()
             .map_err(|e| io_err(&self.dir, format!("cannot encode the optimizer state: {e}")))?;
-        checkpoint::write_atomic(&fresh.join(crate::files::OPTIMIZER), &bytes)?;
-        write_json(&fresh.join(crate::files::STATE), &self.state)?;
+        checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), &bytes)?;
+        write_json(&fresh.join(files::STATE), &self.state)?;
         swap_in_checkpoint(&self.dir, &fresh)
     }
 }
@@ -692,24 +684,22 @@ fn scalar(t: Tensor<1>) -> f64 {
         .map_or(f64::NAN, |v| f64::from(v[0]))
 }
 
-/// Runs `config` in `dir` (fresh, or with `resume` from its checkpoint) until every update
-/// is done or `stop` is set (then it checkpoints and returns); `on_update` sees each update.
-pub fn rl_train(
-    config: RlConfig,
-    dir: &Path,
-    resume: bool,
-    plain: &Device,
-    stop: &std::sync::atomic::AtomicBool,
-    mut on_update: impl FnMut(&RlProgress),
-) -> Result<RlState, TrainError> {
-    let mut run = RlRun::open(config, dir, resume, plain)?;
-    while !run.finished() {
-        if stop.load(std::sync::atomic::Ordering::Relaxed) {
-            run.save()?;
-            break;
+impl RlRun {
+    /// Makes every update left, or stops once `stop` is set (then it checkpoints and
+    /// returns); `on_update` sees each update. Returns where the run stands.
+    pub fn run_to_end(
+        mut self,
+        stop: &std::sync::atomic::AtomicBool,
+        mut on_update: impl FnMut(&RlProgress),
+    ) -> Result<RlState, TrainError> {
+        while !self.finished() {
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                self.save()?;
+                break;
+            }
+            let progress = self.update()?;
+            on_update(&progress);
         }
-        let progress = run.update()?;
-        on_update(&progress);
+        Ok(self.state)
     }
-    Ok(run.state().clone())
 }
