@@ -934,3 +934,50 @@ fn rl_refuses_what_it_cannot_run_with_one_line() {
     assert!(!out_dir.exists(), "a refused run wrote {}", out_dir.display());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `eval` on a suite it cannot evaluate as asked ends with one line before any episode, not
+/// a panic: a controller averaging over the eight symmetries on 64 x 96 maps, and a suite
+/// whose seeds repeat (its statistics would count a map several times).
+#[test]
+fn eval_refuses_an_unfit_controller_and_repeated_seeds_with_one_line() {
+    let dir = scratch("eval-refusals");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut suite: Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("datasets/detection-100.json")).unwrap())
+            .unwrap();
+    suite["seeds"] = serde_json::json!([2000, 2001]);
+    suite["scenario"]["cols"] = serde_json::json!(96);
+    let wide = dir.join("wide.json");
+    std::fs::write(&wide, suite.to_string()).unwrap();
+    let out_dir = dir.join("out");
+    let out = xtask(&[
+        "eval",
+        "--suite",
+        wide.to_str().unwrap(),
+        "--policies",
+        "nn-perfect@paper/symmetries=8,weighted:1",
+        "--out-dir",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "64 x 96");
+    suite["scenario"]["cols"] = serde_json::json!(64);
+    suite["seeds"] = serde_json::json!([2000, 2001, 2000]);
+    let repeated = dir.join("repeated.json");
+    std::fs::write(&repeated, suite.to_string()).unwrap();
+    let out = xtask(&[
+        "eval",
+        "--suite",
+        repeated.to_str().unwrap(),
+        "--policies",
+        "weighted:1",
+        "--out-dir",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "seed 2000 appears 2 times");
+    assert!(
+        !out_dir.exists(),
+        "a refused evaluation wrote {}",
+        out_dir.display()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -54,7 +54,8 @@ pub use rl::objective::{
     entropy, episode_return, kl_to_start, leave_one_out_advantages, policy_gradient_loss,
 };
 pub use rl::policy::{
-    CLOSED_LOGIT, MIN_PREDICTION, MOVES, MoveChoice, encoded_distance, move_log_probs, move_logits, move_probabilities, sample_move,
+    CLOSED_LOGIT, MIN_PREDICTION, MOVES, MoveChoice, encoded_distance, move_log_probs, move_logits,
+    move_probabilities, sample_move,
 };
 pub use rl::rollout::{KeptDecision, Rollout, RolloutEpisode, RolloutOutcome, RolloutSettings, roll_out};
 pub use rl::run::{RL_HEADER, RlMetricsRow, RlProgress, RlRun, RlState, read_rl_metrics, update_episodes};
