@@ -1,5 +1,5 @@
 """The observation variants: the mental map's six layers as they are, as ``uint8`` images,
-scaled into [0, 1], or scaled and centred on the agent."""
+scaled into [0, 1], scaled and centred on the agent, or the cells around the agent alone."""
 
 from __future__ import annotations
 
@@ -7,7 +7,11 @@ import numpy as np
 from gymnasium import spaces
 
 #: The variants, by the name ``observation=`` takes.
-KINDS = ("layers", "uint8", "normalized", "egocentric")
+KINDS = ("layers", "uint8", "normalized", "egocentric", "window")
+
+#: The ``window`` variant's reach: the ``(2 WINDOW + 1) x (2 WINDOW + 1)`` cells around the
+#: agent (Minigrid's agents see 7 x 7).
+WINDOW = 3
 
 # Layer indices (``gridnav.INPUT_LAYERS``): M_O, M_P, M_t1, M_t2, M_T, M_A.
 _PATH, _TARGETS = 1, 4
@@ -38,7 +42,13 @@ def space(kind: str, rows: int, cols: int, max_steps: int) -> spaces.Box:
       shifted so that the agent's cell is the centre, ``(rows - 1, cols - 1)``; the cells
       beyond the map are 0 in every layer, as a known wall is. A learner then sees every
       direction the same way wherever the agent stands (the view of Minigrid's agents).
+    - ``"window"``: ``float32 (6, 7, 7)`` in [0, 1]: the 7 x 7 cells of ``"egocentric"`` around
+      the agent (:data:`WINDOW` cells each way), what stock PPO's default MLP learns from
+      where it learns nothing from the whole map (docs/ladder.md).
     """
+    if kind == "window":
+        side = 2 * WINDOW + 1
+        return spaces.Box(low=0.0, high=1.0, shape=(6, side, side), dtype=np.float32)
     if kind == "egocentric":
         return spaces.Box(low=0.0, high=1.0, shape=(6, 2 * rows - 1, 2 * cols - 1), dtype=np.float32)
     shape = (6, rows, cols)
@@ -62,6 +72,8 @@ def convert(kind: str, layers: np.ndarray, max_steps: int) -> np.ndarray:
         return layers
     if kind == "egocentric":
         return _centred(convert("normalized", layers, max_steps))
+    if kind == "window":
+        return _window(convert("normalized", layers, max_steps))
     dtype = np.uint8 if kind == "uint8" else np.float32
     out = np.empty(layers.shape, dtype=dtype)
     # The counts are whole numbers of at most max_steps + 1: their logarithms from a table.
@@ -90,6 +102,15 @@ def _centred(layers: np.ndarray) -> np.ndarray:
     for b, (r, c) in enumerate(zip(agent // cols, agent % cols)):
         out[b, :, rows - 1 - r : 2 * rows - 1 - r, cols - 1 - c : 2 * cols - 1 - c] = batch[b]
     return out.reshape(layers.shape[:-2] + out.shape[-2:])
+
+
+def _window(layers: np.ndarray) -> np.ndarray:
+    """The ``(2 WINDOW + 1)`` square around the agent of ``layers`` (``(..., 6, rows, cols)``)
+    as :func:`_centred` places it, zeros beyond the map."""
+    rows, cols = layers.shape[-2:]
+    r, c = rows - 1, cols - 1
+    centred = _centred(layers)
+    return np.ascontiguousarray(centred[..., r - WINDOW : r + WINDOW + 1, c - WINDOW : c + WINDOW + 1])
 
 
 _LOG_TABLES: dict = {}

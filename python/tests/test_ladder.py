@@ -100,6 +100,24 @@ def test_sb3_vec_env_takes_waypoints():
     assert walked > 30 * 4  # walks are longer than a step
 
 
+def test_the_window_is_the_egocentric_observation_around_the_agent():
+    env = gridnav.GridNavEnv("find-16", observation="window")
+    ego = gridnav.GridNavEnv("find-16", observation="egocentric")
+    assert env.observation_space.shape == (6, 7, 7)
+    obs, _ = env.reset(seed=300000)
+    ref, _ = ego.reset(seed=300000)
+    for a in [0, 3, 3, 1, 2, 0, 0, 3]:
+        np.testing.assert_array_equal(obs, ref[:, 12:19, 12:19])
+        assert obs[5, 3, 3] == 1.0 and env.observation_space.contains(obs)
+        obs, _, terminated, truncated, _ = env.step(a)
+        ref, *_ = ego.step(a)
+        if terminated or truncated:
+            break
+    batch, _ = gridnav.VectorEnv(2, "find-16", observation="window").reset(seed=300000)
+    assert batch.shape == (2, 6, 7, 7)
+    np.testing.assert_array_equal(batch[0], env.reset(seed=300000)[0])
+
+
 def test_the_egocentric_observation_is_the_normalized_one_centred_on_the_agent():
     env = gridnav.GridNavEnv("search-16", observation="egocentric")
     plain = gridnav.GridNavEnv("search-16", observation="normalized")
