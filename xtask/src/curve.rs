@@ -3,7 +3,6 @@
 
 use crate::episodes;
 use crate::eval::eval_nn_controllers;
-use crate::util;
 use anyhow::{Context, Result};
 use gridnav_policies::ValueMapConfig;
 use gridnav_render::charts::{self, CurvePoint};
@@ -69,11 +68,11 @@ pub fn run(args: Args) -> Result<()> {
         controller: &controller,
     };
     let curve = Curve::new(on, teacher, perfect, points);
-    util::write_atomic(
+    gridnav_files::write_atomic(
         &args.out_dir.join("curve.csv"),
         curve::curve_csv(&curve.points).as_bytes(),
     )?;
-    util::write_atomic(&args.out_dir.join("curve.json"), curve.to_json().as_bytes())?;
+    gridnav_files::write_atomic(&args.out_dir.join("curve.json"), curve.to_json().as_bytes())?;
     let points: Vec<CurvePoint> = curve
         .points
         .iter()

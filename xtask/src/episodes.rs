@@ -52,5 +52,5 @@ pub fn write_episodes_csv(
     records: &[Vec<EpisodeRecord>],
 ) -> Result<()> {
     let csv = gridnav_policies::episodes_csv(column, labels, records);
-    util::write_atomic(path, csv.as_bytes())
+    Ok(gridnav_files::write_atomic(path, csv.as_bytes())?)
 }

@@ -122,7 +122,7 @@ pub fn run(args: Args) -> Result<()> {
         &records,
     )?;
     let json = summary.to_json();
-    util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
+    gridnav_files::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
     let panels = charts::eval_chart(&summary);
     charts::save_png(&args.out_dir.join("eval.png"), 1000, 450, &panels)?;
     if args.json {

@@ -40,15 +40,15 @@ pub fn run(args: Args) -> Result<()> {
         updates,
         seed,
     };
-    let (config, dir, resume) = request.prepare().map_err(anyhow::Error::msg)?;
+    let (config, dir, opening) = request.prepare().map_err(anyhow::Error::msg)?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("cannot install the Ctrl-C handler")?;
     let device = gridnav_unet::burn::prelude::Device::flex();
-    let description = config.describe(&dir, resume);
+    let description = config.describe(&dir, opening);
     // Opened before anything is printed: a refusal is the one line on stderr.
-    let run = RlRun::open(config, &dir, resume, &device)?;
+    let run = RlRun::open(config, &dir, opening, &device)?;
     eprintln!("{description}");
     let template = "rl [{bar:30}] {pos}/{len} updates {msg} · {elapsed} elapsed, ETA {eta}";
     let style = ProgressStyle::with_template(template).expect("valid template");

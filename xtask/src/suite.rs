@@ -40,7 +40,7 @@ pub fn run(args: Args) -> Result<()> {
     )
     .map_err(|e| anyhow::anyhow!("--first-seed {} --count {}: {e}", args.first_seed, args.count))?;
     util::ensure_parent(&args.out)?;
-    util::write_atomic(&args.out, suite.to_json().as_bytes())?;
+    gridnav_files::write_atomic(&args.out, suite.to_json().as_bytes())?;
     println!("wrote {} ({} episodes)", args.out.display(), suite.seeds.len());
     Ok(())
 }

@@ -2,7 +2,6 @@
 //! policy for theta from -2 to 2 on the sweep suite.
 
 use crate::episodes;
-use crate::util;
 use anyhow::{Context, Result};
 use gridnav_policies::{SweepSummary, run_sweep, theta_grid};
 use gridnav_render::charts;
@@ -48,7 +47,7 @@ pub fn run(args: Args) -> Result<()> {
     let labels: Vec<String> = thetas.iter().map(ToString::to_string).collect();
     episodes::write_episodes_csv(&args.out_dir.join("episodes.csv"), "theta", &labels, &per_theta)?;
     let json = summary.to_json();
-    util::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
+    gridnav_files::write_atomic(&args.out_dir.join("summary.json"), json.as_bytes())?;
     let chart = charts::sweep_chart(&summary);
     charts::save_png(&args.out_dir.join("sweep.png"), 900, 560, &[chart])?;
     if args.json {

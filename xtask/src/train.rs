@@ -80,7 +80,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         },
         made_by: gridnav_trainer::MadeBy::here(&util::project_root()),
     };
-    let (config, dir, resume) = prepare_run(&request)?;
+    let (config, dir, opening) = prepare_run(&request)?;
     let devices = args.backend.devices()?;
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -95,10 +95,10 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
-    eprintln!("{}", config.describe(&dir, &args.backend.describe(), resume));
+    eprintln!("{}", config.describe(&dir, &args.backend.describe(), opening));
     let mut last_val = None;
     let mut last_average = None;
-    let outcome = train_on(&config, &dir, resume, &devices, &stop, |p| {
+    let outcome = train_on(&config, &dir, opening, &devices, &stop, |p| {
         if p.val_loss.is_some() {
             last_val = p.val_loss;
             last_average = p.val_loss_average;

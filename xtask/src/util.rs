@@ -17,12 +17,6 @@ pub fn scenario(name_or_path: &str) -> Result<Scenario> {
     Ok(Scenario::resolve(name_or_path)?)
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename (the one
-/// implementation, `gridnav_unet::checkpoint::write_atomic`).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    Ok(gridnav_unet::checkpoint::write_atomic(path, bytes)?)
-}
-
 /// Creates the parent directory of `path` if needed.
 pub fn ensure_parent(path: &Path) -> Result<()> {
     if let Some(dir) = path.parent()

@@ -3,8 +3,8 @@
 //! value map of Figs. 12 and 15 where the policy shows them).
 
 use crate::draw::{self, Panel, Result};
-use crate::files;
 use gridnav_env::{Env, Pos};
+use gridnav_files as files;
 use gridnav_policies::{EpisodeRecord, MentalMap, Policy, Runner, UNOBSERVED};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -195,7 +195,7 @@ impl Animation {
     pub fn finish(mut self) -> Result<()> {
         // Dropping the backend writes the GIF's trailer.
         drop(self.area.take());
-        files::commit(&self.tmp, &self.file)
+        Ok(files::commit(&self.tmp, &self.file)?)
     }
 
     /// Records the agent's position of this step in the path drawn (call every step, framed

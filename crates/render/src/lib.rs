@@ -6,7 +6,7 @@
 //! ([`prediction`]), the world as text ([`text`]) and the scene of `cargo xtask render` and of
 //! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
 //! binary observation layers of the current step (paper Figs. 1-2). Every picture file is
-//! written whole or not at all ([`files`]).
+//! written whole or not at all ([`gridnav_files::write_via_temp`]).
 //!
 //! ```
 //! use gridnav_env::{Env, Scenario};
@@ -19,7 +19,6 @@
 pub mod charts;
 pub mod draw;
 pub mod episode;
-pub mod files;
 pub mod prediction;
 pub mod scene;
 pub mod text;
@@ -48,12 +47,11 @@ pub enum RenderError {
     Run(#[from] gridnav_policies::RunError),
 }
 
-impl RenderError {
-    /// An I/O error on `path`.
-    pub fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+impl From<gridnav_files::FileError> for RenderError {
+    fn from(e: gridnav_files::FileError) -> Self {
         Self::Io {
-            path: path.to_path_buf(),
-            source,
+            path: e.path,
+            source: e.source,
         }
     }
 }

@@ -27,7 +27,7 @@ pub struct PredictionView<'a> {
 
 /// Draws `view` into the PNG `file`, written whole or not at all.
 pub fn prediction_picture(file: &Path, view: &PredictionView<'_>) -> Result<()> {
-    crate::files::write_via_temp(file, |tmp| draw_prediction_picture(tmp, view))
+    gridnav_files::write_via_temp(file, |tmp| draw_prediction_picture(tmp, view))
 }
 
 fn draw_prediction_picture(file: &Path, view: &PredictionView<'_>) -> Result<()> {

@@ -145,7 +145,7 @@ pub fn draw_scene<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &Env, 
 /// not at all.
 pub fn save_scene(file: &std::path::Path, env: &Env, seed: u64) -> Result<()> {
     let size = scene_size(env.scenario().rows, env.scenario().cols);
-    crate::files::write_via_temp(file, |tmp| {
+    gridnav_files::write_via_temp(file, |tmp| {
         let area = BitMapBackend::new(tmp, size).into_drawing_area();
         draw_scene(&area, env, seed)?;
         area.present().map_err(draw::de)

@@ -169,9 +169,9 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     /// What `train` says when it starts the run in `dir` on the device described by `device`
-    /// (`resumed`: continuing a saved run): the steps, batch, rate, label workers, device,
+    /// (`opening`: a new run or a saved one continued): the steps, batch, rate, label workers, device,
     /// on-policy settings, and where it stops if `stop_at` is set.
-    pub fn describe(&self, dir: &std::path::Path, device: &str, resumed: bool) -> String {
+    pub fn describe(&self, dir: &std::path::Path, device: &str, opening: crate::Opening) -> String {
         let mut out = format!(
             "training into {} ({} steps of {} samples, lr {}, {} label workers, on {device}{}){}",
             dir.display(),
@@ -187,7 +187,7 @@ impl TrainConfig {
             } else {
                 String::new()
             },
-            if resumed { ", resumed" } else { "" }
+            if opening.resumes() { ", resumed" } else { "" }
         );
         if let Some(at) = self.stop_at {
             out += &format!(
@@ -333,11 +333,11 @@ impl TrainConfig {
         Self::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    /// This config with `overrides` applied, for a new run or (`resume`) the run saved with
+    /// This config with `overrides` applied, for a new run or ([`crate::Opening::Resume`]) the run saved with
     /// it: a resumed run takes only `steps`, `stop_at` and `keep_averages` and refuses the
     /// others, naming them. The result is validated.
-    pub fn with_overrides(mut self, overrides: &Overrides, resume: bool) -> Result<Self, String> {
-        if resume {
+    pub fn with_overrides(mut self, overrides: &Overrides, opening: crate::Opening) -> Result<Self, String> {
+        if opening.resumes() {
             let frozen = overrides.frozen_given();
             if !frozen.is_empty() {
                 return Err(format!(
@@ -442,7 +442,9 @@ mod tests {
             stop_at: Some(5),
             ..Overrides::default()
         };
-        let c = TrainConfig::default().with_overrides(&o, false).unwrap();
+        let c = TrainConfig::default()
+            .with_overrides(&o, crate::Opening::Fresh)
+            .unwrap();
         assert_eq!((c.steps, c.batch, c.lr, c.generator.workers), (10, 4, 1e-4, 3));
         assert_eq!((c.generator.seed, c.init_seed, c.stop_at), (7, 7, Some(5)));
         assert_eq!(c.keep_averages, [5]);
@@ -460,14 +462,20 @@ mod tests {
             steps: Some(5000),
             ..Overrides::default()
         };
-        let c = saved.clone().with_overrides(&longer, true).unwrap();
+        let c = saved
+            .clone()
+            .with_overrides(&longer, crate::Opening::Resume)
+            .unwrap();
         assert_eq!((c.steps, c.stop_at, c.batch), (5000, None, saved.batch));
         let other = Overrides {
             lr: Some(0.1),
             seed: Some(1),
             ..Overrides::default()
         };
-        let e = saved.clone().with_overrides(&other, true).unwrap_err();
+        let e = saved
+            .clone()
+            .with_overrides(&other, crate::Opening::Resume)
+            .unwrap_err();
         assert!(e.contains("--lr, --seed"), "{e}");
         let bad = Overrides {
             stop_at: Some(10_000),
@@ -475,7 +483,7 @@ mod tests {
         };
         assert!(
             saved
-                .with_overrides(&bad, true)
+                .with_overrides(&bad, crate::Opening::Resume)
                 .unwrap_err()
                 .contains("stop at step")
         );

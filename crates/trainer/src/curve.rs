@@ -3,9 +3,10 @@
 //! weights' hash, the suite and the controller, so that adding a checkpoint to a curve
 //! evaluates only that one.
 
+use gridnav_files::write_atomic;
 use gridnav_policies::{Driver, EpisodeRecord, PolicySpec, Summary, ValueMapConfig};
 use gridnav_unet::UnetError;
-use gridnav_unet::checkpoint::{self, write_atomic};
+use gridnav_unet::checkpoint;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -17,9 +18,12 @@ pub enum CurveError {
         "{0}: the manifest records no training samples (samples_total), so the point has no place on the curve"
     )]
     NoSamples(String),
-    /// The checkpoint cannot be read, or the cache not written.
+    /// The checkpoint cannot be read.
     #[error(transparent)]
     Model(#[from] UnetError),
+    /// The cache cannot be written.
+    #[error(transparent)]
+    Cache(#[from] gridnav_files::FileError),
     /// The evaluation failed.
     #[error(transparent)]
     Evaluate(Box<dyn std::error::Error + Send + Sync>),

@@ -4,6 +4,15 @@ use gridnav_generator::GeneratorError;
 use gridnav_unet::UnetError;
 use std::path::Path;
 
+impl From<gridnav_files::FileError> for TrainError {
+    fn from(e: gridnav_files::FileError) -> Self {
+        TrainError::Io {
+            path: e.path.display().to_string(),
+            reason: e.source.to_string(),
+        }
+    }
+}
+
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {

@@ -40,7 +40,9 @@ pub use init::{seeded_init, seeded_init_of};
 pub use loss::{TrainLoss, sample_rmse};
 pub use on_policy::{OnPolicyBuffer, OnPolicyConfig, OnPolicyRollout};
 pub use parallel::{StepGradients, TrainOptimizer, forward_backward, shard_bounds};
-pub use run_folder::{RunRequest, checkpoint_samples, files, prepare_run, read_config, recover_checkpoint};
+pub use run_folder::{
+    Opening, RunRequest, checkpoint_samples, files, prepare_run, read_config, recover_checkpoint,
+};
 pub use samples_file::write_samples;
 pub use state::{Outcome, TrainState};
 pub use train::{StepEnd, TrainingRun, train, train_on};

@@ -156,11 +156,5 @@ pub fn infer_file(dir: &Path, input: &Path, out: &Path, device: &Device) -> Resu
 
 /// Writes `bytes` to `out` whole or not at all, creating its folder if needed.
 pub(crate) fn write_file(out: &Path, bytes: &[u8]) -> Result<(), UnetError> {
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| UnetError::Io {
-            path: dir.display().to_string(),
-            reason: e.to_string(),
-        })?;
-    }
-    checkpoint::write_atomic(out, bytes)
+    Ok(gridnav_files::write_atomic(out, bytes)?)
 }

@@ -62,13 +62,31 @@ pub struct RunRequest {
     pub made_by: crate::config::MadeBy,
 }
 
+/// How a run is opened: in a folder of its own from the start, or continued from the
+/// checkpoint saved in its folder (same config, step, stream position, weights and
+/// optimiser state).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Opening {
+    /// A new run.
+    Fresh,
+    /// The run saved in the folder, continued.
+    Resume,
+}
+
+impl Opening {
+    /// Whether the run continues a saved one.
+    pub fn resumes(self) -> bool {
+        self == Opening::Resume
+    }
+}
+
 /// The run a [`RunRequest`] names: its config (the file's or the saved one, overrides
 /// applied, validated), its folder, and whether it resumes. A new run refuses a folder that
 /// already holds a checkpoint (continue it with `resume` instead) and an `init` that is not
 /// a U-Net checkpoint.
-pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::PathBuf, bool), TrainError> {
-    let (config, dir, resume) = match &request.resume {
-        Some(dir) => (read_config(dir)?, dir.clone(), true),
+pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::PathBuf, Opening), TrainError> {
+    let (config, dir, opening) = match &request.resume {
+        Some(dir) => (read_config(dir)?, dir.clone(), Opening::Resume),
         None => {
             let config = match &request.config_file {
                 Some(p) => TrainConfig::from_file(p).map_err(TrainError::Config)?,
@@ -81,7 +99,7 @@ pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::Path
                     request.out.display()
                 )));
             }
-            (config, request.out.clone(), false)
+            (config, request.out.clone(), Opening::Fresh)
         }
     };
     if let Some(init) = &request.overrides.init {
@@ -93,10 +111,10 @@ pub fn prepare_run(request: &RunRequest) -> Result<(TrainConfig, std::path::Path
         })?;
     }
     let mut config = config
-        .with_overrides(&request.overrides, resume)
+        .with_overrides(&request.overrides, opening)
         .map_err(TrainError::Config)?;
     config.made_by = request.made_by.clone();
-    Ok((config, dir, resume))
+    Ok((config, dir, opening))
 }
 
 /// The U-Net of a run: the SPEC's, with one input channel per layer of its samples; a
@@ -110,7 +128,7 @@ pub(crate) fn architecture(config: &TrainConfig) -> UnetConfig {
 
 pub(crate) fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     let text = serde_json::to_string_pretty(value).expect("serialisable");
-    checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
+    gridnav_files::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
 }
 
 /// A path as a manifest may record it: a relative one as given, an absolute one by its last
@@ -242,7 +260,7 @@ pub(crate) fn save_checkpoint(
             &fresh.join(files::ROLLOUT),
         )?;
     }
-    checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
+    gridnav_files::write_atomic(&fresh.join(files::OPTIMIZER), optim_bytes)?;
     write_json(&fresh.join(files::STATE), state)?;
     swap_in_checkpoint(dir, &fresh)
 }
@@ -305,7 +323,7 @@ pub(crate) fn truncate_csv(path: &Path, keep: impl Fn(u64) -> bool) -> Result<()
         }
     }
     if kept.len() != text.len() {
-        checkpoint::write_atomic(path, kept.as_bytes())?;
+        gridnav_files::write_atomic(path, kept.as_bytes())?;
     }
     Ok(())
 }

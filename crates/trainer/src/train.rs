@@ -16,8 +16,8 @@ use crate::metrics::{self, Progress};
 use crate::on_policy::{OnPolicyBuffer, OnPolicyRollout, ROLLOUTS_HEADER};
 use crate::parallel::{TrainOptimizer, forward_backward};
 use crate::run_folder::{
-    checkpoint_samples, files, keep_average, open_csv, recover_checkpoint, save_checkpoint, truncate_csv,
-    write_json,
+    Opening, checkpoint_samples, files, keep_average, open_csv, recover_checkpoint, save_checkpoint,
+    truncate_csv, write_json,
 };
 use crate::state::{Outcome, TrainState};
 use crate::validation::{validation_loss, validation_set};
@@ -31,19 +31,19 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Trains into the run folder `dir` on `backend`'s default device. With `resume`, continues
+/// Trains into the run folder `dir` on `backend`'s default device. With [`Opening::Resume`], continues
 /// the run saved there (same configuration, step, stream position, weights and optimizer
 /// state). `stop` ends the run early with a checkpoint.
 pub fn train(
     config: &TrainConfig,
     dir: &Path,
-    resume: bool,
+    opening: Opening,
     backend: BackendKind,
     stop: &AtomicBool,
     on_progress: impl FnMut(&Progress),
 ) -> Result<Outcome, TrainError> {
     let devices = backend.devices(None).map_err(TrainError::Config)?;
-    train_on(config, dir, resume, &devices, stop, on_progress)
+    train_on(config, dir, opening, &devices, stop, on_progress)
 }
 
 /// [`train`] on the given plain devices of one backend: the model, validation and rollouts
@@ -53,12 +53,12 @@ pub fn train(
 pub fn train_on(
     config: &TrainConfig,
     dir: &Path,
-    resume: bool,
+    opening: Opening,
     devices: &[Device],
     stop: &AtomicBool,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<Outcome, TrainError> {
-    let mut run = TrainingRun::open(config, dir, resume, devices)?;
+    let mut run = TrainingRun::open(config, dir, opening, devices)?;
     while !run.finished() {
         if run.step(stop, &mut on_progress)? == StepEnd::Stopped {
             return Ok(run.outcome(true));
@@ -155,15 +155,16 @@ type Start = (Unet, TrainOptimizer, TrainState, WeightAverage);
 
 impl<'a> TrainingRun<'a> {
     /// Opens the run in `dir` on `devices` (plain devices of one backend): a fresh one from
-    /// `config` (fresh weights or `config.init`), or with `resume` the one saved there, at
+    /// `config` (fresh weights or `config.init`), or with [`Opening::Resume`] the one saved there, at
     /// its checkpoint's step and stream position. Writes the configuration and opens the
     /// logs (cut back to the checkpoint on resume).
     pub fn open(
         config: &'a TrainConfig,
         dir: &Path,
-        resume: bool,
+        opening: Opening,
         devices: &[Device],
     ) -> Result<Self, TrainError> {
+        let resume = opening.resumes();
         config.validate().map_err(TrainError::Config)?;
         let Some(plain) = devices.first().cloned() else {
             return Err(TrainError::Config("no device to train on".into()));
@@ -215,7 +216,7 @@ impl<'a> TrainingRun<'a> {
             kept: state.step,
             state,
         };
-        run.open_on_policy(resume)?;
+        run.open_on_policy(opening)?;
         Ok(run)
     }
 
@@ -295,7 +296,8 @@ impl<'a> TrainingRun<'a> {
 
     /// Opens `rollouts.csv` where the run mixes on-policy samples in; a run resumed between
     /// two rollouts collects the last one's states again from its saved weights.
-    fn open_on_policy(&mut self, resume: bool) -> Result<(), TrainError> {
+    fn open_on_policy(&mut self, opening: Opening) -> Result<(), TrainError> {
+        let resume = opening.resumes();
         let on_policy = &self.config.on_policy;
         if on_policy.per_batch(self.config.batch) == 0 {
             return Ok(());

@@ -2,7 +2,7 @@
 //! code path of several GPUs, the same sums.
 
 use gridnav_generator::{GeneratorConfig, LabelSource, Sample};
-use gridnav_trainer::{LrSchedule, TrainConfig, metrics, train_on};
+use gridnav_trainer::{LrSchedule, Opening, TrainConfig, metrics, train_on};
 use gridnav_trainer::{TrainLoss, files, seeded_init};
 use gridnav_trainer::{TrainOptimizer, forward_backward};
 use gridnav_unet::burn::prelude::*;
@@ -136,7 +136,7 @@ fn a_data_parallel_run_is_reproducible() {
     let run = |name: &str| {
         let dir = std::env::temp_dir().join(format!("gridnav-parallel-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let out = train_on(&config(2), &dir, false, &devices, &stop, |_| {}).unwrap();
+        let out = train_on(&config(2), &dir, Opening::Fresh, &devices, &stop, |_| {}).unwrap();
         assert_eq!(out.state.step, 2);
         let (model, _) =
             gridnav_unet::checkpoint::load(&dir.join(files::CHECKPOINT), &Device::flex()).unwrap();
@@ -166,6 +166,6 @@ fn a_data_parallel_run_is_reproducible() {
     );
     let dir = std::env::temp_dir().join(format!("gridnav-parallel-{}-many", std::process::id()));
     let many = vec![Device::flex(); 4];
-    let err = train_on(&config(1), &dir, false, &many, &stop, |_| {}).unwrap_err();
+    let err = train_on(&config(1), &dir, Opening::Fresh, &many, &stop, |_| {}).unwrap_err();
     assert!(err.to_string().contains("4 devices for a batch of 3"), "{err}");
 }

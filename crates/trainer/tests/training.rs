@@ -2,7 +2,7 @@
 
 use gridnav_generator::{GeneratorConfig, LabelSource};
 use gridnav_trainer::Batch;
-use gridnav_trainer::{LrSchedule, TrainConfig, train};
+use gridnav_trainer::{LrSchedule, Opening, TrainConfig, train};
 use gridnav_trainer::{TrainLoss, files, seeded_init, validation_loss};
 use gridnav_unet::burn::optim::{AdamConfig, GradientsParams};
 use gridnav_unet::burn::prelude::*;
@@ -37,7 +37,14 @@ fn train_to_end(
     dir: &std::path::Path,
     stop: &AtomicBool,
 ) -> Result<gridnav_trainer::Outcome, gridnav_trainer::TrainError> {
-    train(config, dir, false, gridnav_unet::BackendKind::Flex, stop, |_| {})
+    train(
+        config,
+        dir,
+        Opening::Fresh,
+        gridnav_unet::BackendKind::Flex,
+        stop,
+        |_| {},
+    )
 }
 
 /// Model initialisation draws from burn's process-wide device RNG, so the tests that build
@@ -123,7 +130,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     let out = train(
         &small_config(2),
         &straight,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -135,7 +142,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     train(
         &small_config(1),
         &split,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -144,7 +151,7 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     let resumed = train(
         &small_config(2),
         &split,
-        true,
+        Opening::Resume,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -215,7 +222,7 @@ fn a_run_stopped_at_a_step_keeps_its_schedule_and_its_averages() {
     let again = train(
         &first,
         &stopped,
-        true,
+        Opening::Resume,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -224,7 +231,7 @@ fn a_run_stopped_at_a_step_keeps_its_schedule_and_its_averages() {
     train(
         &config,
         &stopped,
-        true,
+        Opening::Resume,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -277,7 +284,7 @@ fn a_stop_request_checkpoints_and_ends_the_run() {
     let out = train(
         &small_config(50),
         &dir,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -337,7 +344,7 @@ fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
     train(
         &small_config(2),
         &first,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -359,7 +366,7 @@ fn a_run_from_init_starts_from_the_checkpoint_and_counts_its_samples() {
         let out = train(
             &config,
             &dir,
-            false,
+            Opening::Fresh,
             gridnav_unet::BackendKind::Flex,
             &stop,
             |p| losses.push(p.train_loss),
@@ -427,7 +434,7 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
     train(
         &crashed,
         &straight,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |p| {
@@ -442,7 +449,7 @@ fn a_run_killed_after_a_checkpoint_resumes_as_if_never_stopped() {
     train(
         &crashed,
         &split,
-        true,
+        Opening::Resume,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -512,7 +519,7 @@ fn gradient_clipping_scales_only_gradients_above_the_bound() {
         train(
             &config,
             &dir,
-            false,
+            Opening::Fresh,
             gridnav_unet::BackendKind::Flex,
             &stop,
             |p| progress.push((p.train_loss, p.grad_norm)),
@@ -555,7 +562,7 @@ fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
     train(
         &config,
         &straight,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |p| {
@@ -584,7 +591,15 @@ fn a_kill_during_the_checkpoint_write_leaves_the_run_resumable() {
         state_dict(&m).unwrap()
     };
     for dir in [&during, &between] {
-        train(&config, dir, true, gridnav_unet::BackendKind::Flex, &stop, |_| {}).unwrap();
+        train(
+            &config,
+            dir,
+            Opening::Resume,
+            gridnav_unet::BackendKind::Flex,
+            &stop,
+            |_| {},
+        )
+        .unwrap();
         assert_eq!(metric_rows(dir), metric_rows(&straight), "{}", dir.display());
         assert!(
             weights(dir) == weights(&straight),
@@ -635,7 +650,7 @@ fn an_on_policy_run_mixes_rollout_states_and_resumes_as_if_never_stopped() {
     let outcome = train(
         &config,
         &straight,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |p| {
@@ -677,7 +692,7 @@ fn an_on_policy_run_mixes_rollout_states_and_resumes_as_if_never_stopped() {
     train(
         &config,
         &split,
-        true,
+        Opening::Resume,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -785,7 +800,7 @@ fn an_evidence_run_widens_a_six_layer_init_and_trains_the_new_layer() {
     train(
         &small_config(1),
         &first,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |_| {},
@@ -801,7 +816,7 @@ fn an_evidence_run_widens_a_six_layer_init_and_trains_the_new_layer() {
     train(
         &evidence,
         &dir,
-        false,
+        Opening::Fresh,
         gridnav_unet::BackendKind::Flex,
         &stop,
         |p| losses.push(p.train_loss),

@@ -130,20 +130,6 @@ fn io(path: &Path, e: impl std::fmt::Display) -> UnetError {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), UnetError> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io(path, e)
-    })
-}
-
 /// Hex SHA-256 of some bytes.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
@@ -204,9 +190,9 @@ pub fn save_as(
         weights_sha256: sha256_hex(&bytes),
         precision,
     };
-    write_atomic(&dir.join(WEIGHTS_FILE), &bytes)?;
+    gridnav_files::write_atomic(&dir.join(WEIGHTS_FILE), &bytes)?;
     let json = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
-    write_atomic(&dir.join(MANIFEST_FILE), json.as_bytes())?;
+    gridnav_files::write_atomic(&dir.join(MANIFEST_FILE), json.as_bytes())?;
     Ok(manifest)
 }
 

@@ -44,3 +44,12 @@ pub enum UnetError {
     #[error("this model has its BatchNorms folded for inference; save or export the unfolded model")]
     Folded,
 }
+
+impl From<gridnav_files::FileError> for UnetError {
+    fn from(e: gridnav_files::FileError) -> Self {
+        UnetError::Io {
+            path: e.path.display().to_string(),
+            reason: e.source.to_string(),
+        }
+    }
+}

@@ -236,7 +236,7 @@ impl LineChart {
 /// leaves a half-written picture.
 pub fn save_png(path: &Path, width: u32, panel_height: u32, panels: &[LineChart]) -> Result<(), RenderError> {
     draw::init_fonts();
-    crate::files::write_via_temp(path, |tmp| {
+    gridnav_files::write_via_temp(path, |tmp| {
         let height = panel_height * panels.len().max(1) as u32;
         let area = BitMapBackend::new(tmp, (width, height)).into_drawing_area();
         area.fill(&WHITE).map_err(de)?;

@@ -1,4 +1,4 @@
-//! The configuration of a reinforcement-learning run (SPEC 13), read from TOML
+//! The configuration of a reinforcement-learning run (SPEC 11), read from TOML
 //! (`configs/rl.toml`); every field has a default, and [`RlConfig::validate`] refuses what
 //! cannot run with one line.
 
@@ -59,8 +59,14 @@ pub struct RolloutConfig {
     pub rollouts: usize,
     /// The policy's temperature, in steps of the distance the prediction encodes.
     pub temperature: f32,
-    /// Decisions kept per episode for the gradient (a uniform subsample).
+    /// Decisions kept per episode for the gradient (a uniform subsample). With
+    /// `kept_exploring_per_episode`, of the decisions that drew the most likely move.
     pub kept_per_episode: usize,
+    /// Decisions that drew another move than the most likely one ("exploring") kept per
+    /// episode besides `kept_per_episode` of the modal ones: a stratified subsample, each
+    /// stratum uniform and weighted by its own size, so the few decisions whose gradient is
+    /// large are kept whenever they occur. 0: one uniform subsample of all decisions.
+    pub kept_exploring_per_episode: usize,
 }
 
 impl Default for RolloutConfig {
@@ -71,6 +77,7 @@ impl Default for RolloutConfig {
             rollouts: 4,
             temperature: 0.5,
             kept_per_episode: 8,
+            kept_exploring_per_episode: 0,
         }
     }
 }
@@ -159,9 +166,9 @@ pub struct RlRequest {
 }
 
 impl RlRequest {
-    /// The config, the folder and whether the run resumes, validated.
-    pub fn prepare(&self) -> Result<(RlConfig, PathBuf, bool), String> {
-        let (mut config, dir, resume) = match &self.resume {
+    /// The config, the folder and how the run opens, validated.
+    pub fn prepare(&self) -> Result<(RlConfig, PathBuf, crate::Opening), String> {
+        let (mut config, dir, opening) = match &self.resume {
             Some(dir) => {
                 if self.config_file.is_some() || self.init.is_some() || self.seed.is_some() {
                     return Err(
@@ -177,7 +184,7 @@ impl RlRequest {
                 })?;
                 let config: RlConfig =
                     serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-                (config, dir.clone(), true)
+                (config, dir.clone(), crate::Opening::Resume)
             }
             None => {
                 let config = match &self.config_file {
@@ -188,7 +195,7 @@ impl RlRequest {
                     }
                     None => RlConfig::default(),
                 };
-                (config, self.out.clone(), false)
+                (config, self.out.clone(), crate::Opening::Fresh)
             }
         };
         if let Some(init) = &self.init {
@@ -201,7 +208,7 @@ impl RlRequest {
             config.seed = seed;
         }
         config.validate()?;
-        Ok((config, dir, resume))
+        Ok((config, dir, opening))
     }
 
     fn from_toml_in(text: &str, path: &std::path::Path) -> Result<RlConfig, String> {

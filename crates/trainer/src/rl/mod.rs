@@ -1,4 +1,4 @@
-//! Reinforcement learning of the NN policy on episode length (SPEC 13; the paper's
+//! Reinforcement learning of the NN policy on episode length (SPEC 11; the paper's
 //! conclusion: "extend this approach with an RL framework to further improve the neural
 //! network policy"): the stochastic policy over the network's moves ([`policy`]), its
 //! rollouts in lockstep ([`rollout`]), the objective's terms ([`objective`]), the run's

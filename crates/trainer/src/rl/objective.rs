@@ -1,4 +1,4 @@
-//! The terms of the reinforcement-learning objective (SPEC 13), one function each, in the
+//! The terms of the reinforcement-learning objective (SPEC 11), one function each, in the
 //! manner of CleanRL's single files: the episode's return, its leave-one-out baseline, the
 //! policy-gradient loss, the KL to the starting policy and the entropy.
 //!

@@ -1,4 +1,4 @@
-//! The stochastic NN policy that reinforcement learning trains (SPEC 13): at a decision the
+//! The stochastic NN policy that reinforcement learning trains (SPEC 11): at a decision the
 //! network is asked for (an unsettled input), the move to each traversable neighbour `n` of
 //! the agent has the logit `-D(n) / tau`, where `D(n) = 1 / P(n) - 1` is the distance that
 //! Eq. 7's `P = 1 / (D + 1)` encodes and `tau` the temperature: a softmax over the moves of

@@ -33,6 +33,8 @@ pub struct KeptDecision {
     pub drawn: usize,
     /// The rollout (an index into the rollout's episodes) it belongs to.
     pub episode: usize,
+    /// Whether the drawn move was a most likely one (the modal stratum).
+    pub modal: bool,
 }
 
 /// How one rolled-out episode went.
@@ -48,6 +50,28 @@ pub struct RolloutOutcome {
     pub modal: usize,
     /// Decisions kept for the gradient.
     pub kept: usize,
+    /// Of those, the ones whose drawn move was not the most likely one.
+    pub kept_exploring: usize,
+    /// Whether the kept decisions are a stratified subsample (modal and exploring
+    /// decisions each uniform within its own stratum) rather than one uniform subsample.
+    pub stratified: bool,
+}
+
+impl RolloutOutcome {
+    /// The decisions a kept one stands for (its weight in the gradient's sum): the episode's
+    /// decisions over those kept, or, stratified, its stratum's (`modal` or exploring) over
+    /// those kept of it.
+    pub fn weight_of(&self, modal: bool) -> f64 {
+        if !self.stratified {
+            return self.decisions as f64 / self.kept.max(1) as f64;
+        }
+        let (all, kept) = if modal {
+            (self.modal, self.kept - self.kept_exploring)
+        } else {
+            (self.decisions - self.modal, self.kept_exploring)
+        };
+        all as f64 / kept.max(1) as f64
+    }
 }
 
 /// What a rollout of several episodes gives: each episode's outcome, the kept decisions of
@@ -72,8 +96,11 @@ pub struct RolloutSettings {
     /// The policy's temperature `tau`, in steps of encoded distance.
     pub temperature: f32,
     /// At most this many decisions kept per episode (a uniform subsample, reservoir
-    /// sampling).
+    /// sampling); with `kept_exploring_per_episode`, of the modal decisions.
     pub kept_per_episode: usize,
+    /// At most this many exploring decisions (another move than the most likely drawn) kept
+    /// per episode besides, a stratum of its own; 0: one uniform subsample of all.
+    pub kept_exploring_per_episode: usize,
 }
 
 /// One live episode of the lockstep.
@@ -84,6 +111,8 @@ struct Live {
     draws: ChaCha8Rng,
     outcome: RolloutOutcome,
     kept: Vec<KeptDecision>,
+    /// The exploring stratum's reservoir (stratified subsampling only).
+    kept_exploring: Vec<KeptDecision>,
     done: bool,
 }
 
@@ -151,8 +180,11 @@ pub fn roll_out(
                 decisions: 0,
                 modal: 0,
                 kept: 0,
+                kept_exploring: 0,
+                stratified: settings.kept_exploring_per_episode > 0,
             },
             kept: Vec::new(),
+            kept_exploring: Vec::new(),
             done: false,
         });
     }
@@ -201,8 +233,7 @@ pub fn roll_out(
                     let (action, choice, drawn, modal) =
                         draw_and_decide(e, prediction, &mut scratch, settings.temperature);
                     let decision = (&batch[at * channels * n..(at + 1) * channels * n], choice, drawn);
-                    keep(e, decision, k, settings.kept_per_episode);
-                    e.outcome.modal += usize::from(modal);
+                    keep(e, decision, k, modal, &settings);
                     action
                 }
             };
@@ -221,6 +252,8 @@ pub fn roll_out(
         ..Rollout::default()
     };
     for mut e in live {
+        e.outcome.kept_exploring = e.kept_exploring.len();
+        e.kept.append(&mut e.kept_exploring);
         e.outcome.kept = e.kept.len();
         rollout.outcomes.push(e.outcome);
         rollout.kept.append(&mut e.kept);
@@ -229,30 +262,160 @@ pub fn roll_out(
     Ok(rollout)
 }
 
-/// Reservoir sampling (Vitter's algorithm R) of the episode's decisions: the `t`-th decision
-/// (from 1) replaces a kept one with probability `capacity / t`, so the kept ones are a
-/// uniform subsample of all, whatever the episode's length.
-fn keep(e: &mut Live, decision: (&[f32], MoveChoice, usize), episode: usize, capacity: usize) {
+/// Counts the decision and keeps it or not: one uniform subsample of the episode's
+/// decisions, or, stratified, one of its modal decisions and one of its exploring ones
+/// (each with its own capacity), by [`reservoir`].
+fn keep(
+    e: &mut Live,
+    decision: (&[f32], MoveChoice, usize),
+    episode: usize,
+    modal: bool,
+    settings: &RolloutSettings,
+) {
     let (input, choice, drawn) = decision;
     e.outcome.decisions += 1;
-    let t = e.outcome.decisions;
-    let slot = if e.kept.len() < capacity {
-        None
+    e.outcome.modal += usize::from(modal);
+    let (kept, seen, capacity) = if !e.outcome.stratified {
+        (&mut e.kept, e.outcome.decisions, settings.kept_per_episode)
+    } else if modal {
+        (&mut e.kept, e.outcome.modal, settings.kept_per_episode)
     } else {
-        let j = e.draws.random_range(0..t);
-        if j >= capacity {
-            return;
-        }
-        Some(j)
+        (
+            &mut e.kept_exploring,
+            e.outcome.decisions - e.outcome.modal,
+            settings.kept_exploring_per_episode,
+        )
+    };
+    let Some(slot) = reservoir(kept.len(), seen, capacity, &mut e.draws) else {
+        return;
     };
     let decision = KeptDecision {
         input: input.to_vec(),
         choice,
         drawn,
         episode,
+        modal,
     };
     match slot {
-        None => e.kept.push(decision),
-        Some(j) => e.kept[j] = decision,
+        None => kept.push(decision),
+        Some(j) => kept[j] = decision,
+    }
+}
+
+/// Reservoir sampling (Vitter's algorithm R): the `seen`-th item (from 1) of a stream, with
+/// `len` of at most `capacity` kept so far, is appended (`Some(None)`) while there is room,
+/// then replaces the kept one at `j` (`Some(Some(j))`) with probability `capacity / seen`,
+/// else is dropped (`None`): the kept ones are a uniform subsample of all, whatever the
+/// stream's length.
+fn reservoir(len: usize, seen: usize, capacity: usize, draws: &mut ChaCha8Rng) -> Option<Option<usize>> {
+    if len < capacity {
+        return Some(None);
+    }
+    let j = draws.random_range(0..seen);
+    (j < capacity).then_some(Some(j))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gridnav_policies::TeacherPredictor;
+
+    fn outcome(
+        decisions: usize,
+        modal: usize,
+        kept: usize,
+        kept_exploring: usize,
+        stratified: bool,
+    ) -> RolloutOutcome {
+        RolloutOutcome {
+            steps: decisions,
+            truncated: false,
+            decisions,
+            modal,
+            kept,
+            kept_exploring,
+            stratified,
+        }
+    }
+
+    /// Worked by hand: 10 decisions, 7 of them modal, 4 kept of which 1 exploring. Uniform,
+    /// each kept one stands for 10 / 4 = 2.5; stratified, a modal one for 7 / 3 and the
+    /// exploring one for 3 / 1. Either way the kept weights sum to the episode's 10.
+    #[test]
+    fn a_kept_decision_stands_for_its_stratum() {
+        let uniform = outcome(10, 7, 4, 1, false);
+        assert_eq!(uniform.weight_of(true), 2.5);
+        assert_eq!(uniform.weight_of(false), 2.5);
+        let stratified = outcome(10, 7, 4, 1, true);
+        assert!((stratified.weight_of(true) - 7.0 / 3.0).abs() < 1e-12);
+        assert_eq!(stratified.weight_of(false), 3.0);
+        let sum = 3.0 * stratified.weight_of(true) + stratified.weight_of(false);
+        assert!((sum - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_reservoir_keeps_a_uniform_subsample() {
+        // Items 1..=10 through a reservoir of 3, many times: each is kept about 3/10 of them.
+        let mut draws = ChaCha8Rng::seed_from_u64(5);
+        let mut kept_count = [0usize; 10];
+        for _ in 0..20_000 {
+            let mut kept: Vec<usize> = Vec::new();
+            for item in 0..10 {
+                match reservoir(kept.len(), item + 1, 3, &mut draws) {
+                    Some(None) => kept.push(item),
+                    Some(Some(j)) => kept[j] = item,
+                    None => {}
+                }
+            }
+            for k in kept {
+                kept_count[k] += 1;
+            }
+        }
+        for (item, &c) in kept_count.iter().enumerate() {
+            let share = c as f64 / 20_000.0;
+            assert!((share - 0.3).abs() < 0.02, "item {item} kept {share}");
+        }
+    }
+
+    /// Stratified, every exploring decision is kept while its stratum has room, the modal
+    /// ones are subsampled to their capacity, and the kept weights of an episode sum to its
+    /// decisions; uniform, at most the capacity is kept of all.
+    #[test]
+    fn a_stratified_rollout_keeps_every_exploring_decision() {
+        let scenario = Scenario::detection();
+        let episodes: Vec<RolloutEpisode> = (0..2)
+            .map(|k| RolloutEpisode {
+                map_seed: 4100 + k,
+                draw_seed: 77 + k,
+            })
+            .collect();
+        for stratified in [false, true] {
+            let settings = RolloutSettings {
+                controller: ValueMapConfig::default(),
+                temperature: 1.0,
+                kept_per_episode: 4,
+                kept_exploring_per_episode: if stratified { 10_000 } else { 0 },
+            };
+            let mut predictor = TeacherPredictor::new(1.0);
+            let rollout = roll_out(&scenario, &episodes, &mut predictor, settings).unwrap();
+            for (i, o) in rollout.outcomes.iter().enumerate() {
+                let exploring = o.decisions - o.modal;
+                assert!(exploring > 0, "episode {i}: temperature 1 explores");
+                let kept: Vec<&KeptDecision> = rollout.kept.iter().filter(|d| d.episode == i).collect();
+                assert_eq!(kept.len(), o.kept);
+                let weights: f64 = kept.iter().map(|d| o.weight_of(d.modal)).sum();
+                assert!(
+                    (weights - o.decisions as f64).abs() < 1e-9,
+                    "episode {i}: {weights}"
+                );
+                if stratified {
+                    assert_eq!(o.kept_exploring, exploring, "episode {i}");
+                    assert_eq!(o.kept - o.kept_exploring, o.modal.min(4), "episode {i}");
+                    assert_eq!(kept.iter().filter(|d| !d.modal).count(), exploring);
+                } else {
+                    assert_eq!(o.kept, o.decisions.min(4), "episode {i}");
+                }
+            }
+        }
     }
 }

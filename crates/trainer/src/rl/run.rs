@@ -1,4 +1,4 @@
-//! A reinforcement-learning run as a type (SPEC 13): open (fresh from a student, or resumed
+//! A reinforcement-learning run as a type (SPEC 11): open (fresh from a student, or resumed
 //! from the run folder's checkpoint), update, validate, log, save. One update rolls out the
 //! current weights' stochastic policy on `maps x rollouts` episodes in lockstep, weighs each
 //! kept decision by its episode's leave-one-out advantage, and takes one Adam step on the
@@ -187,7 +187,7 @@ impl RlState {
 
 impl RlConfig {
     /// The run's first line: its size, its settings and its folders.
-    pub fn describe(&self, dir: &Path, resume: bool) -> String {
+    pub fn describe(&self, dir: &Path, opening: crate::Opening) -> String {
         let r = &self.rollout;
         format!(
             "rl: {} updates of {} maps x {} rollouts (temperature {}, KL {}, lr {}) from {} into {}{}",
@@ -199,7 +199,7 @@ impl RlConfig {
             self.optimizer.lr,
             self.init.as_ref().map_or("-".into(), |p| p.display().to_string()),
             dir.display(),
-            if resume { " (resumed)" } else { "" }
+            if opening.resumes() { " (resumed)" } else { "" }
         )
     }
 }
@@ -264,7 +264,13 @@ impl RlRun {
     /// Opens the run in `dir` on the plain device `plain`: a fresh one from `config` (its
     /// `init` student), or with `resume` the one saved there. Writes the configuration and
     /// opens the metrics (cut back to the checkpoint on resume).
-    pub fn open(config: RlConfig, dir: &Path, resume: bool, plain: &Device) -> Result<Self, TrainError> {
+    pub fn open(
+        config: RlConfig,
+        dir: &Path,
+        opening: crate::Opening,
+        plain: &Device,
+    ) -> Result<Self, TrainError> {
+        let resume = opening.resumes();
         config.validate().map_err(TrainError::Config)?;
         let init = config.init.clone().expect("validated: `init` is set");
         let scenario = Scenario::resolve(&config.rollout.scenario)
@@ -430,6 +436,7 @@ impl RlRun {
             controller: controller(),
             temperature: r.temperature,
             kept_per_episode: r.kept_per_episode,
+            kept_exploring_per_episode: r.kept_exploring_per_episode,
         };
         let mut predictor = UnetPredictor::from_model(self.model().valid(), self.input.clone(), &self.plain)
             .map_err(TrainError::Request)?;
@@ -511,11 +518,9 @@ impl RlRun {
             let returns: Vec<f64> = group.iter().map(|o| episode_return(o.steps)).collect();
             advantages.extend(leave_one_out_advantages(&returns));
         }
-        // Each kept decision stands for `decisions / kept` of its episode's.
-        let weight = |d: &KeptDecision| {
-            let o = &rollout.outcomes[d.episode];
-            o.decisions as f64 / o.kept.max(1) as f64
-        };
+        // Each kept decision stands for the decisions of its episode (or, stratified, of its
+        // stratum) over those kept of them.
+        let weight = |d: &KeptDecision| rollout.outcomes[d.episode].weight_of(d.modal);
         let total_weight: f64 = rollout.kept.iter().map(weight).sum();
         let count = rollout.kept.len();
         let start = self.start_log_probs(&rollout.kept)?;
@@ -642,7 +647,7 @@ impl RlRun {
             .optim
             .state_bytes()
             .map_err(|e| io_err(&self.dir, format!("cannot encode the optimizer state: {e}")))?;
-        checkpoint::write_atomic(&fresh.join(files::OPTIMIZER), &bytes)?;
+        gridnav_files::write_atomic(&fresh.join(files::OPTIMIZER), &bytes)?;
         write_json(&fresh.join(files::STATE), &self.state)?;
         swap_in_checkpoint(&self.dir, &fresh)
     }
