@@ -7,7 +7,11 @@ held-out suite (success and mean steps, the most likely action and sampled, besi
 actions and theta = 1 in the same harness) to ``OUT/ladder_rllib.json``, the same summary as
 ``ladder_ppo.py``'s, and the curve to ``OUT/ladder_rllib.png``.
 
-    python python/benchmarks/ladder_rllib.py --rung find-16 --timesteps 100000 --env-runners 2
+    python python/benchmarks/ladder_rllib.py --rung near-16 --observation window --timesteps 100000 --env-runners 2
+
+PPO's batch is 2,048 steps, its minibatch 64 and 10 epochs a batch, learning rate 3e-4:
+stable-baselines3's defaults with ``n_steps=256`` on 8 environments, so that the two scripts
+compare at one budget.
 
 Needs Ray with RLlib and torch (``pip install "ray[rllib]" torch matplotlib``) and the
 gridnav package.
@@ -99,6 +103,8 @@ def main(argv=None) -> int:
     parser.add_argument("--env-runners", type=int, default=2, help="environment runners (Ray workers)")
     parser.add_argument("--envs-per-runner", type=int, default=4, help="environments per runner")
     parser.add_argument("--seed", type=int, default=0, help="RLlib's seed")
+    parser.add_argument("--minibatch", type=int, default=64, help="PPO's minibatch (SB3's default 64)")
+    parser.add_argument("--epochs", type=int, default=10, help="PPO's epochs per batch (SB3's default 10)")
     parser.add_argument("--maps", type=int, default=100, help="held-out maps evaluated")
     parser.add_argument("--settings", default="{}", help="scenario settings as JSON (rewards, max_steps)")
     parser.add_argument("--address", default=None, help="a Ray cluster to join (default: a local Ray)")
@@ -115,7 +121,7 @@ def main(argv=None) -> int:
         PPOConfig()
         .environment(name, env_config=env_config)
         .env_runners(num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner)
-        .training(train_batch_size_per_learner=2048, minibatch_size=256, num_epochs=4, lr=3e-4)
+        .training(train_batch_size_per_learner=2048, minibatch_size=args.minibatch, num_epochs=args.epochs, lr=3e-4)
         .debugging(seed=args.seed)
     )
     algo = config.build_algo()

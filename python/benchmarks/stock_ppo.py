@@ -21,7 +21,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 
 import gridnav
 from gridnav.sb3 import VecEnv
@@ -56,6 +57,24 @@ class Window(VecEnvWrapper):
         return crop(obs, self.side, self.radius), rewards, dones, infos
 
 
+class Curve(BaseCallback):
+    """The training episodes' mean length (SB3's last 100) after every rollout, against
+    timesteps: the learning curve."""
+
+    def __init__(self):
+        super().__init__()
+        self.points = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        episodes = self.model.ep_info_buffer
+        if episodes:
+            self.points.append({"timesteps": self.num_timesteps,
+                                "episode_len_mean": float(np.mean([e["l"] for e in episodes]))})
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rung", default="find-16")
@@ -65,6 +84,7 @@ def main(argv=None) -> int:
     parser.add_argument("--settings", default="{}", help="scenario settings as JSON")
     parser.add_argument("--maps", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--curve", type=pathlib.Path, default=None, help="write the learning curve (JSON) here")
     args = parser.parse_args(argv)
     if args.window and args.observation != "egocentric":
         parser.error("--window needs --observation egocentric")
@@ -75,8 +95,10 @@ def main(argv=None) -> int:
     if args.window:
         env = Window(env, side, args.window)
     env.seed(10**9)
+    env = VecMonitor(env)  # the episodes' lengths for the curve; observations and rewards as they are
     start = time.time()
-    model = PPO("MlpPolicy", env, n_steps=256, seed=args.seed, verbose=0).learn(args.timesteps)
+    curve = Curve()
+    model = PPO("MlpPolicy", env, n_steps=256, seed=args.seed, verbose=0).learn(args.timesteps, callback=curve)
     training = time.time() - start
     seeds = json.loads((ROOT / "datasets" / f"ladder-{args.rung}.json").read_text())["seeds"][: args.maps]
 
@@ -96,8 +118,19 @@ def main(argv=None) -> int:
             steps.append(n)
         return {"success": float(np.mean(met)), "mean_steps": float(np.mean(steps))}
 
-    print(json.dumps({**vars(args), "training_seconds": round(training, 1),
-                      "most_likely": evaluate(True), "sampled": evaluate(False)}))
+    def teacher() -> dict:
+        """Weighted theta = 1 on the same maps (the goal's yardstick: twice its mean steps)."""
+        single = gridnav.GridNavEnv(args.rung, **settings)
+        runs = [gridnav.run_episode(single, gridnav.WeightedPolicy(theta=1.0), seed=int(s)) for s in seeds]
+        return {"success": float(np.mean([r["terminated"] for r in runs])),
+                "mean_steps": float(np.mean([r["steps"] for r in runs]))}
+
+    if args.curve:
+        args.curve.parent.mkdir(parents=True, exist_ok=True)
+        args.curve.write_text(json.dumps(curve.points))
+    print(json.dumps({**{k: str(v) if isinstance(v, pathlib.Path) else v for k, v in vars(args).items()},
+                      "training_seconds": round(training, 1),
+                      "most_likely": evaluate(True), "sampled": evaluate(False), "theta_1": teacher()}))
     return 0
 
 

@@ -56,6 +56,7 @@ __all__ = [
 #: The registered Gymnasium ids and their scenarios: the paper's two and the ladder's rungs
 #: (docs/ladder.md), smallest first. ``gym.make(ID, actions="waypoints")`` for waypoints.
 ENV_IDS: dict = {
+    "gridnav/Near16-v0": "near-16",
     "gridnav/Find16-v0": "find-16",
     "gridnav/Search16-v0": "search-16",
     "gridnav/Find32-v0": "find-32",

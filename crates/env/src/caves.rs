@@ -336,11 +336,16 @@ pub fn paint_terrain(grid: &mut Grid, cfg: &TerrainConfig, rng: &mut EpisodeRng)
 }
 
 /// Tabu-disk sampling: uniform FREE cells at least `min_separation` from the agent and from
-/// every accepted target. If the map cannot hold them, the radius shrinks by 20% and the
-/// sampling restarts; below 1 it degrades to distinct cells. Returns the targets and the
-/// radius achieved.
+/// every accepted target, and at most `max_separation` (if set) from the agent. If the map
+/// cannot hold them, the radius shrinks by 20% and the sampling restarts; below 1 it
+/// degrades to distinct cells (within `max_separation`). Returns the targets and the radius
+/// achieved.
 fn tabu_disk(free: &[Pos], agent: Pos, cfg: &PlacementConfig, rng: &mut EpisodeRng) -> (Vec<Pos>, f64) {
     let n = cfg.targets;
+    let near = |c: Pos| {
+        cfg.max_separation
+            .is_none_or(|max| c.distance_squared(agent) as f64 <= max * max)
+    };
     let mut radius = cfg.min_separation;
     let mut targets = Vec::with_capacity(n);
     while radius >= 1.0 {
@@ -349,7 +354,7 @@ fn tabu_disk(free: &[Pos], agent: Pos, cfg: &PlacementConfig, rng: &mut EpisodeR
         targets.clear();
         for _ in 0..200 * n {
             let c = free[rng.random_range(0..free.len())];
-            if far(c, agent) && targets.iter().all(|&t| far(c, t)) {
+            if far(c, agent) && near(c) && targets.iter().all(|&t| far(c, t)) {
                 targets.push(c);
                 if targets.len() == n {
                     return (targets, radius);
@@ -358,7 +363,7 @@ fn tabu_disk(free: &[Pos], agent: Pos, cfg: &PlacementConfig, rng: &mut EpisodeR
         }
         radius *= 0.8;
     }
-    let mut pool: Vec<Pos> = free.iter().copied().filter(|&c| c != agent).collect();
+    let mut pool: Vec<Pos> = free.iter().copied().filter(|&c| c != agent && near(c)).collect();
     pool.shuffle(rng);
     pool.truncate(n);
     (pool, 0.0)

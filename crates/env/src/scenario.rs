@@ -128,6 +128,10 @@ pub struct PlacementConfig {
     pub targets: usize,
     /// Minimum Euclidean distance from the agent (and, for tabu-disk, between targets).
     pub min_separation: f64,
+    /// Tabu-disk only: the largest Euclidean distance of a target from the agent (the
+    /// ladder's `near-16` keeps its target in view of the start); none: anywhere.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_separation: Option<f64>,
     /// Random walk: a target is dropped every this many steps.
     pub walk_drop_every: usize,
     /// Whether one of the targets, drawn uniformly, is the true target.
@@ -140,9 +144,44 @@ impl Default for PlacementConfig {
             method: PlacementMethod::TabuDisk,
             targets: 10,
             min_separation: 8.0,
+            max_separation: None,
             walk_drop_every: 5,
             true_target: true,
         }
+    }
+}
+
+impl PlacementConfig {
+    /// Checks `min_separation` and `max_separation`; the error names the field.
+    fn validate_separations(&self) -> Result<(), ConfigError> {
+        let bad = |field: &str, reason: String| ConfigError::Invalid {
+            field: field.to_owned(),
+            reason,
+        };
+        if !self.min_separation.is_finite() || self.min_separation < 0.0 {
+            return Err(bad(
+                "placement.min_separation",
+                format!("{} is not a finite number >= 0", self.min_separation),
+            ));
+        }
+        if let Some(max) = self.max_separation {
+            if !(max.is_finite() && max >= 1.0 && max >= self.min_separation) {
+                return Err(bad(
+                    "placement.max_separation",
+                    format!(
+                        "{max} is not a finite number >= 1 and >= placement.min_separation = {}",
+                        self.min_separation
+                    ),
+                ));
+            }
+            if self.method != PlacementMethod::TabuDisk {
+                return Err(bad(
+                    "placement.max_separation",
+                    "applies to tabu-disk placement only".into(),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -310,11 +349,22 @@ impl Scenario {
         }
     }
 
+    /// The ladder's first rung (SPEC 5): `find-16` with its one target 2 to 3 cells from the
+    /// agent's start (so within the 7 x 7 cells around it), 64 steps, -0.01 a step: the rung
+    /// that stock PPO with step actions climbs (docs/ladder.md).
+    fn near_16() -> Self {
+        let mut s = Self::rung("near-16", 16, 1, 2.0, false, 64);
+        s.placement.max_separation = Some(3.0);
+        s.rewards.step = -0.01;
+        s
+    }
+
     /// The ladder of scenarios from the smallest to the paper's, in order (SPEC 5): map size
     /// 16, 32 and 64; one target without detection (`find-SIDE`), then several with
     /// probabilistic detection and false alarms (`search-SIDE`), up to the paper's
     /// `detection` (10 targets on 64 x 64). Each a built-in name.
-    pub const LADDER: [&'static str; 6] = [
+    pub const LADDER: [&'static str; 7] = [
+        "near-16",
         "find-16",
         "search-16",
         "find-32",
@@ -324,9 +374,10 @@ impl Scenario {
     ];
 
     /// Names of the built-in scenarios, for `--help` and error messages.
-    pub const BUILTIN: [&'static str; 7] = [
+    pub const BUILTIN: [&'static str; 8] = [
         "detection",
         "sweep",
+        "near-16",
         "find-16",
         "search-16",
         "find-32",
@@ -341,6 +392,7 @@ impl Scenario {
         match name {
             "detection" => Some(Self::detection()),
             "sweep" => Some(Self::sweep()),
+            "near-16" => Some(Self::near_16()),
             "find-16" => Some(Self::rung(name, 16, 1, 4.0, false, 256)),
             "search-16" => Some(Self::rung(name, 16, 3, 4.0, true, 256)),
             "find-32" => Some(Self::rung(name, 32, 1, 6.0, false, 1024)),
@@ -469,12 +521,7 @@ impl Scenario {
             }
         }
         let p = &self.placement;
-        if !p.min_separation.is_finite() || p.min_separation < 0.0 {
-            return Err(bad(
-                "placement.min_separation",
-                format!("{} is not a finite number >= 0", p.min_separation),
-            ));
-        }
+        p.validate_separations()?;
         if p.targets == 0 {
             return Err(bad("placement.targets", "must be at least 1".into()));
         }

@@ -95,6 +95,15 @@ fn invalid_values_are_rejected_naming_the_field() {
         ("[placement]\ntargets = 5000", "placement.targets"),
         ("[placement]\ntargets = 0", "placement.targets"),
         ("[placement]\nmin_separation = -1.0", "placement.min_separation"),
+        ("[placement]\nmax_separation = 4.0", "placement.max_separation"),
+        (
+            "[placement]\nmax_separation = 0.5\nmin_separation = 0.0",
+            "placement.max_separation",
+        ),
+        (
+            "[placement]\nmethod = \"random-walk\"\nmax_separation = 9.0",
+            "placement.max_separation",
+        ),
         (
             "[detection.meadow]\ntrue_a = nan\ntrue_b = 0.2\nfalse_b = 0.1",
             "detection.meadow.true_a",
@@ -179,4 +188,22 @@ fn positions_parse_from_row_comma_col() {
         let e = bad.parse::<Pos>().unwrap_err();
         assert!(e.to_string().contains(&format!("`{bad}`")), "{bad}: {e}");
     }
+}
+
+/// `placement.max_separation` is written only where it is set, so every scenario file,
+/// suite and summary without it reads and hashes as before it existed; `near-16` keeps it.
+#[test]
+fn max_separation_is_written_only_where_set() {
+    for name in Scenario::BUILTIN.into_iter().filter(|&n| n != "near-16") {
+        let s = Scenario::builtin(name).unwrap();
+        assert_eq!(s.placement.max_separation, None, "{name}");
+        assert!(
+            !serde_json::to_string(&s).unwrap().contains("max_separation"),
+            "{name}"
+        );
+    }
+    let near = Scenario::builtin("near-16").unwrap();
+    let text = serde_json::to_string(&near).unwrap();
+    assert!(text.contains("\"max_separation\":3.0"), "{text}");
+    assert_eq!(Scenario::from_json(&text).unwrap(), near);
 }

@@ -61,6 +61,15 @@ fn check_world(scenario: &Scenario, seed: u64) {
             "{ctx}: two targets share a cell"
         );
     }
+    if let Some(max) = scenario.placement.max_separation {
+        for t in &w.targets {
+            assert!(
+                t.pos.distance(w.agent) <= max,
+                "{ctx}: target {} beyond max_separation {max}",
+                t.pos
+            );
+        }
+    }
     if scenario.placement.method == PlacementMethod::TabuDisk {
         // 64x64 caves always hold 10 targets at the full separation.
         let sep = w.separation.unwrap();

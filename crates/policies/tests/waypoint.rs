@@ -22,7 +22,7 @@ fn sectors_go_clockwise_from_north() {
 }
 
 /// Random waypoint actions on every rung of the ladder: each takes at least one step while
-/// the episode runs, its reward is the sum of its steps' (-1 each), and its walk ends where
+/// the episode runs, its reward is the sum of its steps' (the rung's step reward each), and its walk ends where
 /// its destination was reached or seen, or with the episode.
 #[test]
 fn random_waypoints_move_and_end_where_they_should() {
@@ -43,7 +43,12 @@ fn random_waypoints_move_and_end_where_they_should() {
                 let ctx = format!("{name} seed {seed} step {before} {w:?}");
                 assert!(walk.steps >= 1, "{ctx}: no step");
                 assert_eq!(env.steps(), before + walk.steps, "{ctx}");
-                assert_eq!(walk.reward, -(walk.steps as f64), "{ctx}");
+                let summed = scenario.rewards.step * walk.steps as f64;
+                assert!(
+                    (walk.reward - summed).abs() < 1e-9,
+                    "{ctx}: reward {}",
+                    walk.reward
+                );
                 assert_eq!(walk.terminated || walk.truncated, env.is_done(), "{ctx}");
                 let Some((kind, dest)) = planned else { continue };
                 assert_eq!(
