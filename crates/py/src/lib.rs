@@ -1,21 +1,22 @@
 //! # gridnav-py
 //!
 //! The Rust half of the Python package `gridnav` (built by maturin from `python/`): the
-//! environment with its mental map ([`env::Core`]), a vectorised environment stepped on all
-//! cores ([`vector::VectorCore`]), the hand-written baselines ([`baselines::Baseline`]) and
-//! the teacher's label stream ([`labels::LabelStream`]). The Gymnasium classes are written in
+//! environment with its mental map (`env::Core`), a vectorised environment stepped on all
+//! cores (`vector::VectorCore`), the hand-written baselines (`baselines::Baseline`) and
+//! the teacher's label stream (`labels::LabelStream`), each a Python class of the extension
+//! module `gridnav._gridnav` (nothing links against this crate, so its modules are private). The Gymnasium classes are written in
 //! Python on top of these (`python/gridnav/`); no logic of the environment is repeated there.
 //!
 //! Errors reach Python as `ValueError` (bad arguments), `TypeError` (wrong types, raised by
 //! PyO3's conversions) or `RuntimeError` (stepping a finished episode, a stopped label
 //! worker); nothing here panics on bad input.
 
-pub mod baselines;
-pub mod controller;
-pub mod env;
-pub mod evaluate;
-pub mod labels;
-pub mod vector;
+mod baselines;
+mod controller;
+mod env;
+mod evaluate;
+mod labels;
+mod vector;
 
 use gridnav_env::{Action, EnvError, Scenario};
 use gridnav_policies::{WAYPOINT_ACTIONS, Waypoint};
