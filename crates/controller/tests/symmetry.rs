@@ -1,10 +1,10 @@
-//! The symmetry that test-time averaging ([`gridnav_policies::Symmetries`]) relies on: the
+//! The symmetry that test-time averaging ([`gridnav_agent::Symmetries`]) relies on: the
 //! teacher's destination map of a turned or mirrored mental map is the turned or mirrored
 //! destination map, on the states the teacher itself visits.
 
+use gridnav_agent::{INPUT_CHANNELS, InputScaling, Symmetry};
+use gridnav_controller::{Predictor, TeacherPredictor, ValueMapConfig, run_lockstep_visiting};
 use gridnav_env::Scenario;
-use gridnav_policies::run_lockstep_visiting;
-use gridnav_policies::{INPUT_CHANNELS, InputScaling, Predictor, Symmetry, TeacherPredictor, ValueMapConfig};
 
 /// `D'(T x) = T D'(x)` for all eight symmetries, exactly, on every 5th decision state of the
 /// NN controller fed the teacher's map on ten detection maps.

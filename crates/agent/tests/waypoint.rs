@@ -1,8 +1,8 @@
 //! Waypoint actions (SPEC 4): every action moves the agent while the episode runs, a walk
 //! ends where its destination is reached or seen, and the returned sums are the steps'.
 
+use gridnav_agent::{MentalMap, WAYPOINT_ACTIONS, Waypoint, WaypointKind, Waypoints, sector};
 use gridnav_env::{Env, Pos, Scenario};
-use gridnav_policies::{MentalMap, WAYPOINT_ACTIONS, Waypoint, WaypointKind, Waypoints, sector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -89,7 +89,7 @@ fn always_a_detection_first_finds_every_single_target() {
             while !env.is_done() {
                 walk = waypoints.walk(&mut env, &mut map, w).unwrap();
             }
-            let walk: gridnav_policies::Walk = walk;
+            let walk: gridnav_agent::Walk = walk;
             assert!(walk.terminated && walk.found_true_target, "{name} seed {seed}");
         }
     }

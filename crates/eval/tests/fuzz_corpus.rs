@@ -1,7 +1,7 @@
 //! Replays the suite fuzzer's minimised corpus (`fuzz/replay/suite.corpus`) and the shipped
 //! suites: every input is parsed and validated without a panic, and the shipped suites load.
 
-use gridnav_policies::Suite;
+use gridnav_eval::Suite;
 use gridnav_test_support::fuzz_corpus;
 use std::path::Path;
 
