@@ -3,15 +3,12 @@
 
 #![allow(clippy::needless_range_loop)] // grid tests index rows, columns and cells together
 
-mod common;
-
-use common::env_on;
+use gridnav_agent::{DistanceMap, MentalMap};
+use gridnav_controller::{NnPolicy, Reduction, TeacherPredictor, ValueMap, ValueMapConfig};
+use gridnav_controller::{propagate, temporary_values};
 use gridnav_env::{DetectionConfig, Scenario, Stream, episode_rng};
-use gridnav_policies::Reduction;
-use gridnav_policies::{
-    DistanceMap, MentalMap, NnPolicy, Runner, TeacherPredictor, ValueMap, ValueMapConfig, Weighted,
-};
-use gridnav_policies::{propagate, temporary_values};
+use gridnav_teachers::{Runner, Weighted};
+use gridnav_test_support::drawn::env_on;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed, TestRunner};
 
@@ -224,7 +221,7 @@ fn run_and_lockstep_agree_on_a_scenario_with_other_detection_curves() {
     let controller: ValueMapConfig = "paper/walk=128/belief=0.1".parse().unwrap();
     let mut predictor = TeacherPredictor::new(1.0);
     let batched =
-        gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
+        gridnav_controller::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
     let mut runner = Runner::new(scenario.clone()).unwrap();
     let mut differs = 0;
     for (rec, &seed) in batched.iter().zip(&seeds) {
@@ -255,7 +252,7 @@ fn lockstep_equals_one_episode_at_a_time() {
     for controller in [ValueMapConfig::default(), filtered, averaged] {
         let mut predictor = TeacherPredictor::new(1.0);
         let batched =
-            gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
+            gridnav_controller::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
         assert_eq!(batched.len(), seeds.len(), "one record per seed");
         let mut runner = Runner::new(scenario.clone()).unwrap();
         for (rec, &seed) in batched.iter().zip(&seeds) {
@@ -309,7 +306,7 @@ struct FailingPredictor {
     inner: TeacherPredictor,
 }
 
-impl gridnav_policies::Predictor for FailingPredictor {
+impl gridnav_controller::Predictor for FailingPredictor {
     fn name(&self) -> String {
         "failing".into()
     }
@@ -321,7 +318,7 @@ impl gridnav_policies::Predictor for FailingPredictor {
         rows: usize,
         cols: usize,
         out: &mut [f32],
-    ) -> Result<(), gridnav_policies::PredictError> {
+    ) -> Result<(), gridnav_teachers::PredictError> {
         if self.answers_left == 0 {
             return Err("the device is gone".into());
         }
@@ -340,12 +337,12 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
     };
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let err = runner.run(&mut NnPolicy::new(failing()), 2001).unwrap_err();
-    assert!(matches!(err, gridnav_policies::RunError::Predictor(_)), "{err:?}");
+    assert!(matches!(err, gridnav_teachers::RunError::Predictor(_)), "{err:?}");
     assert_eq!(
         std::error::Error::source(&err).unwrap().to_string(),
         "the device is gone"
     );
-    let err = gridnav_policies::run_lockstep(
+    let err = gridnav_controller::run_lockstep(
         &Scenario::detection(),
         &[2001, 2002],
         &mut failing(),
@@ -353,7 +350,7 @@ fn a_failing_predictor_ends_the_run_with_its_error() {
         |_| {},
     )
     .unwrap_err();
-    assert!(matches!(err, gridnav_policies::RunError::Predictor(_)), "{err:?}");
+    assert!(matches!(err, gridnav_teachers::RunError::Predictor(_)), "{err:?}");
 }
 
 /// Every controller setting survives a round trip through its text form, and the paper's is
@@ -373,8 +370,8 @@ fn controller_specs_round_trip() {
         tolerance: 0.01,
         walk: Some(64),
         belief: Some(0.1),
-        symmetries: gridnav_policies::Symmetries::ALL,
-        ties: gridnav_policies::Ties::Prediction,
+        symmetries: gridnav_agent::Symmetries::ALL,
+        ties: gridnav_controller::Ties::Prediction,
     };
     let text = all.to_string();
     assert_eq!(text.parse::<ValueMapConfig>().unwrap(), all, "{text}");
@@ -410,7 +407,7 @@ fn lockstep_uses_its_controller() {
     let seeds: Vec<u64> = (2000..2004).collect();
     let mut predictor = TeacherPredictor::new(1.0);
     let batched =
-        gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
+        gridnav_controller::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
     assert_eq!(batched.len(), seeds.len(), "one record per seed");
     let mut runner = Runner::new(scenario).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
@@ -430,7 +427,7 @@ fn lockstep_uses_its_controller() {
 /// target): at every state of ten test-suite episodes.
 #[test]
 fn the_walk_on_a_perfect_prediction_starts_with_the_teachers_move() {
-    use gridnav_policies::teacher_walk;
+    use gridnav_controller::teacher_walk;
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     let mut teacher = Weighted::new(1.0);
     let (mut prediction, mut visits, mut trail) = (Vec::new(), Vec::new(), Vec::new());
@@ -443,7 +440,7 @@ fn the_walk_on_a_perfect_prediction_starts_with_the_teachers_move() {
                 teacher.destination_map(map, &mut prediction);
                 let goal = teacher_walk(map, &prediction, 256, &mut visits, &mut trail);
                 let cols = map.cols();
-                let (dr, dc) = gridnav_policies::Policy::act(&mut teacher, map).delta();
+                let (dr, dc) = gridnav_teachers::Policy::act(&mut teacher, map).delta();
                 let a = map.agent();
                 let next = (a.row as isize + dr) as usize * cols + (a.col as isize + dc) as usize;
                 assert_eq!(
@@ -464,7 +461,7 @@ fn the_walk_on_a_perfect_prediction_starts_with_the_teachers_move() {
                 if let Some(g) = goal {
                     assert_eq!(trail.last(), Some(&g), "seed {seed}: the goal ends the walk");
                     assert!(
-                        map.occupancy()[g] == gridnav_policies::UNOBSERVED || map.detections()[g] > 0.0,
+                        map.occupancy()[g] == gridnav_agent::UNOBSERVED || map.detections()[g] > 0.0,
                         "seed {seed}: a goal is unobserved or a known target"
                     );
                 } else {
@@ -507,7 +504,7 @@ fn walk_mode_finishes_the_map_where_the_teacher_is_stuck() {
 /// alone.
 #[test]
 fn lockstep_with_several_controllers_equals_one_run_each() {
-    use gridnav_policies::{run_lockstep, run_lockstep_controllers};
+    use gridnav_controller::{run_lockstep, run_lockstep_controllers};
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2004).collect();
     // Controllers with one, four and two samples per episode in each batch.
@@ -534,7 +531,7 @@ fn lockstep_with_several_controllers_equals_one_run_each() {
 /// lockstep's.
 #[test]
 fn lockstep_visiting_shows_every_decision_state_once() {
-    use gridnav_policies::{Predictor as _, run_lockstep, run_lockstep_visiting};
+    use gridnav_controller::{Predictor as _, run_lockstep, run_lockstep_visiting};
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (2000..2003).collect();
     let mut predictor = TeacherPredictor::new(1.0);
@@ -572,17 +569,18 @@ fn lockstep_visiting_shows_every_decision_state_once() {
 /// evidence the NN policy gathers at run time is the teacher's, step for step.
 #[test]
 fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
-    use gridnav_policies::{PolicySpec, TeacherFed, TeacherSpec};
+    use gridnav_controller::TeacherFed;
+    use gridnav_teachers::TeacherSpec;
     let scenario = Scenario::detection();
     let seeds: Vec<u64> = (30000..30006).collect();
     let controller: ValueMapConfig = "paper/walk=128/ties=prediction".parse().unwrap();
     let mut predictor = TeacherPredictor::bayes(3.0);
     let batched =
-        gridnav_policies::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
+        gridnav_controller::run_lockstep(&scenario, &seeds, &mut predictor, controller, |_| {}).unwrap();
     // As `eval` runs it: through the timing wrapper, which passes the layers on.
-    let mut timed = gridnav_policies::TimedPredictor::new(&mut predictor);
+    let mut timed = gridnav_controller::TimedPredictor::new(&mut predictor);
     let timed_run =
-        gridnav_policies::run_lockstep(&scenario, &seeds, &mut timed, controller, |_| {}).unwrap();
+        gridnav_controller::run_lockstep(&scenario, &seeds, &mut timed, controller, |_| {}).unwrap();
     assert_eq!(timed_run, batched);
     let mut runner = Runner::new(scenario.clone()).unwrap();
     for (rec, &seed) in batched.iter().zip(&seeds) {
@@ -605,10 +603,8 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
             "seed {seed}: rebuilt from the layers against the teacher's own map"
         );
     }
-    assert_eq!(
-        PolicySpec::NnPerfect(TeacherSpec::Bayes(3.0), None).to_string(),
-        "nn-perfect:bayes:3"
-    );
+    let fed = TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &Scenario::detection()).unwrap();
+    assert_eq!(gridnav_teachers::Policy::name(&fed), "nn-perfect:bayes:3");
 }
 
 /// `bayes:3`'s map (`TeacherPredictor::bayes`) behind the eight layers of a residual student
@@ -632,13 +628,15 @@ impl GatedBayes {
     }
 }
 
-impl gridnav_policies::Predictor for GatedBayes {
+impl gridnav_controller::Predictor for GatedBayes {
     fn name(&self) -> String {
         "gated".into()
     }
 
-    fn input_spec(&self) -> gridnav_policies::InputSpec {
-        use gridnav_policies::{InputLayers, InputScaling, InputSpec, TeacherSpec};
+    fn input_spec(&self) -> gridnav_controller::InputSpec {
+        use gridnav_agent::InputScaling;
+        use gridnav_controller::{InputLayers, InputSpec};
+        use gridnav_teachers::TeacherSpec;
         InputSpec {
             teacher: Some(TeacherSpec::Belief(0.01)),
             level_gate: self.gate,
@@ -653,7 +651,7 @@ impl gridnav_policies::Predictor for GatedBayes {
         rows: usize,
         cols: usize,
         out: &mut [f32],
-    ) -> Result<(), gridnav_policies::PredictError> {
+    ) -> Result<(), gridnav_teachers::PredictError> {
         let n = rows * cols;
         self.samples += batch;
         self.seven.clear();
@@ -675,8 +673,8 @@ fn settled_inputs_are_decided_on_the_teacher_layer_without_a_forward_pass() {
     let seeds: Vec<u64> = (30000..30006).collect();
     let controller = ValueMapConfig::tuned();
     let (mut open, mut shut) = (GatedBayes::new(false), GatedBayes::new(true));
-    let plain = gridnav_policies::run_lockstep(&scenario, &seeds, &mut open, controller, |_| {}).unwrap();
-    let batched = gridnav_policies::run_lockstep(&scenario, &seeds, &mut shut, controller, |_| {}).unwrap();
+    let plain = gridnav_controller::run_lockstep(&scenario, &seeds, &mut open, controller, |_| {}).unwrap();
+    let batched = gridnav_controller::run_lockstep(&scenario, &seeds, &mut shut, controller, |_| {}).unwrap();
     assert_eq!(batched, plain);
     let decisions: usize = plain.iter().map(|r| r.steps).sum();
     assert_eq!(
@@ -706,13 +704,13 @@ fn ties_broken_by_the_teacher_layer_end_the_loop_and_are_action_order_without_on
     let teacher: ValueMapConfig = "paper/walk=128/ties=teacher".parse().unwrap();
     let order: ValueMapConfig = "paper/walk=128".parse().unwrap();
     let mut gated = GatedBayes::new(true);
-    let ended = gridnav_policies::run_lockstep(&scenario, &[30001], &mut gated, teacher, |_| {}).unwrap();
+    let ended = gridnav_controller::run_lockstep(&scenario, &[30001], &mut gated, teacher, |_| {}).unwrap();
     assert!(
         ended[0].terminated && ended[0].steps < 500,
         "{} steps",
         ended[0].steps
     );
-    let looped = gridnav_policies::run_lockstep(&scenario, &[30001], &mut gated, order, |_| {}).unwrap();
+    let looped = gridnav_controller::run_lockstep(&scenario, &[30001], &mut gated, order, |_| {}).unwrap();
     assert!(
         looped[0].steps > 1000,
         "{} steps in action order",
@@ -720,7 +718,7 @@ fn ties_broken_by_the_teacher_layer_end_the_loop_and_are_action_order_without_on
     );
     let seeds: Vec<u64> = (2000..2004).collect();
     let mut six = TeacherPredictor::new(1.0);
-    let by_teacher = gridnav_policies::run_lockstep(&scenario, &seeds, &mut six, teacher, |_| {}).unwrap();
-    let by_order = gridnav_policies::run_lockstep(&scenario, &seeds, &mut six, order, |_| {}).unwrap();
+    let by_teacher = gridnav_controller::run_lockstep(&scenario, &seeds, &mut six, teacher, |_| {}).unwrap();
+    let by_order = gridnav_controller::run_lockstep(&scenario, &seeds, &mut six, order, |_| {}).unwrap();
     assert_eq!(by_teacher, by_order);
 }
