@@ -62,7 +62,27 @@ impl ControllerSession {
                 cols,
             });
         }
-        Ok(Self {
+        Ok(Self::unchecked(controller, input, scenario))
+    }
+
+    /// [`Self::for_scenario`] for a controller that averages over no symmetries, which fits
+    /// every grid: nothing to refuse.
+    pub(crate) fn without_symmetries(
+        controller: ValueMapConfig,
+        input: &InputSpec,
+        scenario: &Scenario,
+    ) -> Self {
+        let controller = ValueMapConfig {
+            symmetries: Symmetries::NONE,
+            ..controller
+        };
+        Self::unchecked(controller, input, scenario)
+    }
+
+    /// The session, its symmetries already checked against the grid.
+    fn unchecked(controller: ValueMapConfig, input: &InputSpec, scenario: &Scenario) -> Self {
+        let symmetries = controller.symmetries;
+        Self {
             writer: InputWriter::of(input),
             filter: controller
                 .belief
@@ -74,7 +94,7 @@ impl ControllerSession {
             prediction: Vec::new(),
             settled: false,
             teacher_layer: Vec::new(),
-        })
+        }
     }
 
     /// Starts the episode of `seed`: the policy stream is the episode's (so every driver

@@ -9,7 +9,6 @@ use crate::controller::ValueMapConfig;
 use crate::input::InputSpec;
 use crate::session::ControllerSession;
 use gridnav_agent::MentalMap;
-use gridnav_agent::UnfitSymmetries;
 use gridnav_env::{Action, Scenario};
 pub use gridnav_teachers::TeacherSpec;
 use gridnav_teachers::{Policy, Teacher};
@@ -31,21 +30,13 @@ pub struct TeacherFed {
 impl TeacherFed {
     /// The controller `config` fed `spec`'s destination maps on `scenario`, the teacher and
     /// the belief filter weighing evidence by the scenario's detection curves.
-    pub fn new(
-        spec: TeacherSpec,
-        config: ValueMapConfig,
-        scenario: &Scenario,
-    ) -> Result<Self, UnfitSymmetries> {
-        let config = ValueMapConfig {
-            symmetries: gridnav_agent::Symmetries::NONE,
-            ..config
-        };
-        Ok(Self {
+    pub fn new(spec: TeacherSpec, config: ValueMapConfig, scenario: &Scenario) -> Self {
+        Self {
             spec,
             teacher: spec.build(&scenario.detection),
-            session: ControllerSession::for_scenario(config, &InputSpec::default(), scenario)?,
+            session: ControllerSession::without_symmetries(config, &InputSpec::default(), scenario),
             prediction: Vec::new(),
-        })
+        }
     }
 }
 

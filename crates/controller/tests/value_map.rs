@@ -593,7 +593,7 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
             .unwrap();
         let fed = runner
             .run(
-                &mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &Scenario::detection()).unwrap(),
+                &mut TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &Scenario::detection()),
                 seed,
             )
             .unwrap();
@@ -603,7 +603,7 @@ fn the_evidence_layers_the_nn_policy_writes_are_the_teachers_evidence() {
             "seed {seed}: rebuilt from the layers against the teacher's own map"
         );
     }
-    let fed = TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &Scenario::detection()).unwrap();
+    let fed = TeacherFed::new(TeacherSpec::Bayes(3.0), controller, &Scenario::detection());
     assert_eq!(gridnav_teachers::Policy::name(&fed), "nn-perfect:bayes:3");
 }
 

@@ -85,7 +85,7 @@ impl PolicySpec {
                 scenario,
             )?),
             PolicySpec::NnPerfect(teacher, c) => {
-                Box::new(TeacherFed::new(teacher, c.unwrap_or(default), scenario)?)
+                Box::new(TeacherFed::new(teacher, c.unwrap_or(default), scenario))
             }
             PolicySpec::Oracle | PolicySpec::Nn(_) => return Ok(None),
         };

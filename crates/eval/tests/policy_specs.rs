@@ -188,7 +188,7 @@ fn nn_perfect_of_the_paper_teacher_is_nn_perfect() {
     let mut runner = Runner::new(Scenario::detection()).unwrap();
     for controller in [ValueMapConfig::paper(), "paper/walk=128".parse().unwrap()] {
         let plain = PolicySpec::NnPerfect(TeacherSpec::Weighted(1.0), Some(controller));
-        let mut fed = TeacherFed::new(TeacherSpec::Weighted(1.0), controller, runner.scenario()).unwrap();
+        let mut fed = TeacherFed::new(TeacherSpec::Weighted(1.0), controller, runner.scenario());
         for seed in [2, 5, 11] {
             let a = run_spec(&mut runner, plain, controller, seed);
             let b = runner.run(&mut fed, seed).unwrap();
