@@ -21,9 +21,9 @@ pub fn run(args: Args) -> Result<()> {
     }
     println!(
         "{}",
-        gridnav_render::text::moment_line(&env, args.moment.seed).expect("reset succeeded")
+        gridnav_render::moment_line(&env, args.moment.seed).expect("reset succeeded")
     );
-    println!("{}", gridnav_render::text::LEGEND);
-    print!("{}", gridnav_render::text::text_scene(&env).unwrap_or_default());
+    println!("{}", gridnav_render::LEGEND);
+    print!("{}", gridnav_render::text_scene(&env).unwrap_or_default());
     Ok(())
 }

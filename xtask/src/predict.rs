@@ -4,7 +4,7 @@
 
 use crate::util;
 use anyhow::Result;
-use gridnav_render::prediction::{PredictionView, prediction_picture};
+use gridnav_render::{PredictionView, prediction_picture};
 use gridnav_trainer::{MomentError, moment};
 use gridnav_unet::burn::prelude::*;
 use std::path::PathBuf;

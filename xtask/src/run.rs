@@ -5,7 +5,7 @@ use crate::util;
 use anyhow::{Result, bail};
 use gridnav_env::Env;
 use gridnav_policies::{EpisodeRecord, NnPolicy, Policy, PolicySpec, Runner, ValueMapConfig};
-use gridnav_render::episode::{self, FrameSchedule, PathView};
+use gridnav_render::{FrameSchedule, PathView, animate_episode};
 use gridnav_trainer::SHIPPED_CHECKPOINT;
 use gridnav_trainer::UnetPredictor;
 use gridnav_unet::burn::prelude::Device;
@@ -109,7 +109,7 @@ pub fn run(args: Args) -> Result<()> {
             every: args.gif_every,
         };
         let mut policy = make(runner.scenario())?;
-        episode::animate_episode(&mut runner, policy.as_mut(), args.seed, schedule, gif)?;
+        animate_episode(&mut runner, policy.as_mut(), args.seed, schedule, gif)?;
         if !args.json {
             println!("wrote {}", gif.display());
         }
@@ -139,5 +139,5 @@ fn path_picture(out: &Path, env: &Env, record: &EpisodeRecord, name: &str) -> Re
         path: &record.path,
         cleared: &record.cleared,
     };
-    Ok(episode::path_picture(out, env, &view)?)
+    Ok(gridnav_render::path_picture(out, env, &view)?)
 }

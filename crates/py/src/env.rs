@@ -282,13 +282,13 @@ impl Core {
     /// [`Core::render_text`], for the vector environment too.
     pub(crate) fn text(&self) -> PyResult<String> {
         let seed = self.started()?;
-        let scene = gridnav_render::text::text_scene(&self.env)
-            .ok_or_else(|| PyRuntimeError::new_err("no episode"))?;
+        let scene =
+            gridnav_render::text_scene(&self.env).ok_or_else(|| PyRuntimeError::new_err("no episode"))?;
         Ok(format!(
             "seed {seed} step {}, agent {}\n{}\n{scene}",
             self.env.steps(),
             self.env.agent(),
-            gridnav_render::text::LEGEND
+            gridnav_render::LEGEND
         ))
     }
 }

@@ -304,7 +304,7 @@ pub struct FrameSchedule<'a> {
 }
 
 /// Runs `policy`'s episode `seed` on `runner`, drawing its mental map (Figs. 4-7,
-/// [`mental_map_layers`]) into the GIF `file` as it goes; the GIF is written whole or not at
+/// `mental_map_layers`) into the GIF `file` as it goes; the GIF is written whole or not at
 /// all. Returns the episode's record.
 pub fn animate_episode(
     runner: &mut Runner,

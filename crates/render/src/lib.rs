@@ -1,11 +1,12 @@
 //! # gridnav-render
 //!
-//! Pictures of gridnav's world, shared by the command line and the Python package: grid
-//! panels in the paper's colours ([`draw`]), the charts of results ([`charts`]), one
-//! episode's path picture and animation ([`episode`]), a prediction against its label
-//! ([`prediction`]), the world as text ([`text`]) and the scene of `cargo xtask render` and of
-//! `GridNavEnv.render()` ([`scene`]): the true map, the agent's observation and the six
-//! binary observation layers of the current step (paper Figs. 1-2). Every picture file is
+//! Pictures of gridnav's world, shared by the command line and the Python package, drawn
+//! in the paper's colours: the charts of results ([`charts`], the one namespace: a chart
+//! per command), one episode's path picture and animation ([`path_picture`],
+//! [`animate_episode`]), a prediction against its label ([`prediction_picture`]), the world
+//! as text ([`text_scene`]) and the scene of `cargo xtask render` and of
+//! `GridNavEnv.render()` ([`save_scene`], [`scene_rgb`]): the true map, the agent's
+//! observation and the six binary observation layers of the current step (paper Figs. 1-2). Every picture file is
 //! written whole or not at all ([`gridnav_files::write_via_temp`]).
 //!
 //! ```
@@ -17,13 +18,16 @@
 //! ```
 
 pub mod charts;
-pub mod draw;
-pub mod episode;
-pub mod prediction;
-pub mod scene;
-pub mod text;
+mod draw;
+mod episode;
+mod prediction;
+mod scene;
+mod text;
 
+pub use episode::{FrameSchedule, PathView, animate_episode, path_picture};
+pub use prediction::{PredictionView, prediction_picture};
 pub use scene::{RgbImage, draw_scene, save_scene, scene_rgb, scene_size};
+pub use text::{LEGEND, moment_line, text_scene};
 
 /// Errors of drawing.
 #[derive(Debug, thiserror::Error)]

@@ -17,7 +17,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// The one palette of the charts: a colour per role, and [`draw::SERIES`] for many policies.
+/// The one palette of the charts: a colour per role, and the ten series colours (Tableau 10)
+/// for many policies.
 pub mod palette {
     use plotters::style::RGBColor;
     /// The main series (a mean, a training loss).
