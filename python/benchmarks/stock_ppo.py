@@ -26,8 +26,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 
 import gridnav
 from gridnav.sb3 import VecEnv
+from ladder_rllib import suite_seeds, teacher_episodes  # the same held-out maps and theta = 1 as RLlib's script
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def crop(obs, side: int, radius: int):
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
     curve = Curve()
     model = PPO("MlpPolicy", env, n_steps=256, seed=args.seed, verbose=0).learn(args.timesteps, callback=curve)
     training = time.time() - start
-    seeds = json.loads((ROOT / "datasets" / f"ladder-{args.rung}.json").read_text())["seeds"][: args.maps]
+    seeds = suite_seeds(args.rung, args.maps)
 
     def evaluate(deterministic: bool) -> dict:
         single = gridnav.GridNavEnv(args.rung, observation=args.observation, **settings)
@@ -118,19 +118,13 @@ def main(argv=None) -> int:
             steps.append(n)
         return {"success": float(np.mean(met)), "mean_steps": float(np.mean(steps))}
 
-    def teacher() -> dict:
-        """Weighted theta = 1 on the same maps (the goal's yardstick: twice its mean steps)."""
-        single = gridnav.GridNavEnv(args.rung, **settings)
-        runs = [gridnav.run_episode(single, gridnav.WeightedPolicy(theta=1.0), seed=int(s)) for s in seeds]
-        return {"success": float(np.mean([r["terminated"] for r in runs])),
-                "mean_steps": float(np.mean([r["steps"] for r in runs]))}
-
     if args.curve:
         args.curve.parent.mkdir(parents=True, exist_ok=True)
         args.curve.write_text(json.dumps(curve.points))
     print(json.dumps({**{k: str(v) if isinstance(v, pathlib.Path) else v for k, v in vars(args).items()},
                       "training_seconds": round(training, 1),
-                      "most_likely": evaluate(True), "sampled": evaluate(False), "theta_1": teacher()}))
+                      "most_likely": evaluate(True), "sampled": evaluate(False),
+                      "theta_1": teacher_episodes({"scenario": args.rung, **settings}, seeds)}))
     return 0
 
 

@@ -307,11 +307,14 @@ impl EvalSummary {
     }
 }
 
+/// The fields of an `episodes.csv` line after its first (the column's label).
+pub(crate) const EPISODE_FIELDS: &str = "seed,steps,terminated,truncated,oracle_steps,oracle_ratio";
+
 /// The text of `episodes.csv`: one line per episode, `{column},seed,steps,terminated,
 /// truncated,oracle_steps,oracle_ratio`, the first field the column's label (a policy, a
 /// theta), columns in order and each in seed order.
 pub fn episodes_csv(column: &str, labels: &[String], records: &[Vec<EpisodeRecord>]) -> String {
-    let mut csv = format!("{column},seed,steps,terminated,truncated,oracle_steps,oracle_ratio\n");
+    let mut csv = format!("{column},{EPISODE_FIELDS}\n");
     for (label, recs) in labels.iter().zip(records) {
         for r in recs {
             let _ = writeln!(

@@ -4,26 +4,27 @@
 //! suite's order and summarised by the same code as one evaluation of the whole suite, so
 //! the merged `episodes.csv` and summary are those of `eval` on one machine.
 
-use crate::evaluation::{EvalPlan, EvalSummary, episodes_csv};
+use crate::evaluation::{EPISODE_FIELDS, EvalPlan, EvalSummary, episodes_csv};
 use gridnav_teachers::EpisodeRecord;
 use std::collections::HashMap;
 
-/// The header of `eval`'s `episodes.csv`.
-const HEADER: &str = "policy,seed,steps,terminated,truncated,oracle_steps,oracle_ratio";
-
 /// The seeds of shard `k` of `count`: every `count`-th seed of `seeds` from the `k`-th, so
-/// that the shards' long and short episodes balance.
-pub fn shard_seeds(seeds: &[u64], k: usize, count: usize) -> Vec<u64> {
-    seeds.iter().skip(k).step_by(count.max(1)).copied().collect()
+/// that the shards' long and short episodes balance. Refused unless `k < count`.
+pub fn shard_seeds(seeds: &[u64], k: usize, count: usize) -> Result<Vec<u64>, String> {
+    if k >= count {
+        return Err(format!("shard {k} of {count}: give 0 <= k < count"));
+    }
+    Ok(seeds.iter().skip(k).step_by(count).copied().collect())
 }
 
 /// The records of one shard's `episodes.csv`, by policy name and seed. The path and the
 /// rewards are not in the file: the summary does not read them.
 fn read_shard(text: &str, origin: &str) -> Result<HashMap<(String, u64), EpisodeRecord>, String> {
+    let header = format!("policy,{EPISODE_FIELDS}");
     let mut lines = text.lines();
-    if lines.next() != Some(HEADER) {
+    if lines.next() != Some(header.as_str()) {
         return Err(format!(
-            "{origin}: not an episodes.csv of `eval` (its header is `{HEADER}`)"
+            "{origin}: not an episodes.csv of `eval` (its header is `{header}`)"
         ));
     }
     let mut records = HashMap::new();
@@ -119,7 +120,7 @@ mod tests {
         let shards: Vec<(String, String)> = (0..3)
             .rev()
             .map(|k| {
-                let part = evaluate(&shard_seeds(&seeds, k, 3));
+                let part = evaluate(&shard_seeds(&seeds, k, 3).unwrap());
                 (format!("shard {k}"), episodes_csv("policy", &plan.names, &part))
             })
             .collect();
@@ -144,7 +145,8 @@ mod tests {
     #[test]
     fn shards_take_every_kth_seed() {
         let seeds: Vec<u64> = (0..7).collect();
-        assert_eq!(shard_seeds(&seeds, 0, 3), [0, 3, 6]);
-        assert_eq!(shard_seeds(&seeds, 2, 3), [2, 5]);
+        assert_eq!(shard_seeds(&seeds, 0, 3).unwrap(), [0, 3, 6]);
+        assert_eq!(shard_seeds(&seeds, 2, 3).unwrap(), [2, 5]);
+        assert!(shard_seeds(&seeds, 3, 3).is_err() && shard_seeds(&seeds, 0, 0).is_err());
     }
 }

@@ -68,10 +68,5 @@ pub fn merge_evaluations(
 /// The seeds of shard `k` of `count` of a suite's `seeds`: every `count`-th from the `k`-th.
 #[pyfunction]
 pub fn shard_seeds(seeds: Vec<u64>, k: usize, count: usize) -> PyResult<Vec<u64>> {
-    if count == 0 || k >= count {
-        return Err(PyValueError::new_err(format!(
-            "shard {k} of {count}: give 0 <= k < count"
-        )));
-    }
-    Ok(gridnav_policies::shard_seeds(&seeds, k, count))
+    gridnav_policies::shard_seeds(&seeds, k, count).map_err(PyValueError::new_err)
 }

@@ -390,10 +390,7 @@ mod tests {
         let mut seen = 0;
         for entry in std::fs::read_dir(&dir).expect("configs/") {
             let path = entry.expect("an entry").path();
-            if path
-                .file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("rl"))
-            {
+            if crate::RlConfig::is_config_file(&path) {
                 // The reinforcement-learning runs' configs (`cargo xtask rl`).
                 let text = std::fs::read_to_string(&path).expect("readable");
                 let rl = crate::RlConfig::from_toml(&text).unwrap_or_else(|e| panic!("rl.toml: {e}"));

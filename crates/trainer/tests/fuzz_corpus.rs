@@ -26,10 +26,7 @@ fn the_train_config_corpus_replays_without_a_panic() {
     for entry in std::fs::read_dir(configs).unwrap() {
         let path = entry.unwrap().path();
         let text = std::fs::read_to_string(&path).unwrap();
-        let rl = path
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().starts_with("rl"));
-        let parses = if rl {
+        let parses = if gridnav_trainer::RlConfig::is_config_file(&path) {
             gridnav_trainer::RlConfig::from_toml(&text).is_ok()
         } else {
             gridnav_trainer::TrainConfig::from_toml(&text).is_ok()

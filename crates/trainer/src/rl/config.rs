@@ -217,6 +217,13 @@ impl RlRequest {
 }
 
 impl RlConfig {
+    /// Whether the file `path` is a reinforcement-learning config rather than a training
+    /// one: the repository keeps them beside the training configs as `configs/rl*.toml`.
+    pub fn is_config_file(path: &std::path::Path) -> bool {
+        path.file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with("rl"))
+    }
+
     /// Reads a TOML config.
     pub fn from_toml(text: &str) -> Result<Self, String> {
         toml::from_str(text).map_err(|e: toml::de::Error| e.message().to_owned())
